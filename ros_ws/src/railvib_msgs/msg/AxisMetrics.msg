@@ -1,0 +1,24 @@
+# Vibration metrics of one sensor axis and the limits they were checked against.
+
+# Axis name, e.g. "z".
+string axis
+# KB_F(t) at the end of the interval (DIN 4150-2, tau = 0.125 s) [-].
+float64 kb_f
+# Largest KB_F in the interval [-].
+float64 kb_fmax
+# KB_FTm over the complete 30 s cycles since the start of the record [-].
+float64 kb_ftm
+# Peak particle velocity |v| in the interval [m/s].
+float64 ppv
+# Dominant frequency at the peak [Hz].
+float64 dominant_frequency
+# How dominant_frequency was found: zero_crossings | spectrum.
+string frequency_method
+# Largest FTA velocity level (1 s r.m.s. re 1 micro-inch/s) in the interval [VdB].
+float64 vdb_max
+# DIN 4150-3 guideline value at dominant_frequency [m/s].
+float64 ppv_limit
+# DIN 4150-2 Table 1 values in force (rail rules applied) [-].
+float64 a_u
+float64 a_o
+float64 a_r

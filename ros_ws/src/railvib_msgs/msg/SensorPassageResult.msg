@@ -1,0 +1,12 @@
+# Measured and predicted peaks of one sensor axis during one passage.
+
+string sensor_id
+string axis
+# Measured peak particle velocity [m/s]; NaN if not measured.
+float64 measured_ppv
+# Predicted peak particle velocity [m/s]; NaN if not predicted.
+float64 predicted_ppv
+# Measured KB_Fmax [-]; NaN if not measured.
+float64 measured_kb_fmax
+# Predicted KB_Fmax [-]; NaN if not predicted.
+float64 predicted_kb_fmax
