@@ -18,7 +18,9 @@ string frequency_method
 float64 vdb_max
 # DIN 4150-3 guideline value at dominant_frequency [m/s].
 float64 ppv_limit
-# DIN 4150-2 Table 1 values in force (rail rules applied) [-].
+# DIN 4150-2 Table 1 lower value A_u in force (rail rules applied) [-].
 float64 a_u
+# DIN 4150-2 Table 1 upper value A_o in force (not a criterion for rail traffic) [-].
 float64 a_o
+# DIN 4150-2 Table 1 value A_r for KB_FTr in force (rail rules applied) [-].
 float64 a_r

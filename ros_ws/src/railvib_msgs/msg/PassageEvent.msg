@@ -17,8 +17,9 @@ float64 speed
 string speed_source
 # The defect passed (type "none" if not known).
 Defect defect
-# Start and end of the passage (sample clock).
+# Start of the passage (sample clock).
 builtin_interfaces/Time start
+# End of the passage (sample clock).
 builtin_interfaces/Time end
 # Per sensor axis: measured and predicted PPV and KB_Fmax.
 SensorPassageResult[] sensors

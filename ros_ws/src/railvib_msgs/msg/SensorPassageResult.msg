@@ -1,6 +1,8 @@
 # Measured and predicted peaks of one sensor axis during one passage.
 
+# Sensor id.
 string sensor_id
+# Axis name, e.g. "z".
 string axis
 # Measured peak particle velocity [m/s]; NaN if not measured.
 float64 measured_ppv

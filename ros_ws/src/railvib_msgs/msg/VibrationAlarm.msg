@@ -20,13 +20,15 @@ uint64 episode_id
 string standard
 # Clause or class, e.g. "line 2, foundation, short-term".
 string clause
-# Sensor and axis that exceeded.
+# Sensor that exceeded.
 string sensor_id
+# Axis that exceeded, e.g. "z".
 string axis
 # Quantity compared: ppv | kb_fmax | kb_ftr.
 string quantity
-# Value and limit in SI (m/s for ppv, dimensionless for KB) .
+# Value compared, in SI: m/s for ppv, dimensionless for KB.
 float64 value
+# Limit it was compared with (already scaled by the warning fraction for WARNING), SI as value.
 float64 limit
 # Dominant frequency at the exceedance [Hz].
 float64 frequency

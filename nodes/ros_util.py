@@ -1,0 +1,101 @@
+"""Small rclpy helpers shared by the nodes: message classes, stamps, diagnostics, main loop."""
+from __future__ import annotations
+
+import importlib
+import math
+import signal
+import sys
+from typing import Callable
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from railvib import topics
+from nodes import qos
+
+OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN,
+                          DiagnosticStatus.ERROR, DiagnosticStatus.STALE)
+
+
+def message_class(type_name: str):
+    """The rclpy class of ``pkg/msg/Name``."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def to_stamp(t_s: float) -> Time:
+    """builtin_interfaces/Time of a time in seconds (sample clock, epoch or relative)."""
+    sec = math.floor(t_s)
+    nsec = int(round((t_s - sec) * 1e9))
+    if nsec >= 1_000_000_000:
+        sec, nsec = sec + 1, nsec - 1_000_000_000
+    return Time(sec=int(sec), nanosec=nsec)
+
+
+def from_stamp(stamp) -> float:
+    """Seconds of a builtin_interfaces/Time."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def qos_for(topic: str):
+    """The QoS railvib uses on ``topic`` (publishers and subscribers alike)."""
+    if topic.startswith(topics.SENSOR_PREFIX):
+        return qos.SENSOR
+    return {
+        topics.ALARMS: qos.ALARMS, topics.PASSAGES: qos.PASSAGES, topics.FORCES: qos.FORCES,
+        topics.METRICS: qos.METRICS, topics.DIAGNOSTICS: qos.DIAGNOSTICS, topics.CLOCK: qos.CLOCK,
+    }.get(topic, qos.METRICS)
+
+
+def status(name: str, level: int, message: str, hardware_id: str = "", **values) -> DiagnosticStatus:
+    """One DiagnosticStatus; keyword values become KeyValue pairs (formatted with str)."""
+    return DiagnosticStatus(
+        level=bytes([level]),  # diagnostic_msgs uses the IDL type byte
+        name=name, message=message, hardware_id=hardware_id,
+        values=[KeyValue(key=k, value=_fmt(v)) for k, v in values.items()])
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def diagnostic_array(node, statuses) -> DiagnosticArray:
+    arr = DiagnosticArray()
+    arr.header.stamp = node.get_clock().now().to_msg()
+    arr.status = list(statuses)
+    return arr
+
+
+def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None) -> int:
+    """Run one node until SIGINT/SIGTERM; return the process exit code."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    stop = {"flag": False}
+
+    def _term(signum, frame):
+        stop["flag"] = True
+
+    signal.signal(signal.SIGTERM, _term)
+    try:
+        node = make_node()
+        while rclpy.ok() and not stop["flag"] and not getattr(node, "done", False):
+            rclpy.spin_once(node, timeout_sec=0.1)
+        code = getattr(node, "exit_code", 0)
+    except KeyboardInterrupt:
+        pass
+    except ValueError as exc:  # configuration errors: one line, non-zero exit
+        print(f"{getattr(node, 'name_for_errors', 'railvib node')}: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close:
+                close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code

@@ -1,0 +1,1 @@
+"""Input/output: message schemas and JSON form, recordings (bags), tabular files."""

@@ -1,0 +1,39 @@
+"""Shared fixtures: an isolated ROS 2 domain per test, and process helpers."""
+import itertools
+import os
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+_counter = itertools.count()
+
+
+@pytest.fixture
+def ros_env(tmp_path):
+    """Environment for child processes: own ROS_DOMAIN_ID, localhost-only discovery, own log dir."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(1 + (os.getpid() * 13 + next(_counter) * 7) % 101)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_LOG_DIR"] = str(tmp_path / "ros_log")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def start(args, env, **kw):
+    """Start a child Python process (``python -m ...`` or a script) with pipes."""
+    return subprocess.Popen([sys.executable, *args], env=env, cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def stop(proc, timeout=10.0):
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.communicate()
