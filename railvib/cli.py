@@ -1,12 +1,62 @@
-"""The ``railvib`` command line."""
+"""The ``railvib`` command line: one subcommand per job.
+
+Offline subcommands use only the core; those that talk to ROS import the nodes
+lazily, so ``railvib analyze`` works without a ROS graph.
+"""
+from __future__ import annotations
+
 import argparse
+import pathlib
 import sys
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _msgs_json(argv) -> int:
+    from railvib.io import msg_schema
+    ap = argparse.ArgumentParser(prog="railvib msgs-json",
+                                 description="Generate or check msgs_json/ from the .msg files.")
+    ap.add_argument("--write", action="store_true", help="rewrite msgs_json/")
+    ap.add_argument("--dir", type=pathlib.Path, default=ROOT / "msgs_json")
+    args = ap.parse_args(argv)
+    if args.write:
+        for path in msg_schema.write_schemas(args.dir):
+            print(path)
+        return 0
+    problems = msg_schema.check_schemas(args.dir)
+    for p in problems:
+        print(f"msgs_json: {p}", file=sys.stderr)
+    if problems:
+        print("run: ./run railvib msgs-json --write", file=sys.stderr)
+    return 1 if problems else 0
+
+
+def _node_main(module: str):
+    def run(argv) -> int:
+        import importlib
+        return importlib.import_module(module).main(argv)
+    return run
+
+
+COMMANDS = {
+    "msgs-json": (_msgs_json, "generate / check the JSON Schemas in msgs_json/"),
+    "echo": (_node_main("nodes.echo"), "print messages of railvib topics as JSON lines"),
+}
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="railvib")
-    parser.parse_args(argv)
-    return 0
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+        width = max(len(c) for c in COMMANDS)
+        print("usage: railvib COMMAND [ARGS...]\n\ncommands:", file=sys.stderr if argv else sys.stdout)
+        for name, (_, help_) in COMMANDS.items():
+            print(f"  {name.ljust(width)}  {help_}", file=sys.stderr if argv else sys.stdout)
+        if argv and argv[0] not in ("-h", "--help"):
+            print(f"railvib: unknown command {argv[0]!r}", file=sys.stderr)
+            return 2
+        return 0
+    func, _ = COMMANDS[argv[0]]
+    return func(argv[1:]) or 0
 
 
 if __name__ == "__main__":

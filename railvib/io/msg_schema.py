@@ -135,6 +135,10 @@ def _object_schema(type_name, search, defs, is_top=False) -> dict:
                     arr["minItems"] = t.array_size
             item = arr
         desc = _comment(field.annotations)
+        unit = field.annotations.get("unit")  # rosidl_adapter moves a trailing "[unit]" here
+        if unit:
+            desc = f"{desc} [{unit}]" if desc else f"[{unit}]"
+            item = {"x-unit": unit, **item}
         if desc:
             item = {"description": desc, **item}
         props[field.name] = item

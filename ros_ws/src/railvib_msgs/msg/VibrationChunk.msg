@@ -25,7 +25,7 @@ uint8 kind
 string quantity
 # SI unit of the samples: m/s | m/s^2 | N.
 string unit
-# Axis names in the order of the sample blocks, e.g. ["z"] or ["x", "y", "z"].
+# Axis names in the order of the sample blocks, e.g. "z", or "x", "y", "z".
 string[] axes
 # Sample rate [Hz].
 float64 sample_rate
