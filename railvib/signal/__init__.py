@@ -1,0 +1,1 @@
+"""Signal metrics over arrays: pure functions and streaming meters, SI units (m/s, s, Hz)."""

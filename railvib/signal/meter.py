@@ -1,0 +1,363 @@
+"""Streaming vibration metrics: KB_F(t) and KB_FTm (DIN 4150-2), PPV and dominant frequency
+(DIN 4150-3), the FTA velocity level — for any chunking of the record.
+
+One workhorse, :class:`VibrationMeter`, carries every filter and tracker state from chunk to
+chunk, so feeding a record in chunks of any size (one sample to minutes) gives the same numbers
+as feeding it whole (to rounding; tested to 1e-9 relative). :func:`analyze_record` is the batch
+front end. Channels are processed together as rows of a 2-D array ``[n_channels, n_samples]``.
+
+Definitions (see railvib.standards):
+- KB(t) = DIN 45669-1 chain applied to v in mm/s; KB_F² obeys the exact discrete form of
+  τ dy/dt = KB² − y with a zero-order hold: y[n] = a·y[n−1] + (1 − a)·KB²[n], a = exp(−1/(fs τ)).
+- Cycle i holds samples [i·N_c, (i+1)·N_c) from the first sample, N_c = 30 s · fs (rounded).
+- PPV = max |v|; the dominant frequency by zero crossings is 1 / (2 (t₊ − t₋)) where t₋, t₊ are
+  the linearly interpolated zero crossings just before and just after the peak sample.
+- VdB: 1 s moving-window r.m.s. (boxcar), maximum over every complete window.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+from scipy import signal
+
+from railvib.standards import din4150_2, din45669_1, fta
+
+_NAN = math.nan
+
+
+@dataclass
+class PeakTracker:
+    """Largest |v| so far and the zero crossings around it (sample-index units, float)."""
+    n_channels: int
+    peak: np.ndarray = None          # |v| max [m/s]
+    peak_index: np.ndarray = None    # global sample index of the peak
+    cross_before: np.ndarray = None  # interpolated crossing just before the peak (NaN: none)
+    cross_after: np.ndarray = None   # interpolated crossing just after the peak (NaN: pending)
+
+    def __post_init__(self):
+        n = self.n_channels
+        self.peak = np.full(n, -1.0)
+        self.peak_index = np.full(n, -1, dtype=np.int64)
+        self.cross_before = np.full(n, _NAN)
+        self.cross_after = np.full(n, _NAN)
+
+    def frequency_hz(self, fs_hz: float) -> np.ndarray:
+        """1 / (2 half-period) [Hz]; with one crossing missing (record edge), 1 / (4 quarter-period)."""
+        half = self.cross_after - self.cross_before
+        quarter = np.where(np.isnan(self.cross_before), self.cross_after - self.peak_index,
+                           self.peak_index - self.cross_before)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(half > 0, fs_hz / (2.0 * half),
+                            np.where(quarter > 0, fs_hz / (4.0 * quarter), _NAN))
+
+
+@dataclass
+class ChannelResult:
+    """Metrics of one channel over everything fed so far (SI, KB dimensionless)."""
+    name: str
+    duration_s: float
+    ppv_m_s: float
+    peak_time_s: float
+    dominant_frequency_hz: float
+    frequency_method: str
+    kb_f_now: float
+    kb_fmax: float
+    kb_fmax_time_s: float
+    cycle_maxima: list = field(default_factory=list)   # KB_FTi of complete cycles
+    kb_ftm: float = _NAN
+    vdb_max: float = _NAN
+
+    @property
+    def ppv_mm_s(self) -> float:
+        return self.ppv_m_s * 1e3
+
+
+class VibrationMeter:
+    """Streaming metrics of several velocity channels sampled together.
+
+    Parameters
+    ----------
+    fs_hz : sample rate [Hz], at least 200 Hz.
+    channels : channel names (one row of the fed arrays each).
+    t0_s : time of the first sample [s] (sample clock); times in results are t0_s + index / fs.
+    ppv_highpass_hz : optional Butterworth (2-pole) high-pass applied before PPV, dominant
+        frequency and VdB [Hz]; None leaves the velocity as it is.
+    """
+
+    def __init__(self, fs_hz: float, channels, t0_s: float = 0.0, ppv_highpass_hz: float | None = None):
+        self.fs_hz = float(fs_hz)
+        self.sos = din45669_1.weighting_sos(self.fs_hz)  # validates fs
+        self.channels = list(channels)
+        n = len(self.channels)
+        if n == 0:
+            raise ValueError("no channels")
+        self.t0_s = float(t0_s)
+        self.n_seen = 0
+        self._zi = np.zeros((n, self.sos.shape[0], 2))
+        self._a = math.exp(-1.0 / (self.fs_hz * din4150_2.TAU_S))
+        self._kbf2 = np.zeros(n)                       # KB_F² now
+        self._kbmax2 = np.zeros(n)                     # KB_Fmax²
+        self.kb_fmax_index = np.full(n, -1, dtype=np.int64)
+        self._ikbmax2 = np.zeros(n)                    # KB_Fmax² of the current interval
+        self._cycle_len = int(round(din4150_2.CYCLE_S * self.fs_hz))
+        self._cycle_max2 = np.zeros(n)
+        self._cycle_valid = True
+        self.cycle_maxima: list[np.ndarray] = []       # one array [n] per complete cycle
+        # peak trackers: row 0 the whole record, row 1 the current interval
+        self._trk_peak = np.full((2, n), -1.0)
+        self._trk_index = np.full((2, n), -1, dtype=np.int64)
+        self._trk_before = np.full((2, n), _NAN)
+        self._trk_after = np.full((2, n), _NAN)
+        self._prev_v = np.zeros(n)                     # last sample (for crossings across chunks)
+        self._has_prev = False
+        self._last_cross = np.full(n, _NAN)
+        win = int(round(fta.RMS_WINDOW_S * self.fs_hz))
+        self._ring = np.zeros((n, win))                # last second of v²
+        self._ring_state = np.zeros((n, 3))            # running sum, write position, samples filled
+        self.vms2_max = np.full(n, _NAN)               # max mean-square over complete 1 s windows
+        if ppv_highpass_hz:
+            self._hp_sos = signal.butter(2, ppv_highpass_hz, "highpass", fs=self.fs_hz, output="sos")
+        else:
+            self._hp_sos = np.zeros((0, 6))
+        self._hp_zi = np.zeros((n, self._hp_sos.shape[0], 2))
+
+    # ------------------------------------------------------------------------------------------
+    def feed(self, v_m_s) -> None:
+        """Add the next samples, shape [n_channels, n] (or [n] for one channel) [m/s]."""
+        v = np.asarray(v_m_s, dtype=np.float64)
+        if v.ndim == 1:
+            v = v[None, :]
+        if v.shape[0] != len(self.channels):
+            raise ValueError(f"chunk has {v.shape[0]} channels, meter has {len(self.channels)}")
+        n = v.shape[1]
+        if n == 0:
+            return
+        if not np.isfinite(v).all():
+            ch, k = np.argwhere(~np.isfinite(v))[0]
+            raise ValueError(f"channel {self.channels[ch]!r}: sample {self.n_seen + k} "
+                             f"(t = {self.t0_s + (self.n_seen + k) / self.fs_hz:.6f} s) is {v[ch, k]}")
+        v = np.ascontiguousarray(v)
+        pos = 0
+        while pos < n:  # split at the 30 s cycle boundaries
+            in_cycle = self._cycle_len - (self.n_seen % self._cycle_len)
+            seg = min(in_cycle, n - pos)
+            self._run(v[:, pos:pos + seg])
+            pos += seg
+            if seg == in_cycle:
+                if self._cycle_valid:
+                    self.cycle_maxima.append(np.sqrt(self._cycle_max2))
+                self._cycle_max2 = np.zeros_like(self._cycle_max2)
+                self._cycle_valid = True
+
+    def _run(self, v):
+        _meter_kernel(v, self.n_seen, self._has_prev, self.sos, self._zi, self._a, self._kbf2,
+                      self._kbmax2, self.kb_fmax_index, self._cycle_max2, self._ikbmax2,
+                      self._hp_sos, self._hp_zi, self._prev_v, self._last_cross,
+                      self._trk_peak, self._trk_index, self._trk_before, self._trk_after,
+                      self._ring, self._ring_state, self.vms2_max)
+        self.n_seen += v.shape[1]
+        self._has_prev = True
+
+    def skip(self, n_samples: int) -> None:
+        """Account for ``n_samples`` missing samples (a gap): filters restart, the cycle is void."""
+        if n_samples <= 0:
+            return
+        self._zi[:] = 0.0
+        self._hp_zi[:] = 0.0
+        self._kbf2[:] = 0.0
+        self._prev_v[:] = 0.0
+        self._has_prev = False
+        self._last_cross[:] = _NAN
+        self._ring[:] = 0.0
+        self._ring_state[:] = 0.0
+        end = self.n_seen + n_samples
+        if end // self._cycle_len > self.n_seen // self._cycle_len:  # the gap left the cycle
+            self._cycle_max2[:] = 0.0
+        # a cycle that lost samples is void; a gap ending on a boundary leaves the next one whole
+        self._cycle_valid = end % self._cycle_len == 0
+        self.n_seen = end
+
+    @property
+    def kb_fmax(self) -> np.ndarray:
+        return np.sqrt(self._kbmax2)
+
+    def _tracker(self, k) -> PeakTracker:
+        tr = PeakTracker(len(self.channels))
+        tr.peak, tr.peak_index = self._trk_peak[k].copy(), self._trk_index[k].copy()
+        tr.cross_before, tr.cross_after = self._trk_before[k].copy(), self._trk_after[k].copy()
+        return tr
+
+    @property
+    def record(self) -> PeakTracker:
+        return self._tracker(0)
+
+    # ------------------------------------------------------------------------------------------
+    def time_of(self, index) -> np.ndarray:
+        return self.t0_s + np.asarray(index, dtype=float) / self.fs_hz
+
+    def results(self, tracker: PeakTracker | None = None) -> dict[str, ChannelResult]:
+        """Metrics of every channel for everything fed so far (the running cycle is not counted)."""
+        tr = tracker or self.record
+        freq = tr.frequency_hz(self.fs_hz)
+        cyc = np.array(self.cycle_maxima) if self.cycle_maxima else np.zeros((0, len(self.channels)))
+        out = {}
+        for i, name in enumerate(self.channels):
+            maxima = [float(x) for x in cyc[:, i]]
+            out[name] = ChannelResult(
+                name=name, duration_s=self.n_seen / self.fs_hz,
+                ppv_m_s=float(max(tr.peak[i], 0.0)),
+                peak_time_s=float(self.time_of(tr.peak_index[i])) if tr.peak_index[i] >= 0 else _NAN,
+                dominant_frequency_hz=float(freq[i]), frequency_method="zero_crossings",
+                kb_f_now=float(math.sqrt(self._kbf2[i])), kb_fmax=float(math.sqrt(self._kbmax2[i])),
+                kb_fmax_time_s=float(self.time_of(self.kb_fmax_index[i])) if self.kb_fmax_index[i] >= 0 else _NAN,
+                cycle_maxima=maxima, kb_ftm=din4150_2.kb_ftm(maxima),
+                vdb_max=float(fta.vdb(math.sqrt(self.vms2_max[i]))) if np.isfinite(self.vms2_max[i]) else _NAN,
+            )
+        return out
+
+    def take_interval(self) -> tuple[dict[str, ChannelResult], np.ndarray]:
+        """Results of the interval since the last call (PPV, frequency) and its KB_Fmax; resets it."""
+        res = self.results(self._tracker(1))
+        kb = np.sqrt(self._ikbmax2)
+        self._trk_peak[1], self._trk_index[1] = -1.0, -1
+        self._trk_before[1], self._trk_after[1] = _NAN, _NAN
+        self._ikbmax2[:] = 0.0
+        return res, kb
+
+
+#: largest block the batch front end feeds at once (bounds memory; results do not depend on it)
+BATCH_BLOCK = 1 << 18
+
+
+def analyze_record(v_m_s, fs_hz: float, channels=None, t0_s: float = 0.0,
+                   ppv_highpass_hz: float | None = None) -> dict[str, ChannelResult]:
+    """Batch metrics of a whole record ``v_m_s`` [n_channels, n] (or [n]) in m/s."""
+    v = np.atleast_2d(np.asarray(v_m_s, dtype=np.float64))
+    names = channels or [f"ch{i}" for i in range(v.shape[0])]
+    meter = VibrationMeter(fs_hz, names, t0_s, ppv_highpass_hz)
+    for i in range(0, v.shape[1], BATCH_BLOCK):
+        meter.feed(v[:, i:i + BATCH_BLOCK])
+    return meter.results()
+
+
+def spectrum_dominant_frequency(v_m_s, fs_hz: float, f_min_hz: float = 1.0, f_max_hz: float = 100.0,
+                                pad_s: float = 0.5) -> float:
+    """Dominant frequency of an event from its amplitude spectrum [Hz].
+
+    The event is the span where |v| exceeds 10 % of its peak, padded by ``pad_s`` each side;
+    a Hann window is applied and the largest spectral line between f_min and f_max is returned.
+    """
+    v = np.asarray(v_m_s, dtype=np.float64)
+    a = np.abs(v)
+    above = np.flatnonzero(a >= 0.1 * a.max()) if a.size and a.max() > 0 else np.array([], int)
+    if above.size == 0:
+        return _NAN
+    pad = int(pad_s * fs_hz)
+    seg = v[max(0, above[0] - pad):above[-1] + pad + 1]
+    seg = (seg - seg.mean()) * np.hanning(seg.size)
+    nfft = max(seg.size, int(4 * fs_hz))  # zero-pad to a 0.25 Hz grid at least
+    spec = np.abs(np.fft.rfft(seg, nfft))
+    f = np.fft.rfftfreq(nfft, 1.0 / fs_hz)
+    band = (f >= f_min_hz) & (f <= min(f_max_hz, fs_hz / 2))
+    if not band.any():
+        return _NAN
+    return float(f[band][np.argmax(spec[band])])
+
+
+@njit(cache=True, nogil=True)
+def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2, ikbmax2,
+                  hp_sos, hp_zi, prev_v, last_cross, t_peak, t_index, t_before, t_after,
+                  ring, ring_state, vms2_max):  # pragma: no cover - compiled
+    """One pass over a chunk [n_channels, n] inside one 30 s cycle; updates every state in place.
+
+    Biquads in transposed direct form II (as scipy.signal.sosfilt). Sample by sample, so the
+    result does not depend on how the record is cut into chunks.
+    """
+    nch, n = v.shape
+    nsec = sos.shape[0]
+    nhp = hp_sos.shape[0]
+    win = ring.shape[1]
+    one_minus_a = 1.0 - a
+    for c in range(nch):
+        s2 = kbf2[c]
+        mx2 = kbmax2[c]
+        mxi = kbmax_idx[c]
+        cm2 = cyc2[c]
+        im2 = ikbmax2[c]
+        prev = prev_v[c]
+        lc = last_cross[c]
+        rsum = ring_state[c, 0]
+        rpos = int(ring_state[c, 1])
+        rfill = int(ring_state[c, 2])
+        vmax = vms2_max[c]
+        hp = has_prev
+        for i in range(n):
+            g = start + i
+            x = v[c, i]
+            # --- DIN 45669-1 chain on mm/s, then KB_F² (DIN 4150-2)
+            y = x * 1e3
+            for k in range(nsec):
+                out = sos[k, 0] * y + zi[c, k, 0]
+                zi[c, k, 0] = sos[k, 1] * y - sos[k, 4] * out + zi[c, k, 1]
+                zi[c, k, 1] = sos[k, 2] * y - sos[k, 5] * out
+                y = out
+            s2 = a * s2 + one_minus_a * y * y
+            if s2 > mx2:
+                mx2 = s2
+                mxi = g
+            if s2 > cm2:
+                cm2 = s2
+            if s2 > im2:
+                im2 = s2
+            # --- optional high-pass for PPV
+            for k in range(nhp):
+                out = hp_sos[k, 0] * x + hp_zi[c, k, 0]
+                hp_zi[c, k, 0] = hp_sos[k, 1] * x - hp_sos[k, 4] * out + hp_zi[c, k, 1]
+                hp_zi[c, k, 1] = hp_sos[k, 2] * x - hp_sos[k, 5] * out
+                x = out
+            # --- zero crossing between the previous sample and this one
+            if hp and ((prev >= 0.0) != (x >= 0.0)):
+                tc = g - 1 + prev / (prev - x)
+                lc = tc
+                for r in range(2):
+                    if t_index[r, c] >= 0 and np.isnan(t_after[r, c]):
+                        t_after[r, c] = tc
+            ax = abs(x)
+            for r in range(2):
+                if ax > t_peak[r, c]:
+                    t_peak[r, c] = ax
+                    t_index[r, c] = g
+                    t_before[r, c] = lc
+                    t_after[r, c] = np.nan
+            prev = x
+            hp = True
+            # --- 1 s moving window of v² (FTA)
+            x2 = x * x
+            rsum += x2 - ring[c, rpos]
+            ring[c, rpos] = x2
+            rpos += 1
+            if rpos == win:
+                rpos = 0
+                rsum = 0.0  # re-sum once per window: no drift of the running sum
+                for k in range(win):
+                    rsum += ring[c, k]
+            if rfill < win:
+                rfill += 1
+            if rfill == win:
+                ms = rsum / win
+                if np.isnan(vmax) or ms > vmax:
+                    vmax = ms
+        kbf2[c] = s2
+        kbmax2[c] = mx2
+        kbmax_idx[c] = mxi
+        cyc2[c] = cm2
+        ikbmax2[c] = im2
+        prev_v[c] = prev
+        last_cross[c] = lc
+        ring_state[c, 0] = rsum
+        ring_state[c, 1] = rpos
+        ring_state[c, 2] = rfill
+        vms2_max[c] = vmax

@@ -1,0 +1,77 @@
+"""DIN 45669-1 measuring chain for DIN 4150-2: band limitation 1–80 Hz and the KB weighting.
+
+Analogue definition (standards.md; seed 000 eq. 10):
+
+- band limitation for buildings, f_u = 1 Hz, f_o = 80 Hz:
+  2-pole Butterworth high-pass at 0.8·f_u = 0.8 Hz, 2-pole Butterworth low-pass at f_o/0.8 = 100 Hz;
+- KB weighting: H_KB(f) = 1 / (1 − j·f_0/f), f_0 = 5.6 Hz, i.e. the first-order high-pass s/(s + ω_0).
+
+Overall |H(f)| = 1 / sqrt[(1 + (0.8 f_u/f)^4)(1 + (0.8 f/f_o)^4)(1 + (f_0/f)^2)].
+
+Digital design: each analogue section is mapped by the bilinear transform pre-warped at the
+section's own corner frequency, so each corner is exact. For fs >= 1 kHz the digital magnitude
+stays within 1 % of the analogue one up to 100 Hz (test_din45669_digital_matches_analogue). The
+low-pass corner cannot be pre-warped at or above 0.45·fs; for 200 Hz <= fs < 222 Hz it is matched
+at 0.45·fs instead, and :func:`max_deviation` reports the resulting error.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+F_U_HZ = 1.0               #: lower limit of the building working range [Hz]
+F_O_HZ = 80.0              #: upper limit of the building working range [Hz]
+HIGHPASS_HZ = 0.8 * F_U_HZ  #: 2-pole Butterworth high-pass corner [Hz]
+LOWPASS_HZ = F_O_HZ / 0.8   #: 2-pole Butterworth low-pass corner [Hz]
+KB_CORNER_HZ = 5.6          #: corner of the KB weighting's high-pass pole [Hz]
+MIN_SAMPLE_RATE_HZ = 200.0  #: lowest sample rate railvib evaluates [Hz]
+
+
+def analogue_response(f_hz, *, band_limit: bool = True, kb: bool = True) -> np.ndarray:
+    """Complex analogue response of the chain at frequencies ``f_hz`` [Hz] (dimensionless)."""
+    s = 2j * np.pi * np.asarray(f_hz, dtype=float)
+    h = np.ones_like(s)
+    if band_limit:
+        for btype, fc in (("highpass", HIGHPASS_HZ), ("lowpass", LOWPASS_HZ)):
+            b, a = signal.butter(2, 2 * np.pi * fc, btype, analog=True)
+            h = h * np.polyval(b, s) / np.polyval(a, s)
+    if kb:
+        w0 = 2 * np.pi * KB_CORNER_HZ
+        h = h * s / (s + w0)
+    return h
+
+
+def _prewarped_bilinear(b, a, fs_hz: float, f_match_hz: float) -> np.ndarray:
+    """Bilinear map of analogue (b, a) exact at f_match_hz, as second-order sections."""
+    # s = K (z - 1)/(z + 1) with K = ω_m / tan(ω_m / (2 fs)); scipy's bilinear uses K = 2 fs_eff.
+    w_m = 2 * np.pi * f_match_hz
+    k = w_m / np.tan(w_m / (2 * fs_hz))
+    bz, az = signal.bilinear(b, a, fs=k / 2)
+    return signal.tf2sos(bz, az)
+
+
+def weighting_sos(fs_hz: float, *, band_limit: bool = True, kb: bool = True) -> np.ndarray:
+    """Second-order sections of the digital chain at sample rate ``fs_hz`` [Hz].
+
+    Filter the velocity in mm/s with these to get KB(t) (dimensionless, per 1 mm/s).
+    """
+    if not np.isfinite(fs_hz) or fs_hz < MIN_SAMPLE_RATE_HZ:
+        raise ValueError(f"sample rate {fs_hz} Hz: expected at least {MIN_SAMPLE_RATE_HZ:g} Hz "
+                         "for the 1–80 Hz band of DIN 45669-1")
+    sections = []
+    if band_limit:
+        b, a = signal.butter(2, 2 * np.pi * HIGHPASS_HZ, "highpass", analog=True)
+        sections.append(_prewarped_bilinear(b, a, fs_hz, HIGHPASS_HZ))
+        b, a = signal.butter(2, 2 * np.pi * LOWPASS_HZ, "lowpass", analog=True)
+        sections.append(_prewarped_bilinear(b, a, fs_hz, min(LOWPASS_HZ, 0.45 * fs_hz)))
+    if kb:
+        w0 = 2 * np.pi * KB_CORNER_HZ
+        sections.append(_prewarped_bilinear([1.0, 0.0], [1.0, w0], fs_hz, KB_CORNER_HZ))
+    return np.vstack(sections)
+
+
+def max_deviation(fs_hz: float, f_max_hz: float = LOWPASS_HZ, f_min_hz: float = 1.0) -> float:
+    """Largest relative magnitude error |H_digital|/|H_analogue| − 1 between f_min and f_max [-]."""
+    f = np.geomspace(f_min_hz, min(f_max_hz, 0.499 * fs_hz), 2000)
+    _, hd = signal.sosfreqz(weighting_sos(fs_hz), worN=f, fs=fs_hz)
+    return float(np.max(np.abs(np.abs(hd) / np.abs(analogue_response(f)) - 1.0)))
