@@ -229,13 +229,13 @@ class VibrationMeter:
 
 
 #: largest block the batch front end feeds at once (bounds memory; results do not depend on it)
-BATCH_BLOCK = 1 << 18
+BATCH_BLOCK = 1 << 16
 
 
 def analyze_record(v_m_s, fs_hz: float, channels=None, t0_s: float = 0.0,
                    ppv_highpass_hz: float | None = None) -> dict[str, ChannelResult]:
     """Batch metrics of a whole record ``v_m_s`` [n_channels, n] (or [n]) in m/s."""
-    v = np.atleast_2d(np.asarray(v_m_s, dtype=np.float64))
+    v = np.atleast_2d(np.asarray(v_m_s))
     names = channels or [f"ch{i}" for i in range(v.shape[0])]
     meter = VibrationMeter(fs_hz, names, t0_s, ppv_highpass_hz)
     for i in range(0, v.shape[1], BATCH_BLOCK):
