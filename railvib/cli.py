@@ -31,7 +31,7 @@ def _msgs_json(argv) -> int:
     return 1 if problems else 0
 
 
-def _node_main(module: str):
+def _node_main(module: str):  # also used for core modules: imported only when called
     def run(argv) -> int:
         import importlib
         return importlib.import_module(module).main(argv)
@@ -39,6 +39,7 @@ def _node_main(module: str):
 
 
 COMMANDS = {
+    "analyze": (_node_main("railvib.analyze"), "DIN 4150-3 / DIN 4150-2 / FTA metrics of a CSV, WAV or bag"),
     "msgs-json": (_msgs_json, "generate / check the JSON Schemas in msgs_json/"),
     "echo": (_node_main("nodes.echo"), "print messages of railvib topics as JSON lines"),
 }

@@ -361,3 +361,11 @@ def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2,
         ring_state[c, 1] = rpos
         ring_state[c, 2] = rfill
         vms2_max[c] = vmax
+
+
+def kb_f_series(v_m_s, fs_hz: float) -> np.ndarray:
+    """KB_F(t) of every sample [-] (scipy filters; for plots and as a cross-check of the meter)."""
+    v = np.atleast_2d(np.asarray(v_m_s, dtype=np.float64))
+    kb = signal.sosfilt(din45669_1.weighting_sos(fs_hz), v * 1e3, axis=-1)
+    a = math.exp(-1.0 / (fs_hz * din4150_2.TAU_S))
+    return np.sqrt(signal.lfilter([1.0 - a], [1.0, -a], kb * kb, axis=-1))

@@ -1,0 +1,91 @@
+"""``railvib analyze INPUT``: DIN 4150-3 / DIN 4150-2 / FTA metrics of a recorded velocity file."""
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+
+from railvib.evaluation import EvaluationSettings, evaluate, settings_dict, worst
+from railvib.io.tabular import RecordError, read_record
+from railvib.signal.meter import analyze_record
+from railvib.standards import din45669_1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="railvib analyze", description=__doc__.split("\n")[0])
+    ap.add_argument("input", type=pathlib.Path, help="CSV (time,<channels>...), multichannel WAV, or a bag directory")
+    ap.add_argument("--unit", default="m/s", choices=["m/s", "mm/s"], help="unit of the CSV columns")
+    ap.add_argument("--scale", type=float, help="WAV: m/s per full scale")
+    ap.add_argument("--line", type=int, default=2, choices=[1, 2, 3], help="DIN 4150-3 building line")
+    ap.add_argument("--location", default="foundation", choices=["foundation", "top_floor", "floor_slab"])
+    ap.add_argument("--duration", default="short_term", choices=["short_term", "long_term"])
+    ap.add_argument("--area", default="residential",
+                    choices=["industrial", "commercial", "mixed", "residential", "special"], help="DIN 4150-2 area")
+    ap.add_argument("--period", default="day", choices=["day", "night"])
+    ap.add_argument("--source", default="surface_tram", choices=["general", "rail", "surface_tram"],
+                    help="DIN 4150-2 rules: general, rail traffic, or surface tram (×1.5)")
+    ap.add_argument("--cycles", default="clock", choices=["clock", "passage"],
+                    help="30 s clock cycles, or the whole record as one cycle (one passage)")
+    ap.add_argument("--trains-per-hour", type=float, help="passages per hour the record stands for (KB_FTr)")
+    ap.add_argument("--frequency-method", default="zero_crossings", choices=["zero_crossings", "spectrum"])
+    ap.add_argument("--ppv-highpass-hz", type=float, help="high-pass the velocity before PPV [Hz]")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--plot", type=pathlib.Path, help="write velocity, KB_F, spectrum and DIN 4150-3 chart (PNG)")
+    return ap
+
+
+def run(args) -> dict:
+    settings = EvaluationSettings(line=args.line, location=args.location, duration=args.duration, area=args.area,
+                                  period=args.period, source=args.source, cycles=args.cycles,
+                                  trains_per_hour=args.trains_per_hour, frequency_method=args.frequency_method)
+    record = read_record(args.input, args.unit, args.scale)
+    results = analyze_record(record.v_m_s, record.fs_hz, record.channels, record.t0_s, args.ppv_highpass_hz)
+    channels = {name: evaluate(results[name], settings, record.v_m_s[i], record.fs_hz)
+                for i, name in enumerate(record.channels)}
+    warnings = []
+    dev = din45669_1.max_deviation(record.fs_hz, din45669_1.F_O_HZ)
+    if dev > 0.01:
+        warnings.append(f"sample rate {record.fs_hz:g} Hz: the digital KB weighting deviates from DIN 45669-1 "
+                        f"by up to {dev * 100:.1f} % below 80 Hz (use >= 1 kHz for 1 % accuracy)")
+    report = {"input": str(args.input), "sample_rate_hz": record.fs_hz, "duration_s": record.v_m_s.shape[1] / record.fs_hz,
+              "settings": settings_dict(settings), "channels": channels, "worst": worst(channels),
+              "warnings": warnings}
+    if args.plot:
+        from railvib.plots import analyze_figure
+        analyze_figure(args.plot, record, report, settings)
+    return report
+
+
+def print_table(report, out=sys.stdout):
+    s = report["settings"]
+    print(f"{report['input']}: {len(report['channels'])} channels, {report['duration_s']:.2f} s at "
+          f"{report['sample_rate_hz']:g} Hz", file=out)
+    print(f"DIN 4150-3 {report['channels'] and next(iter(report['channels'].values()))['din4150_3']['class']}; "
+          f"DIN 4150-2 {s['area']}, {s['period']}, {s['source']}", file=out)
+    hdr = (f"{'channel':<14}{'PPV mm/s':>10}{'f Hz':>8}{'limit':>8}{'util':>7}  {'4150-3':<9}"
+           f"{'KB_Fmax':>9}{'KB_FTm':>8}{'KB_FTr':>8}  {'4150-2':<13}{'VdB':>6}")
+    print(hdr, file=out)
+    fmt = lambda x, p: "-" if x is None else f"{x:.{p}f}"  # noqa: E731
+    for name, c in report["channels"].items():
+        d3, d2 = c["din4150_3"], c["din4150_2"]
+        print(f"{name:<14}{c['ppv_mm_s']:>10.3f}{fmt(c['dominant_frequency_hz'], 1):>8}{d3['limit_mm_s']:>8.2f}"
+              f"{d3['utilisation']:>7.2f}  {d3['verdict']:<9}{c['kb_fmax']:>9.3f}{fmt(c['kb_ftm'], 3):>8}"
+              f"{fmt(d2['kb_ftr'], 3):>8}  {d2['verdict'] + ('*' if d2['investigate'] else ''):<13}"
+              f"{fmt(c['vdb_max'], 1):>6}", file=out)
+    for w in report["warnings"]:
+        print(f"warning: {w}", file=out)
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        report = run(args)
+    except (RecordError, ValueError) as exc:
+        print(f"railvib analyze: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print_table(report)
+    return 0

@@ -1,0 +1,120 @@
+"""Judging measured or predicted velocity against DIN 4150-3 and DIN 4150-2.
+
+:class:`EvaluationSettings` holds the choices a consultant makes (area, period, building line,
+location, ...); :func:`evaluate` turns the meter's :class:`~railvib.signal.meter.ChannelResult`
+of each channel into the report that ``railvib analyze --json`` prints. Defaults are the seeds'
+case: DIN 4150-3 line 2, foundation, short-term; DIN 4150-2 residential area, day, surface tram.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+
+from railvib.signal.meter import ChannelResult, spectrum_dominant_frequency
+from railvib.standards import din4150_2, din4150_3
+
+
+@dataclass(frozen=True)
+class EvaluationSettings:
+    line: int = 2                          # DIN 4150-3 building line 1 | 2 | 3
+    location: str = "foundation"           # foundation | top_floor | floor_slab
+    duration: str = "short_term"           # short_term | long_term
+    area: str = "residential"              # DIN 4150-2 Table 1 row
+    period: str = "day"                    # day | night
+    source: str = "surface_tram"           # general | rail | surface_tram
+    cycles: str = "clock"                  # clock: 30 s cycles | passage: the record is one cycle
+    trains_per_hour: float | None = None   # None: the record stands for the whole period
+    frequency_method: str = "zero_crossings"  # zero_crossings | spectrum
+
+    def __post_init__(self):
+        din4150_3.guideline_mm_s(10.0, self.line, self.location, self.duration)  # validates
+        din4150_2.limits(self.area, self.period, self.source)
+        if self.cycles not in ("clock", "passage"):
+            raise ValueError(f"cycles {self.cycles!r}: expected 'clock' or 'passage'")
+        if self.frequency_method not in ("zero_crossings", "spectrum"):
+            raise ValueError(f"frequency method {self.frequency_method!r}: expected zero_crossings or spectrum")
+        if self.trains_per_hour is not None and not (0 < self.trains_per_hour <= 120):
+            raise ValueError(f"trains per hour {self.trains_per_hour}: expected 0 < n <= 120")
+
+    @property
+    def din4150_3_class(self) -> str:
+        return din4150_3.describe(self.line, self.location, self.duration)
+
+    @property
+    def din4150_2_class(self) -> str:
+        return f"{self.area}, {self.period}, {self.source.replace('_', ' ')}"
+
+
+def ppv_limit_m_s(frequency_hz: float, s: EvaluationSettings) -> float:
+    """DIN 4150-3 guideline [m/s] at a dominant frequency; unknown frequency → the lowest value."""
+    f = frequency_hz if math.isfinite(frequency_hz) else din4150_3.CORNER_FREQUENCIES_HZ[0]
+    return din4150_3.guideline_mm_s(f, s.line, s.location, s.duration) * 1e-3
+
+
+def evaluate(result: ChannelResult, s: EvaluationSettings, v_m_s=None, fs_hz=None) -> dict:
+    """The report of one channel (the ``channels.<name>`` object of ``railvib analyze --json``)."""
+    if result.duration_s < din4150_2.TAU_S:
+        raise ValueError(f"channel {result.name!r}: record of {result.duration_s:.3f} s is shorter than "
+                         f"the KB_F time constant {din4150_2.TAU_S} s")
+    freq, method = result.dominant_frequency_hz, result.frequency_method
+    if s.frequency_method == "spectrum" and v_m_s is not None:
+        freq, method = spectrum_dominant_frequency(v_m_s, fs_hz), "spectrum"
+    if not math.isfinite(freq):
+        method = "unknown (lowest guideline value used)"
+    v3 = din4150_3.assess(result.ppv_mm_s, freq if math.isfinite(freq) else 1.0, s.line, s.location, s.duration)
+
+    if s.cycles == "passage":
+        maxima = [result.kb_fmax]
+        cycles_per_train = 1
+    else:
+        maxima = result.cycle_maxima
+        cycles_per_train = len(maxima)
+    kb_ftm = din4150_2.kb_ftm(maxima)
+    t_r = din4150_2.REFERENCE_PERIOD_S[s.period]
+    if s.trains_per_hour is None:
+        exposure = t_r
+    else:
+        exposure = min(t_r, s.trains_per_hour * t_r / 3600.0 * cycles_per_train * din4150_2.CYCLE_S)
+    kb_ftr = din4150_2.kb_ftr([kb_ftm], [exposure], s.period) if math.isfinite(kb_ftm) else math.nan
+    lim = din4150_2.limits(s.area, s.period, s.source)
+    a2 = din4150_2.assess(result.kb_fmax, kb_ftr, lim, period=s.period, cycle_maxima=maxima)
+    return {
+        "ppv_mm_s": result.ppv_mm_s,
+        "peak_time_s": result.peak_time_s,
+        "kb_fmax": result.kb_fmax,
+        "kb_fmax_time_s": result.kb_fmax_time_s,
+        "kb_ftm": _num(kb_ftm),
+        "cycles": len(maxima),
+        "dominant_frequency_hz": _num(freq),
+        "frequency_method": method,
+        "vdb_max": _num(result.vdb_max),
+        "din4150_3": {"class": s.din4150_3_class, "limit_mm_s": v3.limit_mm_s,
+                      "utilisation": v3.utilisation, "verdict": v3.verdict},
+        "din4150_2": {"class": s.din4150_2_class, "a_u": lim.a_u,
+                      "a_o": lim.a_o, "a_o_is_criterion": lim.a_o_is_criterion, "a_r": lim.a_r,
+                      "kb_ftr": _num(kb_ftr), "exposure_s": exposure, "verdict": a2.verdict,
+                      "reason": a2.reason, "investigate": a2.investigate},
+    }
+
+
+def _num(x):
+    """JSON-safe float: NaN → None."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def settings_dict(s: EvaluationSettings) -> dict:
+    return asdict(s)
+
+
+def worst(report_channels: dict) -> dict:
+    """Largest utilisation (DIN 4150-3) and largest KB_Fmax (DIN 4150-2, largest axis decides)."""
+    if not report_channels:
+        return {}
+    u = max(report_channels, key=lambda c: report_channels[c]["din4150_3"]["utilisation"])
+    k = max(report_channels, key=lambda c: report_channels[c]["kb_fmax"])
+    return {"din4150_3_channel": u, "din4150_3_verdict": report_channels[u]["din4150_3"]["verdict"],
+            "din4150_2_channel": k, "din4150_2_verdict": report_channels[k]["din4150_2"]["verdict"]}
+
+

@@ -1,0 +1,71 @@
+"""Figures people would rather look at: time histories, KB_F(t), spectra, the DIN 4150-3 chart."""
+from __future__ import annotations
+
+import numpy as np
+
+from railvib.signal.meter import kb_f_series
+from railvib.standards import din4150_3
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def din4150_3_chart(ax, points, location="foundation", duration="short_term"):
+    """Guideline lines of the three building lines and the measured (frequency, PPV) points."""
+    f = np.geomspace(1.0, 100.0, 200)
+    for line, style in ((1, "-"), (2, "--"), (3, ":")):
+        g = [din4150_3.guideline_mm_s(x, line, location, duration) for x in f]
+        ax.plot(f, g, "k" + style, lw=1.2, label=f"line {line}: {din4150_3.LINE_NAMES[line]}")
+    for name, freq, ppv in points:
+        if freq is not None and np.isfinite(freq):
+            ax.plot(freq, ppv, "o", ms=6, label=name)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlim(1, 100)
+    from matplotlib.ticker import ScalarFormatter
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(ScalarFormatter())
+    ax.set_xlabel("dominant frequency [Hz]")
+    ax.set_ylabel("PPV [mm/s]")
+    ax.set_title(f"DIN 4150-3, {location.replace('_', ' ')}, {duration.replace('_', '-')}")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+
+
+def analyze_figure(path, record, report, settings):
+    """Four panels: velocity, KB_F(t), amplitude spectrum, DIN 4150-3 chart; written to ``path``."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(13, 8.5))
+    t = record.t0_s + np.arange(record.v_m_s.shape[1]) / record.fs_hz
+    kbf = kb_f_series(record.v_m_s, record.fs_hz)
+    for i, name in enumerate(record.channels):
+        axes[0, 0].plot(t, record.v_m_s[i] * 1e3, lw=0.6, label=name)
+        axes[0, 1].plot(t, kbf[i], lw=0.8, label=name)
+        n = record.v_m_s.shape[1]
+        # amplitude spectrum of the Hann-windowed record, scaled so that a steady sine reads its amplitude
+        spec = np.abs(np.fft.rfft(record.v_m_s[i] * np.hanning(n))) * 2 / (0.5 * n) * 1e3
+        fr = np.fft.rfftfreq(n, 1 / record.fs_hz)
+        axes[1, 0].plot(fr[1:], spec[1:], lw=0.6, label=name)
+    axes[0, 0].set(xlabel="time [s]", ylabel="velocity [mm/s]", title="velocity")
+    ch = report["channels"]
+    lim = next(iter(ch.values()))["din4150_2"] if ch else None
+    if lim:
+        axes[0, 1].axhline(lim["a_u"], color="g", ls="--", lw=1, label=f"A_u = {lim['a_u']:.3g}")
+        if lim["a_o_is_criterion"]:
+            axes[0, 1].axhline(lim["a_o"], color="r", ls="--", lw=1, label=f"A_o = {lim['a_o']:.3g}")
+    axes[0, 1].set(xlabel="time [s]", ylabel="KB_F [-]", title=f"KB_F(t), DIN 4150-2 ({settings.din4150_2_class})")
+    axes[1, 0].set(xlabel="frequency [Hz]", ylabel="amplitude [mm/s]", title="amplitude spectrum (Hann)",
+                   xlim=(0, min(100, record.fs_hz / 2)))
+    din4150_3_chart(axes[1, 1], [(n, c["dominant_frequency_hz"], c["ppv_mm_s"]) for n, c in ch.items()],
+                    settings.location, settings.duration)
+    for ax in axes.flat[:3]:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"railvib analyze — {record.source}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

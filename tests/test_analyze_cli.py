@@ -1,0 +1,126 @@
+"""railvib analyze on CSV and WAV files: the JSON contract, the plot, and every bad-input error."""
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.io import wavfile
+
+from railvib.analyze import main as analyze_main
+from railvib.io.tabular import RecordError, read_csv
+
+
+def write_csv(path, t, cols, header=None, fmt="%.9g"):
+    header = header or ["time"] + [f"c{i}" for i in range(len(cols))]
+    np.savetxt(path, np.column_stack([t, *cols]), delimiter=",", header=",".join(header), comments="", fmt=fmt)
+
+
+def burst(fs, f=20.0, amp=6e-3, dur=20.0, at=10.0):
+    t = np.arange(int(dur * fs)) / fs
+    return t, amp * np.exp(-((t - at) / 0.6) ** 2) * np.sin(2 * np.pi * f * t)
+
+
+def test_analyze_json_contract_and_values(tmp_path, capsys):
+    fs = 1024.0
+    t, v = burst(fs)
+    path = tmp_path / "rec.csv"
+    write_csv(path, t, [v * 1e3], ["time", "geo_z"])
+    assert analyze_main([str(path), "--unit", "mm/s", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    c = rep["channels"]["geo_z"]
+    for key in ("ppv_mm_s", "kb_fmax", "kb_ftm", "dominant_frequency_hz", "frequency_method", "vdb_max"):
+        assert key in c
+    assert set(c["din4150_3"]) >= {"limit_mm_s", "utilisation", "verdict"}
+    assert set(c["din4150_2"]) >= {"a_u", "a_o", "a_r", "kb_ftr", "verdict"}
+    assert c["ppv_mm_s"] == pytest.approx(np.max(np.abs(v)) * 1e3, rel=1e-6)
+    assert c["dominant_frequency_hz"] == pytest.approx(20.0, rel=0.02)
+    # DIN 4150-3 line 2 foundation at 20 Hz: 5 + (15 − 5)·10/40 = 7.5 mm/s
+    assert c["din4150_3"]["limit_mm_s"] == pytest.approx(7.5, rel=0.01)
+    assert c["din4150_3"]["verdict"] == "below"
+    assert c["kb_ftm"] is None  # 20 s: no complete 30 s cycle
+    assert c["din4150_2"]["a_u"] == pytest.approx(0.225)  # residential day × 1.5 (surface tram)
+    assert c["din4150_2"]["verdict"] == "undetermined"
+
+
+def test_analyze_passage_mode_and_trains_per_hour(tmp_path, capsys):
+    fs = 1024.0
+    t, v = burst(fs, amp=1e-3)
+    path = tmp_path / "rec.csv"
+    write_csv(path, t, [v], ["time", "z"])
+    assert analyze_main([str(path), "--json", "--cycles", "passage", "--trains-per-hour", "12"]) == 0
+    c = json.loads(capsys.readouterr().out)["channels"]["z"]
+    assert c["kb_ftm"] == pytest.approx(c["kb_fmax"])
+    assert c["din4150_2"]["kb_ftr"] == pytest.approx(c["kb_fmax"] * math.sqrt(12 / 120))
+
+
+def test_analyze_wav_with_scale_and_plot(tmp_path, capsys):
+    fs = 2048
+    t, v = burst(fs, amp=4e-3)
+    scale = 0.01  # m/s per full scale
+    pcm = np.round(np.column_stack([v, 0.5 * v]) / scale * 32767).astype(np.int16)
+    path = tmp_path / "rec.wav"
+    wavfile.write(path, fs, pcm)
+    png = tmp_path / "a.png"
+    assert analyze_main([str(path), "--scale", str(scale), "--json", "--plot", str(png)]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["channels"]["ch0"]["ppv_mm_s"] == pytest.approx(4.0, rel=2e-3)
+    assert rep["channels"]["ch1"]["ppv_mm_s"] == pytest.approx(2.0, rel=2e-3)
+    assert png.stat().st_size > 20_000 and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_console_script_prints_a_table(tmp_path):
+    fs = 512.0
+    t, v = burst(fs)
+    path = tmp_path / "rec.csv"
+    write_csv(path, t, [v], ["time", "geo_z"])
+    out = subprocess.run([sys.executable, "-m", "railvib.cli", "analyze", str(path)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "geo_z" in out.stdout and "PPV mm/s" in out.stdout
+
+
+@pytest.mark.parametrize("case, pattern", [
+    ("nan", r"line 5, channel 'z'.*'nan' is not a finite number"),
+    ("text", r"line 4, channel 'z'.*'abc' is not a number"),
+    ("nonmono", r"line 6: time .* does not increase"),
+    ("irregular", r"line 7: time .* off the regular grid"),
+    ("header", r"line 1: expected a header"),
+    ("fields", r"line 3: 1 fields, expected 2"),
+])
+def test_bad_csv_names_line_and_channel(tmp_path, case, pattern):
+    fs = 1000.0
+    t = np.arange(2000) / fs
+    lines = ["time,z"] + [f"{x:.6f},{0.001 * np.sin(x):.6g}" for x in t]
+    if case == "nan":
+        lines[4] = f"{t[3]:.6f},nan"
+    elif case == "text":
+        lines[3] = f"{t[2]:.6f},abc"
+    elif case == "nonmono":
+        lines[5] = f"{t[3]:.6f},0"
+    elif case == "irregular":
+        lines[6] = f"{t[5] + 0.0004:.6f},0"
+    elif case == "header":
+        lines[0] = "z,time"
+    elif case == "fields":
+        lines[2] = "0.5"
+    path = tmp_path / "bad.csv"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(RecordError, match=pattern):
+        read_csv(path)
+
+
+def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
+    short = tmp_path / "short.csv"
+    write_csv(short, np.arange(50) / 1000.0, [np.zeros(50)], ["time", "z"])
+    slow = tmp_path / "slow.csv"
+    write_csv(slow, np.arange(5000) / 100.0, [np.zeros(5000)], ["time", "z"])
+    for path, pattern in ((short, "shorter than the KB_F time constant"), (slow, "at least 200 Hz"),
+                          (tmp_path / "none.csv", "no such file"), (tmp_path / "x.txt", "no such file")):
+        assert analyze_main([str(path), "--json"]) == 2
+        err = capsys.readouterr().err
+        assert pattern in err and err.count("\n") == 1, err
+    wav = tmp_path / "w.wav"
+    wavfile.write(wav, 1000, np.zeros(3000, np.int16))
+    assert analyze_main([str(wav)]) == 2
+    assert "--scale" in capsys.readouterr().err
