@@ -115,7 +115,7 @@ class VibrationMeter:
         self._has_prev = False
         self._last_cross = np.full(n, _NAN)
         win = int(round(fta.RMS_WINDOW_S * self.fs_hz))
-        self._ring = np.zeros((n, win))                # last second of v²
+        self._ring = np.zeros((win, n))                # last second of v² [sample, channel]
         self._ring_state = np.zeros((n, 3))            # running sum, write position, samples filled
         self.vms2_max = np.full(n, _NAN)               # max mean-square over complete 1 s windows
         if ppv_highpass_hz:
@@ -139,12 +139,12 @@ class VibrationMeter:
             ch, k = np.argwhere(~np.isfinite(v))[0]
             raise ValueError(f"channel {self.channels[ch]!r}: sample {self.n_seen + k} "
                              f"(t = {self.t0_s + (self.n_seen + k) / self.fs_hz:.6f} s) is {v[ch, k]}")
-        v = np.ascontiguousarray(v)
+        vt = np.ascontiguousarray(v.T)  # [n, n_channels]: the kernel walks samples, channels inner
         pos = 0
         while pos < n:  # split at the 30 s cycle boundaries
             in_cycle = self._cycle_len - (self.n_seen % self._cycle_len)
             seg = min(in_cycle, n - pos)
-            self._run(v[:, pos:pos + seg])
+            self._run(vt[pos:pos + seg])
             pos += seg
             if seg == in_cycle:
                 if self._cycle_valid:
@@ -158,7 +158,7 @@ class VibrationMeter:
                       self._hp_sos, self._hp_zi, self._prev_v, self._last_cross,
                       self._trk_peak, self._trk_index, self._trk_before, self._trk_after,
                       self._ring, self._ring_state, self.vms2_max)
-        self.n_seen += v.shape[1]
+        self.n_seen += v.shape[0]
         self._has_prev = True
 
     def skip(self, n_samples: int) -> None:
@@ -229,7 +229,7 @@ class VibrationMeter:
 
 
 #: largest block the batch front end feeds at once (bounds memory; results do not depend on it)
-BATCH_BLOCK = 1 << 16
+BATCH_BLOCK = 1 << 13
 
 
 def analyze_record(v_m_s, fs_hz: float, channels=None, t0_s: float = 0.0,
@@ -271,32 +271,24 @@ def spectrum_dominant_frequency(v_m_s, fs_hz: float, f_min_hz: float = 1.0, f_ma
 def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2, ikbmax2,
                   hp_sos, hp_zi, prev_v, last_cross, t_peak, t_index, t_before, t_after,
                   ring, ring_state, vms2_max):  # pragma: no cover - compiled
-    """One pass over a chunk [n_channels, n] inside one 30 s cycle; updates every state in place.
+    """One pass over a chunk [n, n_channels] inside one 30 s cycle; updates every state in place.
 
     Biquads in transposed direct form II (as scipy.signal.sosfilt). Sample by sample, so the
-    result does not depend on how the record is cut into chunks.
+    result does not depend on how the record is cut into chunks. Channels are the inner loop:
+    their recursions are independent, which lets the CPU overlap them.
     """
-    nch, n = v.shape
+    n, nch = v.shape
     nsec = sos.shape[0]
     nhp = hp_sos.shape[0]
-    win = ring.shape[1]
+    win = ring.shape[0]
     one_minus_a = 1.0 - a
-    for c in range(nch):
-        s2 = kbf2[c]
-        mx2 = kbmax2[c]
-        mxi = kbmax_idx[c]
-        cm2 = cyc2[c]
-        im2 = ikbmax2[c]
-        prev = prev_v[c]
-        lc = last_cross[c]
-        rsum = ring_state[c, 0]
-        rpos = int(ring_state[c, 1])
-        rfill = int(ring_state[c, 2])
-        vmax = vms2_max[c]
-        hp = has_prev
-        for i in range(n):
-            g = start + i
-            x = v[c, i]
+    rpos = int(ring_state[0, 1])   # all channels share one sample clock: one write position
+    rfill = int(ring_state[0, 2])
+    hp = has_prev
+    for i in range(n):
+        g = start + i
+        for c in range(nch):
+            x = v[i, c]
             # --- DIN 45669-1 chain on mm/s, then KB_F² (DIN 4150-2)
             y = x * 1e3
             for k in range(nsec):
@@ -304,14 +296,15 @@ def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2,
                 zi[c, k, 0] = sos[k, 1] * y - sos[k, 4] * out + zi[c, k, 1]
                 zi[c, k, 1] = sos[k, 2] * y - sos[k, 5] * out
                 y = out
-            s2 = a * s2 + one_minus_a * y * y
-            if s2 > mx2:
-                mx2 = s2
-                mxi = g
-            if s2 > cm2:
-                cm2 = s2
-            if s2 > im2:
-                im2 = s2
+            s2 = a * kbf2[c] + one_minus_a * y * y
+            kbf2[c] = s2
+            if s2 > kbmax2[c]:
+                kbmax2[c] = s2
+                kbmax_idx[c] = g
+            if s2 > cyc2[c]:
+                cyc2[c] = s2
+            if s2 > ikbmax2[c]:
+                ikbmax2[c] = s2
             # --- optional high-pass for PPV
             for k in range(nhp):
                 out = hp_sos[k, 0] * x + hp_zi[c, k, 0]
@@ -319,49 +312,49 @@ def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2,
                 hp_zi[c, k, 1] = hp_sos[k, 2] * x - hp_sos[k, 5] * out
                 x = out
             # --- zero crossing between the previous sample and this one
+            prev = prev_v[c]
             if hp and ((prev >= 0.0) != (x >= 0.0)):
                 tc = g - 1 + prev / (prev - x)
-                lc = tc
-                for r in range(2):
-                    if t_index[r, c] >= 0 and np.isnan(t_after[r, c]):
-                        t_after[r, c] = tc
+                last_cross[c] = tc
+                if t_index[0, c] >= 0 and t_after[0, c] != t_after[0, c]:  # pending (NaN)
+                    t_after[0, c] = tc
+                if t_index[1, c] >= 0 and t_after[1, c] != t_after[1, c]:
+                    t_after[1, c] = tc
             ax = abs(x)
-            for r in range(2):
-                if ax > t_peak[r, c]:
-                    t_peak[r, c] = ax
-                    t_index[r, c] = g
-                    t_before[r, c] = lc
-                    t_after[r, c] = np.nan
-            prev = x
-            hp = True
+            if ax > t_peak[1, c]:  # the interval peak is never above the record peak
+                t_peak[1, c] = ax
+                t_index[1, c] = g
+                t_before[1, c] = last_cross[c]
+                t_after[1, c] = np.nan
+                if ax > t_peak[0, c]:
+                    t_peak[0, c] = ax
+                    t_index[0, c] = g
+                    t_before[0, c] = last_cross[c]
+                    t_after[0, c] = np.nan
+            prev_v[c] = x
             # --- 1 s moving window of v² (FTA)
             x2 = x * x
-            rsum += x2 - ring[c, rpos]
-            ring[c, rpos] = x2
-            rpos += 1
-            if rpos == win:
-                rpos = 0
-                rsum = 0.0  # re-sum once per window: no drift of the running sum
-                for k in range(win):
-                    rsum += ring[c, k]
-            if rfill < win:
-                rfill += 1
-            if rfill == win:
-                ms = rsum / win
-                if np.isnan(vmax) or ms > vmax:
-                    vmax = ms
-        kbf2[c] = s2
-        kbmax2[c] = mx2
-        kbmax_idx[c] = mxi
-        cyc2[c] = cm2
-        ikbmax2[c] = im2
-        prev_v[c] = prev
-        last_cross[c] = lc
-        ring_state[c, 0] = rsum
+            ring_state[c, 0] += x2 - ring[rpos, c]
+            ring[rpos, c] = x2
+        hp = True
+        rpos += 1
+        if rpos == win:
+            rpos = 0
+            for c in range(nch):  # re-sum once per window: no drift of the running sum
+                ring_state[c, 0] = 0.0
+            for k in range(win):
+                for c in range(nch):
+                    ring_state[c, 0] += ring[k, c]
+        if rfill < win:
+            rfill += 1
+        if rfill == win:
+            for c in range(nch):
+                ms = ring_state[c, 0] / win
+                if np.isnan(vms2_max[c]) or ms > vms2_max[c]:
+                    vms2_max[c] = ms
+    for c in range(nch):
         ring_state[c, 1] = rpos
         ring_state[c, 2] = rfill
-        vms2_max[c] = vmax
-
 
 def kb_f_series(v_m_s, fs_hz: float) -> np.ndarray:
     """KB_F(t) of every sample [-] (scipy filters; for plots and as a cross-check of the meter)."""

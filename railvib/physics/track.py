@@ -1,0 +1,243 @@
+"""Ballasted or slab track: Euler–Bernoulli rail finite elements on discrete supports.
+
+Per rail (the vehicle model is the half vehicle over one rail, see vehicle.py):
+
+* the rail: Euler–Bernoulli beam, bending stiffness ``EI`` [N·m²], mass per length
+  ``m_r`` [kg/m], Hermite cubic elements (consistent mass), ``elements_per_bay`` per
+  sleeper bay (seed 001: N_n = 2);
+* a support every ``sleeper_spacing_m``: railpad spring-damper (k_p, c_p) to the sleeper
+  mass m_s (half sleeper, or the slab share under one fastening), ballast spring-damper
+  (k_b, c_b) to a foundation mass m_f;
+* the coupled lumped-mass (CLM) foundation of seeds 000–002 (after Zhai and Sun): each
+  foundation mass stands on a spring-damper (k_f, c_f) to rigid ground and is coupled to its
+  two neighbours by shear spring-dampers (k_w, c_w). Without a ``foundation`` section the
+  ballast stands on rigid ground (the two-layer track of the closed form in physics.md).
+
+The model is a finite section; ``simulate_passage`` moves it with the vehicle one bay at a
+time (see solver.py) and keeps a margin of track beyond the outer wheelsets, so that the
+ends are where the track is at rest.
+
+Degree-of-freedom order (banded): for every rail node its deflection w [m] and rotation
+[rad]; after a support node, its sleeper and its foundation mass. Deflections positive
+downwards.
+"""
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+
+import numpy as np
+import scipy.sparse as sp
+
+from railvib.config import Fields, load_yaml
+
+CONFIG_DIR = pathlib.Path(__file__).resolve().parents[2] / "config"
+
+
+@dataclasses.dataclass(frozen=True)
+class Foundation:
+    mass_kg: float
+    stiffness_n_m: float
+    damping_n_s_m: float
+    coupling_stiffness_n_m: float
+    coupling_damping_n_s_m: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Track:
+    """Track parameters per rail and per support (SI units, see module docstring)."""
+    name: str
+    rail_bending_stiffness_n_m2: float
+    rail_mass_kg_m: float
+    sleeper_spacing_m: float
+    pad_stiffness_n_m: float
+    pad_damping_n_s_m: float
+    sleeper_mass_kg: float
+    ballast_stiffness_n_m: float
+    ballast_damping_n_s_m: float
+    foundation: Foundation | None = None
+    elements_per_bay: int = 2
+    margin_m: float = 6.0
+    source: str = "<memory>"
+
+
+def track_path(name_or_path) -> pathlib.Path:
+    p = pathlib.Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.is_file():
+        return p
+    return CONFIG_DIR / "tracks" / f"{name_or_path}.yaml"
+
+
+def available_tracks() -> list[str]:
+    return sorted(p.stem for p in (CONFIG_DIR / "tracks").glob("*.yaml"))
+
+
+def load_track(name_or_path) -> Track:
+    """Read and validate a track YAML (a name in config/tracks/ or a path); ConfigError names
+    the file and field."""
+    path = track_path(name_or_path)
+    f = Fields(load_yaml(path), path)
+    f.reject_unknown({"name", "description", "rail", "support", "foundation", "elements_per_bay", "margin_m"})
+    rail = f.mapping("rail")
+    rail.reject_unknown({"bending_stiffness_n_m2", "mass_kg_m", "profile"})
+    sup = f.mapping("support")
+    sup.reject_unknown({"spacing_m", "pad_stiffness_n_m", "pad_damping_n_s_m", "sleeper_mass_kg",
+                        "ballast_stiffness_n_m", "ballast_damping_n_s_m"})
+    fnd = None
+    if f.has("foundation"):
+        fo = f.mapping("foundation")
+        fo.reject_unknown({"mass_kg", "stiffness_n_m", "damping_n_s_m", "coupling_stiffness_n_m",
+                           "coupling_damping_n_s_m"})
+        fnd = Foundation(fo.number("mass_kg", positive=True), fo.number("stiffness_n_m", positive=True),
+                         fo.number("damping_n_s_m", nonnegative=True), fo.number("coupling_stiffness_n_m", nonnegative=True),
+                         fo.number("coupling_damping_n_s_m", nonnegative=True))
+    return Track(
+        name=f.string("name"),
+        rail_bending_stiffness_n_m2=rail.number("bending_stiffness_n_m2", positive=True),
+        rail_mass_kg_m=rail.number("mass_kg_m", positive=True),
+        sleeper_spacing_m=sup.number("spacing_m", positive=True, maximum=5.0),
+        pad_stiffness_n_m=sup.number("pad_stiffness_n_m", positive=True),
+        pad_damping_n_s_m=sup.number("pad_damping_n_s_m", nonnegative=True),
+        sleeper_mass_kg=sup.number("sleeper_mass_kg", positive=True),
+        ballast_stiffness_n_m=sup.number("ballast_stiffness_n_m", positive=True),
+        ballast_damping_n_s_m=sup.number("ballast_damping_n_s_m", nonnegative=True),
+        foundation=fnd,
+        elements_per_bay=f.integer("elements_per_bay", 2, minimum=1),
+        margin_m=f.number("margin_m", 6.0, positive=True),
+        source=str(path))
+
+
+@dataclasses.dataclass
+class TrackModel:
+    """FE matrices of a track section of ``n_bays`` bays (sparse CSR, SI units).
+
+    ``rail_w[i]``, ``rail_t[i]``: DOF indices of deflection and rotation of rail node i
+    (node i at x = i * element_length_m from the section start); ``sleeper[k]``,
+    ``foundation[k]``: DOFs of support k (at x = k * spacing).
+    """
+    track: Track
+    n_bays: int
+    M: sp.csr_matrix
+    C: sp.csr_matrix
+    K: sp.csr_matrix
+    rail_w: np.ndarray
+    rail_t: np.ndarray
+    sleeper: np.ndarray
+    foundation: np.ndarray
+    element_length_m: float
+    dofs_per_bay: int
+
+    @property
+    def n_dof(self) -> int:
+        return self.M.shape[0]
+
+    @property
+    def length_m(self) -> float:
+        return self.n_bays * self.track.sleeper_spacing_m
+
+    def shape_vector(self, x_m: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """(dofs[4], N[4], local flexibility [m/N]) of a point load at x_m on the rail:
+        the rail deflection there is N · u[dofs] + flexibility · F (see contact_flexibility)."""
+        le = self.element_length_m
+        e = int(min(max(np.floor(x_m / le), 0), self.n_bays * self.track.elements_per_bay - 1))
+        xi = x_m / le - e
+        N = hermite(xi, le)
+        dofs = np.array([self.rail_w[e], self.rail_t[e], self.rail_w[e + 1], self.rail_t[e + 1]])
+        return dofs, N, contact_flexibility(xi, le, self.track.rail_bending_stiffness_n_m2)
+
+
+def hermite(xi: float, le: float) -> np.ndarray:
+    """Cubic Hermite shape functions of a beam element of length le [m] at xi in [0, 1]."""
+    return np.array([1 - 3 * xi**2 + 2 * xi**3, le * (xi - 2 * xi**2 + xi**3),
+                     3 * xi**2 - 2 * xi**3, le * (-xi**2 + xi**3)])
+
+
+def contact_flexibility(xi: float, le: float, ei: float) -> float:
+    """Static deflection [m/N] under a point load inside a clamped-clamped element, which the
+    cubic interpolation of nodal values misses: a³b³/(3 EI L³) with a = xi L, b = (1 - xi) L.
+    Added in series with the Hertz spring it makes the static point deflection of the FE
+    rail exact wherever the load stands between the nodes."""
+    return (xi * (1 - xi)) ** 3 * le**3 / (3 * ei)
+
+
+def build(track: Track, n_bays: int) -> TrackModel:
+    """Assemble M, C, K of a section of n_bays bays (n_bays + 1 supports), free ends."""
+    ne = track.elements_per_bay
+    le = track.sleeper_spacing_m / ne
+    n_nodes = n_bays * ne + 1
+    has_f = track.foundation is not None
+    rail_w, rail_t, sleeper, found = [], [], [], []
+    n = 0
+    for i in range(n_nodes):
+        rail_w.append(n)
+        rail_t.append(n + 1)
+        n += 2
+        if i % ne == 0:
+            sleeper.append(n)
+            n += 1
+            if has_f:
+                found.append(n)
+                n += 1
+    rows, cols, km, mm, cm = [], [], [], [], []
+
+    def add(i, j, k=0.0, m=0.0, c=0.0):
+        rows.append(i)
+        cols.append(j)
+        km.append(k)
+        mm.append(m)
+        cm.append(c)
+
+    ei, mr = track.rail_bending_stiffness_n_m2, track.rail_mass_kg_m
+    ke = ei / le**3 * np.array([[12, 6 * le, -12, 6 * le], [6 * le, 4 * le**2, -6 * le, 2 * le**2],
+                                [-12, -6 * le, 12, -6 * le], [6 * le, 2 * le**2, -6 * le, 4 * le**2]])
+    me = mr * le / 420 * np.array([[156, 22 * le, 54, -13 * le], [22 * le, 4 * le**2, 13 * le, -3 * le**2],
+                                   [54, 13 * le, 156, -22 * le], [-13 * le, -3 * le**2, -22 * le, 4 * le**2]])
+    for e in range(n_nodes - 1):
+        d = [rail_w[e], rail_t[e], rail_w[e + 1], rail_t[e + 1]]
+        for a in range(4):
+            for b in range(4):
+                add(d[a], d[b], ke[a, b], me[a, b])
+
+    def spring(i, j, k, c):  # j = -1: ground
+        add(i, i, k, 0, c)
+        if j >= 0:
+            add(j, j, k, 0, c)
+            add(i, j, -k, 0, -c)
+            add(j, i, -k, 0, -c)
+
+    for s in range(n_bays + 1):
+        w = rail_w[s * ne]
+        spring(w, sleeper[s], track.pad_stiffness_n_m, track.pad_damping_n_s_m)
+        add(sleeper[s], sleeper[s], 0, track.sleeper_mass_kg)
+        if has_f:
+            fo = track.foundation
+            spring(sleeper[s], found[s], track.ballast_stiffness_n_m, track.ballast_damping_n_s_m)
+            add(found[s], found[s], 0, fo.mass_kg)
+            spring(found[s], -1, fo.stiffness_n_m, fo.damping_n_s_m)
+            if s > 0 and (fo.coupling_stiffness_n_m or fo.coupling_damping_n_s_m):
+                spring(found[s - 1], found[s], fo.coupling_stiffness_n_m, fo.coupling_damping_n_s_m)
+        else:
+            spring(sleeper[s], -1, track.ballast_stiffness_n_m, track.ballast_damping_n_s_m)
+    shape = (n, n)
+    K = sp.csr_matrix((km, (rows, cols)), shape=shape)
+    M = sp.csr_matrix((mm, (rows, cols)), shape=shape)
+    C = sp.csr_matrix((cm, (rows, cols)), shape=shape)
+    dpb = 2 * ne + 1 + int(has_f)
+    return TrackModel(track, n_bays, M, C, K, np.array(rail_w), np.array(rail_t), np.array(sleeper),
+                      np.array(found, dtype=np.int64), le, dpb)
+
+
+def receptance(model: TrackModel, freqs_hz, x_m: float) -> np.ndarray:
+    """Point receptance w/F [m/N] of the rail at x_m of the FE section, H = (K + iωC − ω²M)⁻¹
+    (seed 000 eq. 8), complex, one value per frequency [Hz]."""
+    import scipy.sparse.linalg as spla
+    dofs, N, flex = model.shape_vector(x_m)
+    f = np.zeros(model.n_dof)
+    f[dofs] = N
+    out = []
+    for fr in np.atleast_1d(freqs_hz):
+        w = 2 * np.pi * fr
+        A = (model.K + 1j * w * model.C - w**2 * model.M).tocsc()
+        u = spla.spsolve(A, f.astype(complex))
+        out.append(N @ u[dofs] + flex)
+    return np.array(out)

@@ -1,0 +1,284 @@
+"""Multibody vehicle model in the vertical plane (bounce and pitch), read from YAML.
+
+The model is the *half vehicle over one rail*: the YAML describes the whole vehicle
+(masses and inertias of whole bodies, suspension stiffness summed over both sides), and
+:func:`assemble` halves every mass, inertia, stiffness and damping, so that the contact
+force of a wheelset is the force between **one** wheel and **one** rail. This is exact for
+the vertical, left/right-symmetric response to a defect present on both rails (seed 000:
+"a singular surface defect on both rails of the track").
+
+Sign conventions (all SI):
+
+* ``x`` [m] longitudinal position in the vehicle, measured **rearwards** from the leading
+  wheelset (so the leading wheelset is at x = 0 and the others at x > 0);
+* vertical displacements ``z`` [m] positive **downwards** (gravity and deflection positive);
+* pitch ``theta`` [rad] such that a point at x moves down by ``z + (x - x_cg) * theta``.
+
+YAML schema (every number in SI units; see ``config/vehicles/*.yaml``)::
+
+    name: T2006
+    wheel_radius_m: 0.34
+    hertz_constant_n_m1p5: 1.1e11        # optional, default: Zhai's formula (contact.py)
+    bodies:                              # rigid bodies above the wheels
+      - {name: car_A, mass_kg: ..., pitch_inertia_kg_m2: ..., x_m: ...}
+    wheelsets:                           # front first; one entry per axle position
+      - name: ws1
+        x_m: 0.0
+        mass_kg: ...                     # unsprung mass of the two wheels (or the axle)
+        resilient:                       # optional resilient wheel: a tyre on rubber
+          tyre_mass_kg: ...              # tyres of both wheels, the mass in contact
+          stiffness_n_m: ...             # radial rubber stiffness, both wheels
+          damping_n_s_m: ...
+    suspensions:                         # spring + damper between two bodies or body/wheelset
+      - {name: ..., between: [bogie_1, ws1], x_m: ..., stiffness_n_m: ..., damping_n_s_m: ...,
+         rotational_stiffness_n_m_rad: 0.0, rotational_damping_n_m_s_rad: 0.0}
+
+A body without ``pitch_inertia_kg_m2`` (or with 0) has bounce only. A suspension acts at
+longitudinal position ``x_m`` on both of its ends; its optional rotational terms couple
+the pitch of the two bodies (an articulation's pitch restraint).
+"""
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+
+import numpy as np
+
+from railvib.config import ConfigError, Fields, load_yaml
+
+G_M_S2 = 9.80665  # standard gravity [m/s²]
+CONFIG_DIR = pathlib.Path(__file__).resolve().parents[2] / "config"
+
+
+@dataclasses.dataclass(frozen=True)
+class Body:
+    name: str
+    mass_kg: float
+    pitch_inertia_kg_m2: float  # 0: bounce only
+    x_m: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Resilient:
+    tyre_mass_kg: float
+    stiffness_n_m: float
+    damping_n_s_m: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Wheelset:
+    name: str
+    x_m: float
+    mass_kg: float
+    resilient: Resilient | None
+
+
+@dataclasses.dataclass(frozen=True)
+class Suspension:
+    name: str
+    upper: str
+    lower: str
+    x_m: float
+    stiffness_n_m: float
+    damping_n_s_m: float
+    rotational_stiffness_n_m_rad: float = 0.0
+    rotational_damping_n_m_s_rad: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Vehicle:
+    """A validated vehicle description (whole-vehicle values, as in the YAML)."""
+    name: str
+    wheel_radius_m: float
+    hertz_constant_n_m1p5: float | None
+    bodies: tuple[Body, ...]
+    wheelsets: tuple[Wheelset, ...]
+    suspensions: tuple[Suspension, ...]
+    source: str = "<memory>"
+
+    @property
+    def total_mass_kg(self) -> float:
+        """Mass of the whole vehicle [kg]: bodies, wheelsets and resilient tyres."""
+        m = sum(b.mass_kg for b in self.bodies) + sum(w.mass_kg for w in self.wheelsets)
+        return m + sum(w.resilient.tyre_mass_kg for w in self.wheelsets if w.resilient)
+
+    @property
+    def wheelset_names(self) -> list[str]:
+        return [w.name for w in self.wheelsets]
+
+    @property
+    def wheelset_offsets_m(self) -> np.ndarray:
+        """Distance of each wheelset behind the leading one [m], vehicle order."""
+        x = np.array([w.x_m for w in self.wheelsets])
+        return x - x[0]
+
+
+def vehicle_path(name_or_path) -> pathlib.Path:
+    """``t2006`` → ``config/vehicles/t2006.yaml``; a path is returned unchanged."""
+    p = pathlib.Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.is_file():
+        return p
+    return CONFIG_DIR / "vehicles" / f"{name_or_path}.yaml"
+
+
+def available_vehicles() -> list[str]:
+    return sorted(p.stem for p in (CONFIG_DIR / "vehicles").glob("*.yaml"))
+
+
+def load_vehicle(name_or_path) -> Vehicle:
+    """Read and validate a vehicle YAML (a name in config/vehicles/ or a path).
+
+    Raises ConfigError naming the file and the field (missing mass, negative stiffness,
+    unknown body in a suspension, wheelsets not in front-to-rear order, ...).
+    """
+    path = vehicle_path(name_or_path)
+    f = Fields(load_yaml(path), path)
+    f.reject_unknown({"name", "description", "wheel_radius_m", "hertz_constant_n_m1p5",
+                      "bodies", "wheelsets", "suspensions"})
+    bodies = []
+    for b in f.items("bodies"):
+        b.reject_unknown({"name", "mass_kg", "pitch_inertia_kg_m2", "x_m", "note"})
+        bodies.append(Body(b.string("name"), b.number("mass_kg", positive=True),
+                           b.number("pitch_inertia_kg_m2", 0.0, nonnegative=True), b.number("x_m")))
+    wheelsets = []
+    for w in f.items("wheelsets"):
+        w.reject_unknown({"name", "x_m", "mass_kg", "resilient", "note"})
+        res = None
+        if w.has("resilient"):
+            r = w.mapping("resilient")
+            r.reject_unknown({"tyre_mass_kg", "stiffness_n_m", "damping_n_s_m"})
+            res = Resilient(r.number("tyre_mass_kg", positive=True), r.number("stiffness_n_m", positive=True),
+                            r.number("damping_n_s_m", nonnegative=True))
+        wheelsets.append(Wheelset(w.string("name"), w.number("x_m"), w.number("mass_kg", positive=True), res))
+    if not wheelsets:
+        raise ConfigError(path, "wheelsets", "at least one wheelset")
+    xs = [w.x_m for w in wheelsets]
+    for i in range(1, len(xs)):
+        if xs[i] < xs[i - 1]:
+            raise ConfigError(path, f"wheelsets[{i}].x_m", "wheelsets in vehicle order, front first "
+                              f"(x_m increasing rearwards, >= {xs[i - 1]})", xs[i], has_got=True)
+    names = [b.name for b in bodies] + [w.name for w in wheelsets]
+    if len(set(names)) != len(names):
+        raise ConfigError(path, "bodies", "unique body and wheelset names", names, has_got=True)
+    susp = []
+    for s in f.items("suspensions"):
+        s.reject_unknown({"name", "between", "x_m", "stiffness_n_m", "damping_n_s_m",
+                          "rotational_stiffness_n_m_rad", "rotational_damping_n_m_s_rad", "note"})
+        between = s.strings("between")
+        if len(between) != 2 or between[0] == between[1]:
+            raise ConfigError(path, s.name("between"), "two different body names", between, has_got=True)
+        for i, n in enumerate(between):
+            if n not in names:
+                raise ConfigError(path, f"{s.name('between')}[{i}]", "a body or wheelset name defined above", n,
+                                  has_got=True)
+        susp.append(Suspension(s.string("name", f"suspension {len(susp)}"), between[0], between[1], s.number("x_m"),
+                               s.number("stiffness_n_m", positive=True), s.number("damping_n_s_m", nonnegative=True),
+                               s.number("rotational_stiffness_n_m_rad", 0.0, nonnegative=True),
+                               s.number("rotational_damping_n_m_s_rad", 0.0, nonnegative=True)))
+    hk = f.number("hertz_constant_n_m1p5", None, positive=True) if f.has("hertz_constant_n_m1p5") else None
+    veh = Vehicle(f.string("name"), f.number("wheel_radius_m", positive=True, maximum=1.0), hk,
+                  tuple(bodies), tuple(wheelsets), tuple(susp), str(path))
+    model = assemble(veh)
+    # every wheelset must hang from something and nothing may float free
+    kk = model.K + np.diag(np.where(model.contact_mask, 1.0, 0.0)) * 1e6
+    if np.linalg.matrix_rank(kk) < kk.shape[0]:
+        raise ConfigError(path, "suspensions", "suspensions that connect every body to the wheelsets "
+                          "(the model has a free rigid-body motion)")
+    return veh
+
+
+@dataclasses.dataclass
+class VehicleModel:
+    """Linear matrices of the half vehicle over one rail.
+
+    ``M``, ``C``, ``K`` [kg, N·s/m, N/m] over the degrees of freedom ``dof_names``;
+    ``gravity_n`` the weight vector [N] (downwards positive); ``contact_dof[j]`` the index of
+    the DOF in contact with the rail for wheelset j (the tyre of a resilient wheel).
+    """
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    gravity_n: np.ndarray
+    contact_dof: np.ndarray
+    dof_names: list[str]
+
+    @property
+    def contact_mask(self) -> np.ndarray:
+        m = np.zeros(len(self.dof_names), bool)
+        m[self.contact_dof] = True
+        return m
+
+
+def assemble(veh: Vehicle) -> VehicleModel:
+    """Mass, damping and stiffness matrices of the half vehicle (see module docstring)."""
+    names: list[str] = []
+    index: dict[str, tuple[int, int | None, float]] = {}  # body -> (bounce dof, pitch dof, x_cg)
+    masses: list[float] = []
+    for b in veh.bodies:
+        zi = len(names)
+        names.append(f"{b.name}.z")
+        masses.append(b.mass_kg / 2)
+        ti = None
+        if b.pitch_inertia_kg_m2 > 0:
+            ti = len(names)
+            names.append(f"{b.name}.theta")
+            masses.append(b.pitch_inertia_kg_m2 / 2)
+        index[b.name] = (zi, ti, b.x_m)
+    contact = []
+    springs = []  # (dofs, coeffs, k, c) linear kinematic springs
+    for w in veh.wheelsets:
+        zi = len(names)
+        names.append(f"{w.name}.z")
+        masses.append(w.mass_kg / 2)
+        index[w.name] = (zi, None, w.x_m)
+        if w.resilient:
+            ti = len(names)
+            names.append(f"{w.name}.tyre.z")
+            masses.append(w.resilient.tyre_mass_kg / 2)
+            springs.append(([zi, ti], [1.0, -1.0], w.resilient.stiffness_n_m / 2, w.resilient.damping_n_s_m / 2))
+            contact.append(ti)
+        else:
+            contact.append(zi)
+    n = len(names)
+    M, C, K = np.diag(masses), np.zeros((n, n)), np.zeros((n, n))
+    for s in veh.suspensions:
+        dofs, coeffs = [], []
+        for name, sign in ((s.upper, 1.0), (s.lower, -1.0)):
+            zi, ti, xc = index[name]
+            dofs.append(zi)
+            coeffs.append(sign)
+            if ti is not None and s.x_m != xc:
+                dofs.append(ti)
+                coeffs.append(sign * (s.x_m - xc))
+        springs.append((dofs, coeffs, s.stiffness_n_m / 2, s.damping_n_s_m / 2))
+        if s.rotational_stiffness_n_m_rad or s.rotational_damping_n_m_s_rad:
+            tu, tl = index[s.upper][1], index[s.lower][1]
+            rd, rc = [], []
+            for ti, sign in ((tu, 1.0), (tl, -1.0)):
+                if ti is not None:
+                    rd.append(ti)
+                    rc.append(sign)
+            springs.append((rd, rc, s.rotational_stiffness_n_m_rad / 2, s.rotational_damping_n_m_s_rad / 2))
+    for dofs, coeffs, k, c in springs:
+        a = np.zeros(n)
+        for d, co in zip(dofs, coeffs):
+            a[d] += co
+        K += k * np.outer(a, a)
+        C += c * np.outer(a, a)
+    grav = np.zeros(n)
+    for i, nm in enumerate(names):
+        if nm.endswith(".z"):
+            grav[i] = masses[i] * G_M_S2
+    return VehicleModel(M, C, K, grav, np.array(contact, dtype=np.int64), names)
+
+
+def eigenfrequencies_on_rigid_track(veh: Vehicle, contact_stiffness_n_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Undamped natural frequencies [Hz] and mode shapes of the half vehicle with each
+    contact DOF on a linear spring ``contact_stiffness_n_m`` to rigid ground (a check of the
+    parameters, e.g. the bogie bounce of seed 001 at about 16 Hz)."""
+    m = assemble(veh)
+    K = m.K.copy()
+    K[m.contact_dof, m.contact_dof] += contact_stiffness_n_m
+    import scipy.linalg
+    w2, vec = scipy.linalg.eigh(K, m.M)
+    return np.sqrt(np.maximum(w2, 0.0)) / (2 * np.pi), vec
