@@ -82,12 +82,17 @@ def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None) -> int:
     signal.signal(signal.SIGTERM, _term)
     try:
         node = make_node()
+        work = getattr(node, "work", None)
         while rclpy.ok() and not stop["flag"] and not getattr(node, "done", False):
-            rclpy.spin_once(node, timeout_sec=0.1)
+            if work is None:
+                rclpy.spin_once(node, timeout_sec=0.1)
+            else:  # nodes with device or compute work: run it between callbacks
+                rclpy.spin_once(node, timeout_sec=0.0)
+                work()
         code = getattr(node, "exit_code", 0)
     except KeyboardInterrupt:
         pass
-    except ValueError as exc:  # configuration errors: one line, non-zero exit
+    except ValueError as exc:  # configuration errors (ConfigError too): one line, exit code 2
         print(f"{getattr(node, 'name_for_errors', 'railvib node')}: {exc}", file=sys.stderr)
         code = 2
     finally:

@@ -85,11 +85,18 @@ class VibrationMeter:
     t0_s : time of the first sample [s] (sample clock); times in results are t0_s + index / fs.
     ppv_highpass_hz : optional Butterworth (2-pole) high-pass applied before PPV, dominant
         frequency and VdB [Hz]; None leaves the velocity as it is.
+    allow_low_rate : below 200 Hz the DIN 45669-1 chain cannot be applied; with True the meter
+        still gives PPV, frequency and VdB and reports every KB value as NaN (``kb_valid`` False),
+        with False (default) such a rate is an error.
     """
 
-    def __init__(self, fs_hz: float, channels, t0_s: float = 0.0, ppv_highpass_hz: float | None = None):
+    def __init__(self, fs_hz: float, channels, t0_s: float = 0.0, ppv_highpass_hz: float | None = None,
+                 allow_low_rate: bool = False):
         self.fs_hz = float(fs_hz)
-        self.sos = din45669_1.weighting_sos(self.fs_hz)  # validates fs
+        if not (self.fs_hz > 0) or not math.isfinite(self.fs_hz):
+            raise ValueError(f"sample rate {fs_hz}: expected a positive number of Hz")
+        self.kb_valid = self.fs_hz >= din45669_1.MIN_SAMPLE_RATE_HZ or not allow_low_rate
+        self.sos = din45669_1.weighting_sos(self.fs_hz) if self.kb_valid else np.zeros((0, 6))
         self.channels = list(channels)
         n = len(self.channels)
         if n == 0:
@@ -102,6 +109,7 @@ class VibrationMeter:
         self._kbmax2 = np.zeros(n)                     # KB_Fmax²
         self.kb_fmax_index = np.full(n, -1, dtype=np.int64)
         self._ikbmax2 = np.zeros(n)                    # KB_Fmax² of the current interval
+        self._ckbmax2 = np.zeros(n)                    # KB_Fmax² of the last chunk
         self._cycle_len = int(round(din4150_2.CYCLE_S * self.fs_hz))
         self._cycle_max2 = np.zeros(n)
         self._cycle_valid = True
@@ -140,6 +148,7 @@ class VibrationMeter:
             raise ValueError(f"channel {self.channels[ch]!r}: sample {self.n_seen + k} "
                              f"(t = {self.t0_s + (self.n_seen + k) / self.fs_hz:.6f} s) is {v[ch, k]}")
         vt = np.ascontiguousarray(v.T)  # [n, n_channels]: the kernel walks samples, channels inner
+        self._ckbmax2 = np.zeros(len(self.channels))
         pos = 0
         while pos < n:  # split at the 30 s cycle boundaries
             in_cycle = self._cycle_len - (self.n_seen % self._cycle_len)
@@ -154,7 +163,7 @@ class VibrationMeter:
 
     def _run(self, v):
         _meter_kernel(v, self.n_seen, self._has_prev, self.sos, self._zi, self._a, self._kbf2,
-                      self._kbmax2, self.kb_fmax_index, self._cycle_max2, self._ikbmax2,
+                      self._kbmax2, self.kb_fmax_index, self._cycle_max2, self._ikbmax2, self._ckbmax2,
                       self._hp_sos, self._hp_zi, self._prev_v, self._last_cross,
                       self._trk_peak, self._trk_index, self._trk_before, self._trk_after,
                       self._ring, self._ring_state, self.vms2_max)
@@ -181,6 +190,15 @@ class VibrationMeter:
         self.n_seen = end
 
     @property
+    def chunk_kb_fmax(self) -> np.ndarray:
+        """KB_Fmax of the last fed chunk, per channel [-] (NaN without the KB chain)."""
+        return np.sqrt(self._ckbmax2) if self.kb_valid else np.full(len(self.channels), _NAN)
+
+    @property
+    def kb_f_now(self) -> np.ndarray:
+        return np.sqrt(self._kbf2) if self.kb_valid else np.full(len(self.channels), _NAN)
+
+    @property
     def kb_fmax(self) -> np.ndarray:
         return np.sqrt(self._kbmax2)
 
@@ -205,14 +223,16 @@ class VibrationMeter:
         cyc = np.array(self.cycle_maxima) if self.cycle_maxima else np.zeros((0, len(self.channels)))
         out = {}
         for i, name in enumerate(self.channels):
-            maxima = [float(x) for x in cyc[:, i]]
+            maxima = [float(x) for x in cyc[:, i]] if self.kb_valid else []
             out[name] = ChannelResult(
                 name=name, duration_s=self.n_seen / self.fs_hz,
                 ppv_m_s=float(max(tr.peak[i], 0.0)),
                 peak_time_s=float(self.time_of(tr.peak_index[i])) if tr.peak_index[i] >= 0 else _NAN,
                 dominant_frequency_hz=float(freq[i]), frequency_method="zero_crossings",
-                kb_f_now=float(math.sqrt(self._kbf2[i])), kb_fmax=float(math.sqrt(self._kbmax2[i])),
-                kb_fmax_time_s=float(self.time_of(self.kb_fmax_index[i])) if self.kb_fmax_index[i] >= 0 else _NAN,
+                kb_f_now=float(math.sqrt(self._kbf2[i])) if self.kb_valid else _NAN,
+                kb_fmax=float(math.sqrt(self._kbmax2[i])) if self.kb_valid else _NAN,
+                kb_fmax_time_s=(float(self.time_of(self.kb_fmax_index[i]))
+                                if self.kb_fmax_index[i] >= 0 and self.kb_valid else _NAN),
                 cycle_maxima=maxima, kb_ftm=din4150_2.kb_ftm(maxima),
                 vdb_max=float(fta.vdb(math.sqrt(self.vms2_max[i]))) if np.isfinite(self.vms2_max[i]) else _NAN,
             )
@@ -221,7 +241,7 @@ class VibrationMeter:
     def take_interval(self) -> tuple[dict[str, ChannelResult], np.ndarray]:
         """Results of the interval since the last call (PPV, frequency) and its KB_Fmax; resets it."""
         res = self.results(self._tracker(1))
-        kb = np.sqrt(self._ikbmax2)
+        kb = np.sqrt(self._ikbmax2) if self.kb_valid else np.full(len(self.channels), _NAN)
         self._trk_peak[1], self._trk_index[1] = -1.0, -1
         self._trk_before[1], self._trk_after[1] = _NAN, _NAN
         self._ikbmax2[:] = 0.0
@@ -268,7 +288,7 @@ def spectrum_dominant_frequency(v_m_s, fs_hz: float, f_min_hz: float = 1.0, f_ma
 
 
 @njit(cache=True, nogil=True)
-def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2, ikbmax2,
+def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2, ikbmax2, ckbmax2,
                   hp_sos, hp_zi, prev_v, last_cross, t_peak, t_index, t_before, t_after,
                   ring, ring_state, vms2_max):  # pragma: no cover - compiled
     """One pass over a chunk [n, n_channels] inside one 30 s cycle; updates every state in place.
@@ -305,6 +325,8 @@ def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2,
                 cyc2[c] = s2
             if s2 > ikbmax2[c]:
                 ikbmax2[c] = s2
+            if s2 > ckbmax2[c]:
+                ckbmax2[c] = s2
             # --- optional high-pass for PPV
             for k in range(nhp):
                 out = hp_sos[k, 0] * x + hp_zi[c, k, 0]

@@ -14,7 +14,7 @@ float64 ppv
 float64 dominant_frequency
 # How dominant_frequency was found: zero_crossings | spectrum.
 string frequency_method
-# Largest FTA velocity level (1 s r.m.s. re 1 micro-inch/s) in the interval [VdB].
+# Largest FTA velocity level (1 s r.m.s. re 1 micro-inch/s) since the record started [VdB].
 float64 vdb_max
 # DIN 4150-3 guideline value at dominant_frequency [m/s].
 float64 ppv_limit

@@ -1,0 +1,10 @@
+"""Device backends. Each is a small module with one class implementing :class:`base.Backend`;
+:data:`REGISTRY` maps the ``backend.type`` of a sensors file to it."""
+from railvib.acquisition.backends.base import Backend, RawBlock  # noqa: F401
+
+
+def registry():
+    from railvib.acquisition.backends.file import FileBackend
+    from railvib.acquisition.backends.serial_line import SerialBackend
+    from railvib.acquisition.backends.udp_shake import ShakeUdpBackend
+    return {"file": FileBackend, "udp": ShakeUdpBackend, "serial": SerialBackend}

@@ -1,0 +1,307 @@
+"""The comparison core: chunks of every sensor → metrics, DIN 4150 alarms, passages.
+
+Everything runs on the sample clock (chunk stamps), so a live run and a replay as fast as
+possible give the same events. Per sensor a :class:`~railvib.signal.meter.VibrationMeter`
+carries the metrics; per sensor axis two :class:`~railvib.monitoring.episodes.Episode`:
+
+- DIN 4150-3: the chunk's peak |v| against the guideline value at the local dominant frequency
+  (zero crossings around the peak, with up to 1 s of history; unknown → the lowest value);
+- DIN 4150-2: the chunk's KB_Fmax against A_u (WARNING: "KB_FTr decides") and, for the general
+  rules, A_o (ALARM); for rail traffic at night a KB_F above 0.6 (ALARM: investigate the cause).
+
+Passages: a sensor is active from the first chunk with KB_F above ``onset_kb`` or |v| above
+``onset_ppv_m_s`` until both have stayed below half of that for ``passage_hold_s``; a passage
+spans the union of active sensors and reports the measured PPV and KB_Fmax per sensor axis.
+
+Bad chunks: NaN/Inf (FLAG_INVALID) are excluded (the meter skips them), sequence jumps are counted
+as lost chunks, a changed sample rate restarts that sensor's meter and is reported.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from railvib.acquisition.chunker import FLAG_GAP, FLAG_INVALID
+from railvib.evaluation import EvaluationSettings, ppv_limit_m_s
+from railvib.monitoring.episodes import WARNING, Episode
+from railvib.signal.meter import VibrationMeter
+from railvib.standards import din4150_2
+
+
+@dataclass
+class ChunkIn:
+    """A sensor chunk as the comparator needs it (from a VibrationChunk or a bag)."""
+    sensor_id: str
+    t0_s: float
+    fs_hz: float
+    axes: list
+    samples: np.ndarray      # [n_axes, n] m/s
+    sequence: int
+    flags: int = 0
+    gap_samples: int = 0
+
+
+@dataclass
+class AlarmOut:
+    severity: int
+    episode_id: int
+    t_s: float
+    standard: str
+    clause: str
+    sensor_id: str
+    axis: str
+    quantity: str
+    value: float
+    limit: float
+    frequency_hz: float
+    passage_id: str
+    text: str
+
+
+@dataclass
+class MetricsOut:
+    sensor_id: str
+    t_start_s: float
+    t_end_s: float
+    axes: list               # list of dicts per axis (AxisMetrics fields)
+
+
+@dataclass
+class PassageOut:
+    passage_id: str
+    t_start_s: float
+    t_end_s: float
+    sensors: list            # (sensor_id, axis, ppv_m_s, kb_fmax)
+
+
+@dataclass
+class SensorStats:
+    chunks: int = 0
+    samples: int = 0
+    lost_chunks: int = 0
+    invalid_chunks: int = 0
+    gap_chunks: int = 0
+    rate_changes: int = 0
+    last_sequence: int = -1
+    fs_hz: float = 0.0
+    kb_valid: bool = True
+    notes: list = field(default_factory=list)
+
+
+@dataclass
+class ComparatorSettings:
+    evaluation: EvaluationSettings = field(default_factory=EvaluationSettings)
+    warning_fraction: float = 0.8
+    clear_fraction: float = 0.7
+    hold_s: float = 2.0
+    metrics_period_s: float = 1.0
+    onset_kb: float = din4150_2.CYCLE_THRESHOLD
+    onset_ppv_m_s: float = 0.3e-3
+    passage_hold_s: float = 2.0
+    campaign: str = "railvib"
+
+
+def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float) -> float:
+    """Dominant frequency at sample k of x from the zero crossings around it [Hz] (NaN: none)."""
+    pos = x >= 0
+    cross = np.flatnonzero(pos[1:] != pos[:-1])  # crossing between i and i+1
+    if cross.size == 0:
+        return math.nan
+    before = cross[cross < k]
+    after = cross[cross >= k]
+
+    def t(i):
+        a, b = x[i], x[i + 1]
+        return i + (a / (a - b) if a != b else 0.0)
+    if before.size and after.size:
+        return fs_hz / (2.0 * (t(after[0]) - t(before[-1])))
+    if before.size:
+        return fs_hz / (4.0 * max(k - t(before[-1]), 1e-9))
+    return fs_hz / (4.0 * max(t(after[0]) - k, 1e-9))
+
+
+class _SensorState:
+    def __init__(self, sensor_id, axes, fs_hz, t0_s, s: ComparatorSettings):
+        self.sensor_id, self.axes, self.fs_hz = sensor_id, list(axes), fs_hz
+        self.meter = VibrationMeter(fs_hz, self.axes, t0_s, allow_low_rate=True)
+        self.t_next = t0_s                                # sample time expected next
+        self.hist = np.zeros((len(axes), 0))              # last second of samples (frequency estimate)
+        mk = lambda: Episode(s.warning_fraction, s.clear_fraction, s.hold_s)  # noqa: E731
+        self.ep3 = {a: mk() for a in axes}
+        self.ep2 = {a: mk() for a in axes}
+        self.interval_start = t0_s
+        self.active = False
+        self.quiet_since = None
+        self.passage_ppv = np.zeros(len(axes))
+        self.passage_kb = np.zeros(len(axes))
+
+
+class Comparator:
+    def __init__(self, settings: ComparatorSettings | None = None, known_sensors=None):
+        self.s = settings or ComparatorSettings()
+        self.known = set(known_sensors) if known_sensors else None
+        self.sensors: dict[str, _SensorState] = {}
+        self.stats: dict[str, SensorStats] = {}
+        self.unknown: dict[str, int] = {}
+        self._passage = None          # (id, t_start)
+        self._passage_count = 0
+        ev = self.s.evaluation
+        self.lim2 = din4150_2.limits(ev.area, ev.period, ev.source)
+        self._min_ppv_limit = min(ppv_limit_m_s(f, ev) for f in (1.0, 10.0, 50.0, 100.0))
+
+    # ------------------------------------------------------------------------------------------
+    def process(self, c: ChunkIn):
+        """Feed one chunk; returns (alarms, metrics, passages) produced by it."""
+        alarms, metrics, passages = [], [], []
+        if self.known is not None and c.sensor_id not in self.known:
+            self.unknown[c.sensor_id] = self.unknown.get(c.sensor_id, 0) + 1
+            return alarms, metrics, passages
+        st = self.stats.setdefault(c.sensor_id, SensorStats())
+        ss = self.sensors.get(c.sensor_id)
+        if ss is not None and (abs(c.fs_hz - ss.fs_hz) > 1e-6 * ss.fs_hz or list(c.axes) != ss.axes):
+            st.rate_changes += 1
+            st.notes.append(f"sample rate / axes changed at t = {c.t0_s:.3f} s: {ss.fs_hz:g} Hz {ss.axes} → "
+                            f"{c.fs_hz:g} Hz {list(c.axes)}; metrics restarted")
+            ss = None
+        if ss is None:
+            ss = self.sensors[c.sensor_id] = _SensorState(c.sensor_id, c.axes, c.fs_hz, c.t0_s, self.s)
+            st.fs_hz, st.kb_valid = c.fs_hz, ss.meter.kb_valid
+            if not ss.meter.kb_valid:
+                st.notes.append(f"sample rate {c.fs_hz:g} Hz is below 200 Hz: DIN 45669-1 / DIN 4150-2 "
+                                "(KB_F) not evaluated; PPV and VdB only")
+        if st.last_sequence >= 0 and c.sequence > st.last_sequence + 1:
+            st.lost_chunks += c.sequence - st.last_sequence - 1
+        st.last_sequence = max(st.last_sequence, c.sequence)
+        st.chunks += 1
+        n = c.samples.shape[1]
+        st.samples += n
+        # gaps: lost chunks, or samples missing on the device, leave the meter a hole to skip
+        missing = int(round((c.t0_s - ss.t_next) * c.fs_hz))
+        if missing > 0:
+            ss.meter.skip(missing)
+            ss.hist = ss.hist[:, :0]
+            st.gap_chunks += 1
+        elif c.flags & FLAG_GAP:
+            st.gap_chunks += 1
+        ss.t_next = c.t0_s + n / c.fs_hz
+        if c.flags & FLAG_INVALID or not np.isfinite(c.samples).all():
+            st.invalid_chunks += 1
+            ss.meter.skip(n)
+            ss.hist = ss.hist[:, :0]
+            return alarms, metrics, passages
+        ss.meter.feed(c.samples)
+        t_end = c.t0_s + n / c.fs_hz
+        alarms += self._check_limits(ss, c, t_end)
+        passages += self._track_passage(ss, c, t_end)
+        if t_end - ss.interval_start >= self.s.metrics_period_s - 0.5 / c.fs_hz:
+            metrics.append(self._metrics(ss, t_end))
+        ss.hist = np.concatenate([ss.hist, c.samples], axis=1)[:, -int(c.fs_hz):]
+        return alarms, metrics, passages
+
+    # ------------------------------------------------------------------------------------------
+    def _check_limits(self, ss: _SensorState, c: ChunkIn, t_end) -> list[AlarmOut]:
+        ev = self.s.evaluation
+        out = []
+        absv = np.abs(c.samples)
+        k_pk = np.argmax(absv, axis=1)
+        kb = ss.meter.chunk_kb_fmax
+        pid = self._passage[0] if self._passage else ""
+        for i, axis in enumerate(ss.axes):
+            pk = float(absv[i, k_pk[i]])
+            if pk > self.s.warning_fraction * self._min_ppv_limit or ss.ep3[axis].level:
+                x = np.concatenate([ss.hist[i], c.samples[i]])
+                f = local_frequency_hz(x, ss.hist.shape[1] + int(k_pk[i]), c.fs_hz)
+                limit = ppv_limit_m_s(f, ev)
+
+                def first_above(thr, row=i):
+                    return c.t0_s + int(np.argmax(absv[row] > thr)) / c.fs_hz
+                for e in ss.ep3[axis].update(c.t0_s, t_end, pk, limit, f, first_above):
+                    out.append(self._alarm(e, "DIN 4150-3", ev.din4150_3_class, ss, axis, "ppv", pid))
+            if ss.meter.kb_valid:
+                kbv = float(kb[i])
+                ep = ss.ep2[axis]
+                if ev.source == "general":     # A_u: WARNING (KB_FTr decides), A_o: ALARM
+                    limit2, name = self.lim2.a_o, "A_o"
+                elif ev.period == "night":     # rail at night: KB_F above 0.6 asks to investigate
+                    limit2, name = din4150_2.RAIL_NIGHT_INVESTIGATE, "night investigation value"
+                else:                          # rail by day: A_o is no criterion; A_u advisory only
+                    limit2, name = self.lim2.a_u, "A_u"
+                    ep.max_severity = WARNING
+                ep.warning_fraction = min(self.lim2.a_u / limit2, 1.0)
+                events = ep.update(c.t0_s, t_end, kbv, limit2, math.nan)
+                for e in events:
+                    out.append(self._alarm(e, "DIN 4150-2", ev.din4150_2_class, ss, axis, "kb_f", pid, name))
+        return out
+
+    def _alarm(self, e, standard, clause, ss, axis, quantity, pid, limit_name="") -> AlarmOut:
+        sev = {0: "INFO", 1: "WARNING", 2: "ALARM", 3: "CLEAR"}[e.severity]
+        if quantity == "ppv":
+            f = f" at {e.frequency_hz:.1f} Hz" if math.isfinite(e.frequency_hz) else " (frequency unknown)"
+            what = f"PPV {e.value * 1e3:.2f} mm/s{f}, limit {e.limit * 1e3:.2f} mm/s"
+        else:
+            what = f"KB_F {e.value:.3f}, {'A_u' if e.severity == WARNING else limit_name} {e.limit:.3g}"
+        if e.severity == 3:
+            text = f"CLEAR {standard} {clause}: {ss.sensor_id}/{axis} back below; episode peak {what}"
+        else:
+            text = f"{sev} {standard} {clause}: {ss.sensor_id}/{axis} {what}"
+        return AlarmOut(e.severity, e.episode_id, e.t_s, standard, clause, ss.sensor_id, axis, quantity,
+                        e.value, e.limit, e.frequency_hz, pid, text)
+
+    # ------------------------------------------------------------------------------------------
+    def _track_passage(self, ss: _SensorState, c: ChunkIn, t_end) -> list[PassageOut]:
+        kb = ss.meter.chunk_kb_fmax
+        ppv = np.abs(c.samples).max(axis=1)
+        kb_now = np.nan_to_num(kb, nan=0.0)
+        loud = (kb_now > self.s.onset_kb).any() or (ppv > self.s.onset_ppv_m_s).any()
+        calm = (kb_now <= 0.5 * self.s.onset_kb).all() and (ppv <= 0.5 * self.s.onset_ppv_m_s).all()
+        out = []
+        if loud and not ss.active:
+            ss.active, ss.quiet_since = True, None
+            ss.passage_ppv[:] = 0.0
+            ss.passage_kb[:] = 0.0
+            if self._passage is None:
+                self._passage_count += 1
+                self._passage = (f"{self.s.campaign}-{c.t0_s:.3f}-{self._passage_count:04d}", c.t0_s)
+        if ss.active:
+            ss.passage_ppv = np.maximum(ss.passage_ppv, ppv)
+            ss.passage_kb = np.fmax(ss.passage_kb, kb)
+            if calm:
+                ss.quiet_since = ss.quiet_since if ss.quiet_since is not None else c.t0_s
+                if t_end - ss.quiet_since >= self.s.passage_hold_s:
+                    ss.active = False
+                    ss.passage_end = ss.quiet_since
+            else:
+                ss.quiet_since = None
+        if self._passage is not None and not any(x.active for x in self.sensors.values()):
+            pid, t0 = self._passage
+            rows = []
+            t1 = t0
+            for x in self.sensors.values():
+                if getattr(x, "passage_end", None) is not None and x.passage_end >= t0:
+                    t1 = max(t1, x.passage_end)
+                    rows += [(x.sensor_id, a, float(x.passage_ppv[i]), float(x.passage_kb[i]))
+                             for i, a in enumerate(x.axes)]
+                    x.passage_end = None
+            out.append(PassageOut(pid, t0, t1, rows))
+            self._passage = None
+        return out
+
+    def _metrics(self, ss: _SensorState, t_end) -> MetricsOut:
+        res, kb_int = ss.meter.take_interval()
+        rec = ss.meter.results()
+        axes = []
+        for i, a in enumerate(ss.axes):
+            r = res[a]
+            axes.append({
+                "axis": a, "kb_f": rec[a].kb_f_now, "kb_fmax": float(kb_int[i]), "kb_ftm": rec[a].kb_ftm,
+                "ppv": r.ppv_m_s, "dominant_frequency": r.dominant_frequency_hz,
+                "frequency_method": r.frequency_method, "vdb_max": rec[a].vdb_max,
+                "ppv_limit": ppv_limit_m_s(r.dominant_frequency_hz, self.s.evaluation),
+                "a_u": self.lim2.a_u, "a_o": self.lim2.a_o, "a_r": self.lim2.a_r})
+        out = MetricsOut(ss.sensor_id, ss.interval_start, t_end, axes)
+        ss.interval_start = t_end
+        return out
+
+

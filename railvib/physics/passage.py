@@ -1,0 +1,325 @@
+"""A vehicle passing over a local defect: the wheel/rail forces of every wheelset.
+
+:func:`simulate_passage` assembles the half vehicle (vehicle.py), a track section that
+moves with it (track.py), the defect seen through the wheel (defects.py) and the Hertz
+contact (contact.py), starts from the static equilibrium of the vehicle on the track and
+integrates with solver.run (Newmark average acceleration).
+
+Geometry: the defect's leading edge is at rail coordinate x = 0; at t = 0 the leading
+wheelset is ``lead_in_s · speed`` before it, every other wheelset its YAML offset further
+back. A wheelset "reaches the defect" when its centre is above the leading edge.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from railvib.physics import solver
+from railvib.physics.contact import hertz_constant_zhai, linearised_stiffness
+from railvib.physics.defects import Defect, aar_irregularity, defect_table
+from railvib.physics.track import Track, TrackModel, build, load_track
+from railvib.physics.vehicle import Vehicle, VehicleModel, assemble, load_vehicle
+
+MAX_SPEED_M_S = 100.0  # 360 km/h: beyond any vehicle this model is meant for
+TRACK_MARGIN_DEFAULT_M = None  # None: the track's own margin_m
+
+
+@dataclasses.dataclass
+class PassageResult:
+    """Wheel/rail contact forces of a passage (SI units).
+
+    ``time_s`` [s] shape (n_samples,); ``force_n`` [N] shape (n_wheelsets, n_samples),
+    compression positive, force between one wheel and one rail; ``impact_time_s`` [s] the
+    time each wheelset reaches the defect; ``peak_force_n`` [N] the maximum of each row;
+    ``static_wheel_load_n`` [N] per wheelset at the start (static equilibrium on the
+    track); wheelsets in vehicle order, front first.
+    """
+    time_s: np.ndarray
+    force_n: np.ndarray
+    impact_time_s: np.ndarray
+    peak_force_n: np.ndarray
+    static_wheel_load_n: np.ndarray
+    wheelset_names: list[str]
+    sample_rate_hz: float
+    dt_s: float
+    speed_m_s: float
+    vehicle_name: str = ""
+    track_name: str = ""
+    defect: Defect | None = None
+    compute_time_s: float = 0.0
+
+
+@dataclasses.dataclass
+class _Setup:
+    veh: Vehicle
+    vm: VehicleModel
+    trk: Track
+    tm: TrackModel
+    k_h: float
+    x0: np.ndarray          # wheel positions at t = 0 [m]
+    window_x0: float
+    shift: bool
+    shift_front_m: float
+    F0: np.ndarray
+    u0: np.ndarray
+    q0: np.ndarray
+    defect: Defect
+    def_tab: tuple
+    irr_tab: tuple
+    n_steps: int
+    dt: float
+    speed: float
+    lead_in_m: float
+
+
+def default_time_step(vehicle: Vehicle, defect: Defect | None, speed_m_s: float) -> float:
+    """The converged step [s] (tests/test_physics_convergence.py halves it): 40 µs, and at
+    least 30 steps across the wheel's climb onto the defect, l0 / V with
+    l0 = sqrt(h (2R − h)) (physics.md: accuracy, not stability, sets the step)."""
+    dt = 4e-5
+    if defect is not None and defect.kind != "none":
+        h = defect.height_m
+        r = vehicle.wheel_radius_m
+        l0 = math.sqrt(h * (2 * r - h)) if h < r else r
+        dt = min(dt, l0 / speed_m_s / 30)
+    return dt
+
+
+def _check_speed(speed_m_s):
+    if not (isinstance(speed_m_s, (int, float)) and math.isfinite(speed_m_s) and 0 < speed_m_s <= MAX_SPEED_M_S):
+        raise ValueError(f"speed must be in (0, {MAX_SPEED_M_S * 3.6:g} km/h], got {speed_m_s * 3.6 if isinstance(speed_m_s, (int, float)) else speed_m_s!r} km/h")
+
+
+def _static_equilibrium(vm: VehicleModel, tm: TrackModel, k_h: float, x_rel: np.ndarray, r: np.ndarray):
+    """Static equilibrium of the half vehicle on the track section: (F [N], q [m], u [m])."""
+    nw = len(x_rel)
+    K = tm.K.tocsc()
+    lu = spla.splu(K)
+    Nmat = np.zeros((tm.n_dof, nw))
+    flex = np.zeros(nw)
+    for j, x in enumerate(x_rel):
+        dofs, N, fl = tm.shape_vector(x)
+        Nmat[dofs, j] = N
+        flex[j] = fl
+    Y = lu.solve(Nmat)
+    Gs = Nmat.T @ Y + np.diag(flex)  # static rail flexibility at the contacts [m/N]
+    nv = vm.K.shape[0]
+    E = np.zeros((nv, nw))
+    E[vm.contact_dof, np.arange(nw)] = 1.0
+    # initial guess: linear contact springs about the mean load
+    p0 = vm.gravity_n.sum() / nw
+    kl = 1.0 / (1.0 / linearised_stiffness(p0, k_h) + np.mean(np.diag(Gs)))
+    q = np.linalg.solve(vm.K + kl * E @ E.T, vm.gravity_n)
+    F = kl * (E.T @ q)
+    d = np.maximum(F / k_h, 1e-30) ** (2 / 3)  # unknowns: q and the compressions d
+
+    def residual(q, d):
+        F = k_h * np.maximum(d, 0.0) ** 1.5
+        return np.concatenate([vm.K @ q + E @ F - vm.gravity_n, d - (E.T @ q - Gs @ F + r)])
+
+    res = residual(q, d)
+    for _ in range(200):
+        dfd = 1.5 * k_h * np.sqrt(np.maximum(d, 0.0))
+        J = np.block([[vm.K, E * dfd[None, :]], [-E.T, np.eye(nw) + Gs * dfd[None, :]]])
+        step = np.linalg.solve(J, -res)
+        alpha = 1.0
+        while True:  # backtracking: keep every wheel in contact, reduce the residual
+            qn, dn = q + alpha * step[:nv], d + alpha * step[nv:]
+            if np.all(dn > 0):
+                rn = residual(qn, dn)
+                if np.linalg.norm(rn) < np.linalg.norm(res) or alpha < 1e-6:
+                    break
+            alpha *= 0.5
+            if alpha < 1e-12:
+                raise solver.ConvergenceError("static equilibrium of the vehicle on the track did not converge")
+        q, d, res = qn, dn, rn
+        if np.max(np.abs(alpha * step[nv:])) < 1e-13 * max(1e-9, np.max(np.abs(d))) * 1e3:
+            break
+    else:
+        raise solver.ConvergenceError("static equilibrium of the vehicle on the track did not converge")
+    F = k_h * d**1.5
+    if np.any(F <= 0):
+        raise solver.ConvergenceError("static equilibrium: a wheel is not in contact (check masses/suspensions)")
+    u = Y @ F
+    return F, q, u
+
+
+def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run_out_s=0.5, duration_s=None,
+            irregularity_class=None, rng=None, moving_track=True, margin_m=None) -> _Setup:
+    veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
+    trk = track if isinstance(track, Track) else load_track(track)
+    defect = defect if defect is not None else Defect("none")
+    if not isinstance(defect, Defect):
+        raise TypeError("defect must be a railvib.physics.Defect")
+    _check_speed(speed_m_s)
+    v = float(speed_m_s)
+    dt = default_time_step(veh, defect, v) if dt_s is None else float(dt_s)
+    if not (math.isfinite(dt) and 0 < dt <= 1e-2):
+        raise ValueError(f"time step must be in (0, 10 ms], got {dt!r} s")
+    if not (math.isfinite(lead_in_s) and lead_in_s >= 0):
+        raise ValueError(f"lead_in_s must be >= 0, got {lead_in_s!r}")
+    offsets = veh.wheelset_offsets_m
+    span = float(offsets[-1])
+    lead_in_m = lead_in_s * v
+    if duration_s is None:
+        duration_s = (lead_in_m + span + defect.extent_m) / v + run_out_s
+    if not (math.isfinite(duration_s) and 0 < duration_s <= 600):
+        raise ValueError(f"duration must be in (0, 600] s, got {duration_s!r}")
+    n_steps = int(round(duration_s / dt))
+    margin = trk.margin_m if margin_m is None else float(margin_m)
+    d = trk.sleeper_spacing_m
+    x0 = -lead_in_m - offsets  # absolute positions at t = 0, front first (largest x)
+    travel = v * n_steps * dt
+    if moving_track:
+        n_bays = int(math.ceil((span + 2 * margin) / d)) + 1
+    else:
+        n_bays = int(math.ceil((span + 2 * margin + travel) / d)) + 1
+    # the section starts `margin` behind the rear wheel, aligned with a sleeper at x = 0 offset
+    window_x0 = math.floor((x0[-1] - margin) / d) * d
+    tm = build(trk, n_bays)
+    if defect.extent_m > tm.length_m:
+        raise ValueError(f"defect length {defect.extent_m:g} m is longer than the modelled track "
+                         f"({tm.length_m:g} m)")
+    shift_front_m = tm.length_m - margin
+    k_h = veh.hertz_constant_n_m1p5 or hertz_constant_zhai(veh.wheel_radius_m)
+    vm = assemble(veh)
+    dtab = defect_table(defect, veh.wheel_radius_m)
+    if irregularity_class is not None:
+        if rng is None:
+            raise ValueError("a random irregularity needs a seeded numpy Generator (rng=...)")
+        xg0 = x0[-1] - 1.0
+        ng = int(math.ceil((travel + span + 2.0) / 5e-3)) + 1
+        xg = xg0 + 5e-3 * np.arange(ng)
+        irr = (xg0, 5e-3, aar_irregularity(xg, int(irregularity_class), rng))
+    else:
+        irr = (0.0, 1.0, np.zeros(1))
+    r0 = np.array([_table_value(dtab, defect.final_height_m, x) for x in x0])
+    if irregularity_class is not None:
+        r0 += np.interp(x0, irr[0] + irr[1] * np.arange(len(irr[2])), irr[2])
+    F0, q0, u0 = _static_equilibrium(vm, tm, k_h, x0 - window_x0, r0)
+    return _Setup(veh, vm, trk, tm, k_h, x0, window_x0, bool(moving_track), shift_front_m, F0, u0, q0, defect,
+                  dtab, irr, n_steps, dt, v, lead_in_m)
+
+
+def _table_value(tab, after, x):
+    x0, dx, val = tab
+    p = (x - x0) / dx
+    if p < 0:
+        return 0.0
+    if p >= len(val) - 1:
+        return after
+    return float(np.interp(p, np.arange(len(val)), val))
+
+
+def lower_band(A: sp.spmatrix) -> np.ndarray:
+    """Lower band storage ab[i - j, j] = A[i, j] (LAPACK, scipy solveh_banded) of a symmetric matrix."""
+    A = sp.coo_matrix(A)
+    k = A.row - A.col
+    keep = k >= 0
+    hb = int(k[keep].max())
+    ab = np.zeros((hb + 1, A.shape[0]))
+    np.add.at(ab, (k[keep], A.col[keep]), A.data[keep])
+    return ab
+
+
+def _band_for_matvec(A: sp.spmatrix, hb: int) -> np.ndarray:
+    A = sp.coo_matrix(A)
+    k = A.row - A.col
+    keep = k >= 0
+    ab = np.zeros((hb + 1, A.shape[0]))
+    np.add.at(ab, (k[keep], A.col[keep]), A.data[keep])
+    return ab
+
+
+def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | None = None, *,
+                     lead_in_s: float = 0.98, run_out_s: float = 0.5, duration_s: float | None = None,
+                     output_every: int = 1, irregularity_class: int | None = None,
+                     rng: np.random.Generator | None = None, moving_track: bool = True,
+                     margin_m: float | None = None) -> PassageResult:
+    """Simulate a vehicle passing a defect at constant speed; return the wheel/rail forces.
+
+    vehicle: Vehicle or a name in config/vehicles (``"t2006"``) or a YAML path;
+    track: Track or a name in config/tracks (``"ballasted"``) or a YAML path;
+    defect: Defect (or None for a perfect track); speed_m_s [m/s] in (0, 100];
+    dt_s [s]: time step (default: :func:`default_time_step`, the converged step);
+    lead_in_s [s]: time until the leading wheelset reaches the defect (default 0.98 s, the
+    first impact of seed 001 fig. 5); run_out_s [s]: simulated time after the last wheelset
+    has crossed it; duration_s [s] overrides both ends; output_every: keep every n-th step;
+    irregularity_class (1–6) with rng (a seeded numpy Generator): AAR random irregularity
+    added to the defect; moving_track: move the track section with the vehicle (default)
+    or model one fixed section covering the whole passage; margin_m [m]: track modelled
+    beyond the outer wheelsets (default the track's ``margin_m``).
+
+    Raises ValueError for bad input (speed, step, defect longer than the track),
+    ConfigError for bad YAML, solver.ConvergenceError (naming time and wheelset) if the
+    contact iteration of a step fails.
+    """
+    import time as _time
+    t_start = _time.perf_counter()
+    s = prepare(vehicle, track, defect, speed_m_s, dt_s, lead_in_s=lead_in_s, run_out_s=run_out_s,
+                duration_s=duration_s, irregularity_class=irregularity_class, rng=rng,
+                moving_track=moving_track, margin_m=margin_m)
+    F, out = run_prepared(s, output_every)
+    n_out = out.shape[1]
+    time_s = (np.arange(n_out + 1) * output_every) * s.dt
+    force = np.concatenate([s.F0[:, None], out], axis=1)
+    impact = (s.lead_in_m + s.veh.wheelset_offsets_m) / s.speed
+    return PassageResult(time_s=time_s, force_n=force, impact_time_s=impact, peak_force_n=force.max(axis=1),
+                         static_wheel_load_n=s.F0.copy(), wheelset_names=s.veh.wheelset_names,
+                         sample_rate_hz=1.0 / (s.dt * output_every), dt_s=s.dt, speed_m_s=s.speed,
+                         vehicle_name=s.veh.name, track_name=s.trk.name, defect=s.defect,
+                         compute_time_s=_time.perf_counter() - t_start)
+
+
+def step_matrices(s: _Setup):
+    """Banded effective track matrix factor and dense inverse; vehicle effective inverse."""
+    dt = s.dt
+    tm, vm = s.tm, s.vm
+    A = (tm.K + (2 / dt) * tm.C + (4 / dt**2) * tm.M).tocsr()
+    ab = lower_band(A)
+    hb = ab.shape[0] - 1
+    L = ab.copy()
+    if not solver.band_cholesky(L):
+        raise solver.ConvergenceError("effective track matrix is not positive definite")
+    Ainv = scipy.linalg.solveh_banded(ab, np.eye(tm.n_dof), lower=True)
+    Mb = _band_for_matvec(tm.M, hb)
+    Cb = _band_for_matvec(tm.C, hb)
+    Av = vm.K + (2 / dt) * vm.C + (4 / dt**2) * vm.M
+    Ainv_v = np.linalg.inv(Av)
+    return L, Mb, Cb, np.ascontiguousarray(Ainv), Ainv_v
+
+
+def run_prepared(s: _Setup, output_every: int = 1):
+    L, Mb, Cb, Ainv, Ainv_v = step_matrices(s)
+    tm, vm = s.tm, s.vm
+    u = s.u0.copy()
+    v = np.zeros_like(u)
+    q = s.q0.copy()
+    p = np.zeros_like(q)
+    F = s.F0.copy()
+    n_out = s.n_steps // output_every
+    out = np.zeros((len(F), n_out))
+    epb = s.trk.elements_per_bay
+    n_elem = tm.n_bays * epb
+    dx0, ddx, dvals = s.def_tab
+    ix0, idx, ivals = s.irr_tab
+    status, step, wheel = solver.run(
+        s.dt, s.n_steps, s.speed, s.x0.astype(float), float(s.window_x0), s.shift, float(s.shift_front_m),
+        float(s.trk.sleeper_spacing_m), int(tm.dofs_per_bay), int(epb),
+        L, Mb, Cb, Ainv, tm.rail_w.astype(np.int64), tm.rail_t.astype(np.int64), float(tm.element_length_m),
+        int(n_elem), float(s.trk.rail_bending_stiffness_n_m2),
+        np.ascontiguousarray(Ainv_v), np.ascontiguousarray(vm.M), np.ascontiguousarray(vm.C), vm.gravity_n.copy(),
+        vm.contact_dof.astype(np.int64), float(s.k_h),
+        float(dx0), float(ddx), np.ascontiguousarray(dvals), float(s.defect.final_height_m),
+        float(ix0), float(idx), np.ascontiguousarray(ivals),
+        u, v, q, p, F, out, int(output_every), 1e-13, 50)
+    if status != 0:
+        t = (step + 1) * s.dt
+        name = s.veh.wheelset_names[wheel] if wheel >= 0 else "?"
+        raise solver.ConvergenceError(f"contact iteration did not converge at t = {t:.6f} s on wheelset {name!r}")
+    return F, out
