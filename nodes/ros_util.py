@@ -14,8 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from railvib import topics
 from nodes import qos
 
-OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN,
-                          DiagnosticStatus.ERROR, DiagnosticStatus.STALE)
+OK, WARN, ERROR, STALE = 0, 1, 2, 3  # DiagnosticStatus levels (the message stores them as bytes)
 
 
 def message_class(type_name: str):
@@ -69,7 +68,23 @@ def diagnostic_array(node, statuses) -> DiagnosticArray:
     return arr
 
 
-def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None) -> int:
+def declare(node, spec: dict) -> dict:
+    """Declare the parameters of ``spec`` and return their values; ValueError if a required one is unset."""
+    values = {}
+    for name, (typ, default, _doc) in spec.items():
+        node.declare_parameter(name, default if default is not None else typ())
+        v = node.get_parameter(name).value
+        if default is None and v in ("", None):
+            raise ValueError(f"parameter '{name}' is required ({_doc})")
+        if typ is float and isinstance(v, int):
+            v = float(v)
+        if not isinstance(v, typ):
+            raise ValueError(f"parameter '{name}': expected {typ.__name__}, got {v!r}")
+        values[name] = v
+    return values
+
+
+def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None, name: str = "railvib node") -> int:
     """Run one node until SIGINT/SIGTERM; return the process exit code."""
     rclpy.init(args=args)
     node = None
@@ -82,6 +97,12 @@ def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None) -> int:
     signal.signal(signal.SIGTERM, _term)
     try:
         node = make_node()
+    except ValueError as exc:  # configuration errors (ConfigError too): one line, exit code 2
+        print(f"{name}: {exc}", file=sys.stderr)
+        if rclpy.ok():
+            rclpy.shutdown()
+        return 2
+    try:
         work = getattr(node, "work", None)
         while rclpy.ok() and not stop["flag"] and not getattr(node, "done", False):
             if work is None:
@@ -92,9 +113,6 @@ def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None) -> int:
         code = getattr(node, "exit_code", 0)
     except KeyboardInterrupt:
         pass
-    except ValueError as exc:  # configuration errors (ConfigError too): one line, exit code 2
-        print(f"{getattr(node, 'name_for_errors', 'railvib node')}: {exc}", file=sys.stderr)
-        code = 2
     finally:
         if node is not None:
             close = getattr(node, "close", None)

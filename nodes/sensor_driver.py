@@ -18,34 +18,15 @@ from rclpy.node import Node
 from railvib_msgs.msg import VibrationChunk
 
 from railvib import topics
+from railvib.node_specs import NODE_PARAMETERS
 from railvib.acquisition.config import load_device_config
 from railvib.acquisition.driver import Acquisition
 from nodes import qos
-from nodes.ros_util import ERROR, OK, WARN, diagnostic_array, spin_node, status, to_stamp
+from nodes.ros_util import ERROR, OK, WARN, declare, diagnostic_array, spin_node, status, to_stamp
 
 KIND = {"geophone": VibrationChunk.KIND_GEOPHONE, "accelerometer": VibrationChunk.KIND_ACCELEROMETER}
 
-PARAMETERS = {
-    "sensors_file": (str, None, "config/sensors/*.yaml of this device"),
-    "diagnostics_period_s": (float, 1.0, "period of /diagnostics [s]"),
-    "exit_when_done": (bool, True, "a finished file replay ends the node"),
-}
-
-
-def declare(node: Node, spec: dict) -> dict:
-    """Declare the parameters of ``spec`` and return their values; ValueError if a required one is unset."""
-    values = {}
-    for name, (typ, default, _doc) in spec.items():
-        node.declare_parameter(name, default if default is not None else typ())
-        v = node.get_parameter(name).value
-        if default is None and v in ("", None):
-            raise ValueError(f"parameter '{name}' is required ({_doc})")
-        if typ is float and isinstance(v, int):
-            v = float(v)
-        if not isinstance(v, typ):
-            raise ValueError(f"parameter '{name}': expected {typ.__name__}, got {v!r}")
-        values[name] = v
-    return values
+PARAMETERS = NODE_PARAMETERS["sensor_driver"]
 
 
 class SensorDriver(Node):
@@ -122,7 +103,7 @@ class SensorDriver(Node):
 
 
 def main(argv=None) -> int:
-    return spin_node(SensorDriver, argv)
+    return spin_node(SensorDriver, argv, name="sensor_driver")
 
 
 if __name__ == "__main__":

@@ -41,6 +41,7 @@ def _node_main(module: str):  # also used for core modules: imported only when c
 COMMANDS = {
     "analyze": (_node_main("railvib.analyze"), "DIN 4150-3 / DIN 4150-2 / FTA metrics of a CSV, WAV or bag"),
     "msgs-json": (_msgs_json, "generate / check the JSON Schemas in msgs_json/"),
+    "up": (_node_main("nodes.up"), "start a campaign's node graph (one process per node)"),
     "echo": (_node_main("nodes.echo"), "print messages of railvib topics as JSON lines"),
 }
 

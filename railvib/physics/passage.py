@@ -26,7 +26,11 @@ from railvib.physics.track import Track, TrackModel, build, load_track
 from railvib.physics.vehicle import Vehicle, VehicleModel, assemble, load_vehicle
 
 MAX_SPEED_M_S = 100.0  # 360 km/h: beyond any vehicle this model is meant for
-TRACK_MARGIN_DEFAULT_M = None  # None: the track's own margin_m
+# Away from the defect (no wheel within it or less than post_impact_s after it) the step is
+# DEFAULT_COARSE_FACTOR times the fine one: there only the vehicle modes (< 350 Hz) and
+# the sleeper-passing ripple are excited (tests/test_physics_convergence.py checks that
+# the whole force history matches a run at the fine step throughout).
+DEFAULT_COARSE_FACTOR = 8
 
 
 @dataclasses.dataclass
@@ -75,6 +79,8 @@ class _Setup:
     dt: float
     speed: float
     lead_in_m: float
+    coarse_factor: int = 1
+    post_impact_s: float = 0.06
 
 
 def default_time_step(vehicle: Vehicle, defect: Defect | None, speed_m_s: float) -> float:
@@ -150,7 +156,8 @@ def _static_equilibrium(vm: VehicleModel, tm: TrackModel, k_h: float, x_rel: np.
 
 
 def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run_out_s=0.5, duration_s=None,
-            irregularity_class=None, rng=None, moving_track=True, margin_m=None) -> _Setup:
+            irregularity_class=None, rng=None, moving_track=True, margin_m=None, coarse_factor=None,
+            post_impact_s=0.06) -> _Setup:
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     trk = track if isinstance(track, Track) else load_track(track)
     defect = defect if defect is not None else Defect("none")
@@ -202,8 +209,12 @@ def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run
     if irregularity_class is not None:
         r0 += np.interp(x0, irr[0] + irr[1] * np.arange(len(irr[2])), irr[2])
     F0, q0, u0 = _static_equilibrium(vm, tm, k_h, x0 - window_x0, r0)
+    if coarse_factor is None:
+        coarse_factor = 1 if irregularity_class is not None else DEFAULT_COARSE_FACTOR
+    if not (isinstance(coarse_factor, (int, np.integer)) and 1 <= coarse_factor <= 100):
+        raise ValueError(f"coarse_factor must be an integer in [1, 100], got {coarse_factor!r}")
     return _Setup(veh, vm, trk, tm, k_h, x0, window_x0, bool(moving_track), shift_front_m, F0, u0, q0, defect,
-                  dtab, irr, n_steps, dt, v, lead_in_m)
+                  dtab, irr, n_steps, dt, v, lead_in_m, int(coarse_factor), float(post_impact_s))
 
 
 def _table_value(tab, after, x):
@@ -240,7 +251,8 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
                      lead_in_s: float = 0.98, run_out_s: float = 0.5, duration_s: float | None = None,
                      output_every: int = 1, irregularity_class: int | None = None,
                      rng: np.random.Generator | None = None, moving_track: bool = True,
-                     margin_m: float | None = None) -> PassageResult:
+                     margin_m: float | None = None, coarse_factor: int | None = None,
+                     post_impact_s: float = 0.06) -> PassageResult:
     """Simulate a vehicle passing a defect at constant speed; return the wheel/rail forces.
 
     vehicle: Vehicle or a name in config/vehicles (``"t2006"``) or a YAML path;
@@ -253,7 +265,11 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
     irregularity_class (1–6) with rng (a seeded numpy Generator): AAR random irregularity
     added to the defect; moving_track: move the track section with the vehicle (default)
     or model one fixed section covering the whole passage; margin_m [m]: track modelled
-    beyond the outer wheelsets (default the track's ``margin_m``).
+    beyond the outer wheelsets (default the track's ``margin_m``); coarse_factor: the step
+    away from the defect is coarse_factor · dt_s (default 8, or 1 with a random
+    irregularity), the fine step dt_s being used from just before each wheelset reaches
+    the defect until post_impact_s [s] after it has left it; forces between coarse steps
+    are interpolated linearly onto the fine output grid.
 
     Raises ValueError for bad input (speed, step, defect longer than the track),
     ConfigError for bad YAML, solver.ConvergenceError (naming time and wheelset) if the
@@ -263,39 +279,81 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
     t_start = _time.perf_counter()
     s = prepare(vehicle, track, defect, speed_m_s, dt_s, lead_in_s=lead_in_s, run_out_s=run_out_s,
                 duration_s=duration_s, irregularity_class=irregularity_class, rng=rng,
-                moving_track=moving_track, margin_m=margin_m)
-    F, out = run_prepared(s, output_every)
+                moving_track=moving_track, margin_m=margin_m, coarse_factor=coarse_factor,
+                post_impact_s=post_impact_s)
+    F, out, peak = run_prepared(s, output_every)
     n_out = out.shape[1]
     time_s = (np.arange(n_out + 1) * output_every) * s.dt
     force = np.concatenate([s.F0[:, None], out], axis=1)
     impact = (s.lead_in_m + s.veh.wheelset_offsets_m) / s.speed
-    return PassageResult(time_s=time_s, force_n=force, impact_time_s=impact, peak_force_n=force.max(axis=1),
+    return PassageResult(time_s=time_s, force_n=force, impact_time_s=impact, peak_force_n=peak,
                          static_wheel_load_n=s.F0.copy(), wheelset_names=s.veh.wheelset_names,
                          sample_rate_hz=1.0 / (s.dt * output_every), dt_s=s.dt, speed_m_s=s.speed,
                          vehicle_name=s.veh.name, track_name=s.trk.name, defect=s.defect,
                          compute_time_s=_time.perf_counter() - t_start)
 
 
-def step_matrices(s: _Setup):
-    """Banded effective track matrix factor and dense inverse; vehicle effective inverse."""
-    dt = s.dt
+def step_matrices(s: _Setup, dt: float):
+    """Per-rate matrices of the kernel for step dt [s]: the Cholesky factor of the
+    effective track matrix Â_t = K + (2/Δt) C + (4/Δt²) M (banded, factorised once), the
+    full-band rows of (4/Δt) M and (4/Δt) C, the dense Â_t⁻¹ (its entries at the contact
+    DOFs are the step flexibilities, its rows the response to a contact force), and the
+    vehicle's Â_v⁻¹ and history matrices."""
     tm, vm = s.tm, s.vm
     A = (tm.K + (2 / dt) * tm.C + (4 / dt**2) * tm.M).tocsr()
     ab = lower_band(A)
     hb = ab.shape[0] - 1
-    L = ab.copy()
-    if not solver.band_cholesky(L):
-        raise solver.ConvergenceError("effective track matrix is not positive definite")
+    Lrow, Lcol, invd = solver.band_factor_rows(ab)
     Ainv = scipy.linalg.solveh_banded(ab, np.eye(tm.n_dof), lower=True)
-    Mb = _band_for_matvec(tm.M, hb)
-    Cb = _band_for_matvec(tm.C, hb)
+    Mf = solver.full_band_rows((4 / dt) * tm.M, hb)
+    Cf = solver.full_band_rows((4 / dt) * tm.C, hb)
     Av = vm.K + (2 / dt) * vm.C + (4 / dt**2) * vm.M
     Ainv_v = np.linalg.inv(Av)
-    return L, Mb, Cb, np.ascontiguousarray(Ainv), Ainv_v
+    B1v = (4 / dt) * (2 / dt) * vm.M + (4 / dt) * vm.C
+    B2v = (4 / dt) * vm.M
+    return hb, Lrow, Lcol, invd, Mf, Cf, Ainv, Ainv_v, B1v, B2v
+
+
+def step_schedule(s: _Setup) -> np.ndarray:
+    """Number of fine steps in each step: 1 while any wheelset is near the defect (from
+    l0/V + 2 ms before it reaches the defect until l0/V + post_impact_s after it has left
+    it), ``coarse_factor`` elsewhere (end of the run in fine steps)."""
+    n_fine = s.n_steps
+    k = s.coarse_factor
+    if k <= 1:
+        return np.ones(n_fine, dtype=np.int64)
+    fine = np.zeros(n_fine + 1, dtype=bool)
+    if s.defect.kind != "none":
+        r, h = s.veh.wheel_radius_m, s.defect.height_m
+        l0 = math.sqrt(h * (2 * r - h)) if h < r else r
+        for off in s.veh.wheelset_offsets_m:
+            t_hit = (s.lead_in_m + off) / s.speed
+            t0 = t_hit - l0 / s.speed - 2e-3
+            t1 = t_hit + (s.defect.extent_m + l0) / s.speed + s.post_impact_s
+            i0 = max(int(math.floor(t0 / s.dt)), 0)
+            i1 = min(int(math.ceil(t1 / s.dt)), n_fine)
+            fine[i0:i1 + 1] = True
+    cum = np.concatenate([[0], np.cumsum(fine)])  # fine-zone samples in [0, i)
+    sub = []
+    i = 0
+    while i < n_fine:
+        if i + k <= n_fine and cum[i + k + 1] - cum[i] == 0:
+            sub.append(k)
+            i += k
+        else:
+            sub.append(1)
+            i += 1
+    return np.array(sub, dtype=np.int64)
 
 
 def run_prepared(s: _Setup, output_every: int = 1):
-    L, Mb, Cb, Ainv, Ainv_v = step_matrices(s)
+    """Run the kernel on a prepared setup; returns (final forces [N], forces at every
+    output_every-th fine step [N] (n_w, n_out), peak forces [N])."""
+    rates = [step_matrices(s, s.dt)]
+    rates.append(step_matrices(s, s.dt * s.coarse_factor) if s.coarse_factor > 1 else rates[0])
+    hb = rates[0][0]
+    stack = [np.ascontiguousarray(np.stack([r[i] for r in rates])) for i in range(1, 10)]
+    Lrow, Lcol, invd, Mf, Cf, Ainv, Ainv_v, B1v, B2v = stack
     tm, vm = s.tm, s.vm
     u = s.u0.copy()
     v = np.zeros_like(u)
@@ -304,22 +362,25 @@ def run_prepared(s: _Setup, output_every: int = 1):
     F = s.F0.copy()
     n_out = s.n_steps // output_every
     out = np.zeros((len(F), n_out))
+    peak = np.zeros(len(F))
     epb = s.trk.elements_per_bay
     n_elem = tm.n_bays * epb
     dx0, ddx, dvals = s.def_tab
     ix0, idx, ivals = s.irr_tab
+    sub = step_schedule(s)
     status, step, wheel = solver.run(
-        s.dt, s.n_steps, s.speed, s.x0.astype(float), float(s.window_x0), s.shift, float(s.shift_front_m),
-        float(s.trk.sleeper_spacing_m), int(tm.dofs_per_bay), int(epb),
-        L, Mb, Cb, Ainv, tm.rail_w.astype(np.int64), tm.rail_t.astype(np.int64), float(tm.element_length_m),
-        int(n_elem), float(s.trk.rail_bending_stiffness_n_m2),
-        np.ascontiguousarray(Ainv_v), np.ascontiguousarray(vm.M), np.ascontiguousarray(vm.C), vm.gravity_n.copy(),
-        vm.contact_dof.astype(np.int64), float(s.k_h),
+        s.dt, sub, s.speed, s.x0.astype(float), float(s.window_x0), s.shift, float(s.shift_front_m),
+        float(s.trk.sleeper_spacing_m), int(tm.dofs_per_bay), int(epb), int(hb),
+        Lrow, Lcol, invd, Mf, Cf, Ainv, tm.rail_w.astype(np.int64), tm.rail_t.astype(np.int64),
+        float(tm.element_length_m), int(n_elem), float(s.trk.rail_bending_stiffness_n_m2),
+        Ainv_v, B1v, B2v, vm.gravity_n.copy(), vm.contact_dof.astype(np.int64), float(s.k_h),
         float(dx0), float(ddx), np.ascontiguousarray(dvals), float(s.defect.final_height_m),
         float(ix0), float(idx), np.ascontiguousarray(ivals),
-        u, v, q, p, F, out, int(output_every), 1e-13, 50)
+        u, v, q, p, F, out, int(output_every), peak, 1e-13, 50)
     if status != 0:
-        t = (step + 1) * s.dt
+        t = step * s.dt
         name = s.veh.wheelset_names[wheel] if wheel >= 0 else "?"
-        raise solver.ConvergenceError(f"contact iteration did not converge at t = {t:.6f} s on wheelset {name!r}")
-    return F, out
+        what = "contact force" if status == 1 else "coupling between the wheels"
+        raise solver.ConvergenceError(f"time step failed to converge ({what}) at t = {t:.6f} s "
+                                      f"on wheelset {name!r} of {s.veh.name}")
+    return F, out, peak

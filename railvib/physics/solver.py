@@ -32,62 +32,53 @@ class ConvergenceError(RuntimeError):
     """The contact iteration of one time step did not converge."""
 
 
-@njit(cache=True)
-def band_cholesky(ab):
-    """In place: lower band storage ab[i - j, j] = A[i, j] (LAPACK) → L with A = L Lᵀ."""
-    hb1, n = ab.shape
-    for j in range(n):
-        s = ab[0, j]
-        for k in range(1, min(hb1, j + 1)):
-            s -= ab[k, j - k] * ab[k, j - k]
-        if s <= 0.0:
-            return False
-        d = np.sqrt(s)
-        ab[0, j] = d
-        for i in range(j + 1, min(n, j + hb1)):
-            # L[i, j] = (A[i, j] - sum_k L[i, k] L[j, k]) / L[j, j]
-            s = ab[i - j, j]
-            for k in range(max(0, i - hb1 + 1), j):
-                s -= ab[i - k, k] * ab[j - k, k]
-            ab[i - j, j] = s / d
-    return True
+def band_factor_rows(ab_lower: np.ndarray):
+    """Cholesky factor of a symmetric positive definite band matrix given in LAPACK lower
+    storage ab[i - j, j] = A[i, j], rearranged for the kernel's solves:
+    (Lrow, Lcol, inv_diag) with Lrow[i, k] = L[i, i - k], Lcol[i, k] = L[i + k, i]
+    (zero outside the matrix)."""
+    import scipy.linalg
+    c = scipy.linalg.cholesky_banded(ab_lower, lower=True)  # c[i - j, j] = L[i, j]
+    hb1, n = c.shape
+    Lrow = np.zeros((n, hb1))
+    Lcol = np.ascontiguousarray(c.T)
+    for k in range(hb1):
+        Lrow[k:, k] = c[k, :n - k]
+    for k in range(hb1):
+        Lcol[n - k:, k] = 0.0
+    return Lrow, Lcol, 1.0 / c[0]
 
 
-@njit(cache=True)
-def band_solve(L, b, x):
-    """Solve L Lᵀ x = b with L in lower band storage (x may alias b)."""
-    hb1, n = L.shape
+def full_band_rows(A, hb: int) -> np.ndarray:
+    """Row-major full band storage B[i, k] = A[i, i - hb + k], k = 0 .. 2 hb."""
+    import scipy.sparse as sp
+    A = sp.coo_matrix(A)
+    B = np.zeros((A.shape[0], 2 * hb + 1))
+    np.add.at(B, (A.row, A.col - A.row + hb), A.data)
+    return B
+
+
+@njit(cache=True, fastmath={"contract"})
+def band_solve_padded(Lrow, Lcol, inv_diag, b, xp, hb):
+    """Solve L Lᵀ x = b; x is returned in xp[hb : hb + n] (xp zero-padded by hb each side).
+    The terms that do not depend on the previous unknown are summed first, so that each
+    row waits on one multiply-add only."""
+    n = b.shape[0]
+    hb1 = hb + 1
+    last = 0.0  # the previous unknown, kept in a register (the critical dependency)
     for i in range(n):
-        s = b[i]
-        for k in range(1, min(hb1, i + 1)):
-            s -= L[k, i - k] * x[i - k]
-        x[i] = s / L[0, i]
+        acc = 0.0
+        for k in range(2, hb1):
+            acc += Lrow[i, k] * xp[hb + i - k]
+        last = (b[i] - acc - Lrow[i, 1] * last) * inv_diag[i]
+        xp[hb + i] = last
+    last = 0.0
     for i in range(n - 1, -1, -1):
-        s = x[i]
-        for k in range(1, min(hb1, n - i)):
-            s -= L[k, i] * x[i + k]
-        x[i] = s / L[0, i]
-
-
-@njit(cache=True)
-def band_matvec(ab, x, y, alpha):
-    """y += alpha · A x for symmetric A in lower band storage ab[i - j, j] = A[i, j]."""
-    hb1, n = ab.shape
-    for i in range(n):
-        s = ab[0, i] * x[i]
-        for k in range(1, min(hb1, i + 1)):
-            s += ab[k, i - k] * x[i - k]
-        for k in range(1, min(hb1, n - i)):
-            s += ab[k, i] * x[i + k]
-        y[i] += alpha * s
-
-
-@njit(cache=True)
-def _hermite(xi, le, out):
-    out[0] = 1 - 3 * xi * xi + 2 * xi ** 3
-    out[1] = le * (xi - 2 * xi * xi + xi ** 3)
-    out[2] = 3 * xi * xi - 2 * xi ** 3
-    out[3] = le * (-xi * xi + xi ** 3)
+        acc = 0.0
+        for k in range(2, hb1):
+            acc += Lcol[i, k] * xp[hb + i + k]
+        last = (xp[hb + i] - acc - Lcol[i, 1] * last) * inv_diag[i]
+        xp[hb + i] = last
 
 
 @njit(cache=True)
@@ -103,45 +94,92 @@ def _interp(x, x0, dx, tab, before, after):
 
 
 @njit(cache=True)
-def run(dt, n_steps, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, bay_m, dofs_per_bay, elem_per_bay,
-        L_t, M_t, C_t, Ainv_t, rail_w, rail_t, le, n_elem, ei,
-        Ainv_v, M_v, C_v, grav_v, contact_dof, k_h,
-        def_x0, def_dx, def_tab, def_after, irr_x0, irr_dx, irr_tab,
-        u_t, v_t, q_v, p_v, F, out_F, out_every, tol_m, max_iter):
-    """March n_steps; returns (status, step, wheel): status 0 ok, 1 contact did not converge.
+def _contact_force(a, h, k_h, f_guess):
+    """Root of d − a + h K_H d^{3/2} = 0 (d > 0) or 0 if a <= 0: the contact force [N] of a
+    wheel whose free compression is a [m] behind the step flexibility h [m/N].
+    Safeguarded Newton on the bracket (0, a]; returns (force, converged)."""
+    if a <= 0.0:
+        return 0.0, True
+    lo = 0.0
+    hi = a
+    d = (f_guess / k_h) ** (2.0 / 3.0) if f_guess > 0.0 else a
+    if d >= hi or d <= 0.0:
+        d = hi
+    for it in range(200):
+        sq = np.sqrt(d)
+        g = d - a + h * k_h * d * sq
+        if g > 0.0:
+            hi = d
+        else:
+            lo = d
+        dn = d - g / (1.0 + 1.5 * h * k_h * sq)
+        if dn <= lo or dn >= hi:
+            dn = 0.5 * (lo + hi)
+        if abs(dn - d) <= 1e-16 + 1e-13 * d:
+            return k_h * dn * np.sqrt(dn), True
+        d = dn
+    return k_h * d * np.sqrt(d), False
 
-    Units SI. ``x_wheel0[j]`` absolute wheel positions at t = 0 [m] (defect leading edge at
-    0); ``window_x0`` absolute position of the track section's start [m]; ``F`` contact
-    forces at t = 0 [N] (static equilibrium), updated in place like the state arrays.
+
+@njit(cache=True, fastmath={"reassoc", "contract", "nsz"})
+def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, bay_m, dofs_per_bay,
+        elem_per_bay, hb, Lrow, Lcol, inv_diag, Mf, Cf, Ainv_t, rail_w, rail_t, le, n_elem, ei,
+        Ainv_v, B1v, B2v, grav_v, contact_dof, k_h,
+        def_x0, def_dx, def_tab, def_after, irr_x0, irr_dx, irr_tab,
+        u_t, v_t, q_v, p_v, F, out_F, out_every, peak, tol_m, max_sweeps):
+    """March the coupled system; returns (status, fine-step index, wheel): status 0 ok,
+    1 contact force did not converge, 2 Gauss–Seidel sweeps over the wheels did not.
+
+    Units SI. Step n spans step_sub[n] fine steps of fine_dt [s] (1 = fine rate r = 0,
+    else the coarse rate r = 1); per-rate matrices are stacked on the first axis:
+    Lrow/Lcol/inv_diag (Cholesky factor of Â_t), Mf/Cf (full-band rows of (4/Δt)M and
+    (4/Δt)C), Ainv_t (Â_t⁻¹), Ainv_v (Â_v⁻¹), B1v/B2v (vehicle history matrices).
+    ``x_wheel0[j]`` absolute wheel positions at t = 0 [m] (defect leading edge at 0);
+    ``window_x0`` the track section's start [m]; ``F`` the contact forces at t = 0 [N].
+    The state arrays (u_t, v_t, q_v, p_v, F) are advanced in place; out_F[:, i] receives
+    F at fine sample (i + 1)·out_every (linear within a coarse step); peak the maxima.
     """
     n_t = u_t.shape[0]
     n_v = q_v.shape[0]
     nw = x_wheel0.shape[0]
     rhs = np.empty(n_t)
-    s_t = np.empty(n_t)
+    xp = np.zeros(n_t + 2 * hb)
+    wp = np.zeros(n_t + 2 * hb)
+    up = np.zeros(n_t + 2 * hb)
     rhs_v = np.empty(n_v)
     s_v = np.empty(n_v)
-    # previous-step load geometry (for f_n)
-    el_prev = np.empty(nw, np.int64)
+    dof_prev = np.empty((nw, 4), np.int64)
     N_prev = np.empty((nw, 4))
-    el = np.empty(nw, np.int64)
+    dof = np.empty((nw, 4), np.int64)
     Nc = np.empty((nw, 4))
     flex = np.empty(nw)
     dstar = np.empty(nw)
     H = np.empty((nw, nw))
-    delta = np.empty(nw)
     Fn = np.empty(nw)
+    F_old = np.empty(nw)
     x0w = window_x0
     for j in range(nw):
         xr = x_wheel0[j] - x0w
         e = min(max(int(np.floor(xr / le)), 0), n_elem - 1)
-        el_prev[j] = e
-        _hermite(xr / le - e, le, N_prev[j])
-    a1 = 4.0 / dt
-    a2 = 2.0 / dt
+        dof_prev[j, 0] = rail_w[e]
+        dof_prev[j, 1] = rail_t[e]
+        dof_prev[j, 2] = rail_w[e + 1]
+        dof_prev[j, 3] = rail_t[e + 1]
+        xi = xr / le - e
+        N_prev[j, 0] = 1 - 3 * xi * xi + 2 * xi ** 3
+        N_prev[j, 1] = le * (xi - 2 * xi * xi + xi ** 3)
+        N_prev[j, 2] = 3 * xi * xi - 2 * xi ** 3
+        N_prev[j, 3] = le * (-xi * xi + xi ** 3)
+    for j in range(nw):
+        peak[j] = F[j]
+    i_fine = 0
     i_out = 0
-    for n in range(n_steps):
-        t1 = (n + 1) * dt
+    for n in range(step_sub.shape[0]):
+        nsub = step_sub[n]
+        r = 0 if nsub == 1 else 1
+        dt = nsub * fine_dt
+        a2 = 2.0 / dt
+        t1 = (i_fine + nsub) * fine_dt
         # --- move the track section with the vehicle --------------------------------
         if shift_enabled and x_wheel0[0] + speed * t1 - x0w > shift_front_m:
             for i in range(n_t - dofs_per_bay):
@@ -152,34 +190,39 @@ def run(dt, n_steps, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, b
                 v_t[i] = 0.0
             x0w += bay_m
             for j in range(nw):
-                el_prev[j] -= elem_per_bay
+                for a in range(4):
+                    dof_prev[j, a] -= dofs_per_bay
         # --- known right-hand sides ----------------------------------------------------
         for i in range(n_t):
-            rhs[i] = 0.0
-            s_t[i] = a2 * u_t[i] + v_t[i]
-        band_matvec(M_t, s_t, rhs, a1)
-        band_matvec(C_t, u_t, rhs, a1)
+            wp[hb + i] = a2 * u_t[i] + v_t[i]
+            up[hb + i] = u_t[i]
+        Mr = Mf[r]
+        Cr = Cf[r]
+        for i in range(n_t):
+            acc = 0.0
+            for k in range(2 * hb + 1):
+                acc += Mr[i, k] * wp[i + k] + Cr[i, k] * up[i + k]
+            rhs[i] = acc
         for j in range(nw):  # f_n on the rail: F_n N(x_n), downwards on the rail
-            e = el_prev[j]
-            if e >= 0:
-                rhs[rail_w[e]] += F[j] * N_prev[j, 0]
-                rhs[rail_t[e]] += F[j] * N_prev[j, 1]
-                rhs[rail_w[e + 1]] += F[j] * N_prev[j, 2]
-                rhs[rail_t[e + 1]] += F[j] * N_prev[j, 3]
-        band_solve(L_t, rhs, s_t)  # s_t = known part of u_{n+1} + u_n
+            for a in range(4):
+                rhs[dof_prev[j, a]] += F[j] * N_prev[j, a]
+        band_solve_padded(Lrow[r], Lcol[r], inv_diag[r], rhs, xp, hb)  # known part of u_{n+1} + u_n
         for i in range(n_v):
             rhs_v[i] = 2.0 * grav_v[i]
         for j in range(nw):
             rhs_v[contact_dof[j]] -= F[j]
+        B1 = B1v[r]
+        B2 = B2v[r]
+        Avr = Ainv_v[r]
+        for i in range(n_v):
+            acc = rhs_v[i]
+            for k in range(n_v):
+                acc += B1[i, k] * q_v[k] + B2[i, k] * p_v[k]
+            rhs_v[i] = acc
         for i in range(n_v):
             acc = 0.0
             for k in range(n_v):
-                acc += (a1 * M_v[i, k]) * (a2 * q_v[k] + p_v[k]) + (a1 * C_v[i, k]) * q_v[k]
-            rhs_v[i] += acc
-        for i in range(n_v):
-            acc = 0.0
-            for k in range(n_v):
-                acc += Ainv_v[i, k] * rhs_v[k]
+                acc += Avr[i, k] * rhs_v[k]
             s_v[i] = acc
         # --- contact geometry at t_{n+1} ---------------------------------------------
         for j in range(nw):
@@ -187,97 +230,77 @@ def run(dt, n_steps, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, b
             xr = xa - x0w
             e = min(max(int(np.floor(xr / le)), 0), n_elem - 1)
             xi = xr / le - e
-            el[j] = e
-            _hermite(xi, le, Nc[j])
+            dof[j, 0] = rail_w[e]
+            dof[j, 1] = rail_t[e]
+            dof[j, 2] = rail_w[e + 1]
+            dof[j, 3] = rail_t[e + 1]
+            Nc[j, 0] = 1 - 3 * xi * xi + 2 * xi ** 3
+            Nc[j, 1] = le * (xi - 2 * xi * xi + xi ** 3)
+            Nc[j, 2] = 3 * xi * xi - 2 * xi ** 3
+            Nc[j, 3] = le * (-xi * xi + xi ** 3)
             b = xi * (1.0 - xi)
             flex[j] = b * b * b * le ** 3 / (3.0 * ei)
-            r = _interp(xa, def_x0, def_dx, def_tab, 0.0, def_after)
+            rr = _interp(xa, def_x0, def_dx, def_tab, 0.0, def_after)
             if irr_tab.shape[0] > 1:
-                r += _interp(xa, irr_x0, irr_dx, irr_tab, irr_tab[0], irr_tab[irr_tab.shape[0] - 1])
-            d0 = rail_w[e]
-            d1 = rail_t[e]
-            d2 = rail_w[e + 1]
-            d3 = rail_t[e + 1]
-            zr = (Nc[j, 0] * (s_t[d0] - u_t[d0]) + Nc[j, 1] * (s_t[d1] - u_t[d1])
-                  + Nc[j, 2] * (s_t[d2] - u_t[d2]) + Nc[j, 3] * (s_t[d3] - u_t[d3]))
+                rr += _interp(xa, irr_x0, irr_dx, irr_tab, irr_tab[0], irr_tab[irr_tab.shape[0] - 1])
+            zr = 0.0
+            for a in range(4):
+                d = dof[j, a]
+                zr += Nc[j, a] * (xp[hb + d] - u_t[d])
             cd = contact_dof[j]
-            zw = s_v[cd] - q_v[cd]
-            dstar[j] = zw - zr + r
+            dstar[j] = (s_v[cd] - q_v[cd]) - zr + rr
         for j in range(nw):
             for k in range(nw):
                 g = 0.0
                 for a in range(4):
-                    ra = rail_w[el[j]] if a == 0 else (rail_t[el[j]] if a == 1 else (rail_w[el[j] + 1] if a == 2 else rail_t[el[j] + 1]))
+                    ga = 0.0
                     for c in range(4):
-                        rc = rail_w[el[k]] if c == 0 else (rail_t[el[k]] if c == 1 else (rail_w[el[k] + 1] if c == 2 else rail_t[el[k] + 1]))
-                        g += Nc[j, a] * Ainv_t[ra, rc] * Nc[k, c]
-                H[j, k] = g + Ainv_v[contact_dof[j], contact_dof[k]]
+                        ga += Ainv_t[r, dof[j, a], dof[k, c]] * Nc[k, c]
+                    g += Nc[j, a] * ga
+                H[j, k] = g + Ainv_v[r, contact_dof[j], contact_dof[k]]
             H[j, j] += flex[j]
-        # --- contact forces: Newton per wheel inside Gauss-Seidel sweeps -------------
+        # --- contact forces: Newton per wheel inside Gauss–Seidel sweeps -------------
         for j in range(nw):
             Fn[j] = F[j]
-        converged = False
-        for sweep in range(max_iter):
+        done = False
+        worst = 0
+        for sweep in range(max_sweeps):
             change = 0.0
             for j in range(nw):
                 a = dstar[j]
                 for k in range(nw):
                     if k != j:
                         a -= H[j, k] * Fn[k]
-                h = H[j, j]
-                if a <= 0.0:
-                    fj = 0.0
-                else:
-                    # root of g(d) = d - a + h K d^1.5 on (0, a]; g convex increasing
-                    lo = 0.0
-                    hi = a
-                    d = (Fn[j] / k_h) ** (2.0 / 3.0) if Fn[j] > 0.0 else a
-                    if d > hi or d <= 0.0:
-                        d = hi
-                    ok = False
-                    for it in range(100):
-                        sq = np.sqrt(d)
-                        gval = d - a + h * k_h * d * sq
-                        if gval > 0.0:
-                            hi = d
-                        else:
-                            lo = d
-                        dn = d - gval / (1.0 + 1.5 * h * k_h * sq)
-                        if dn <= lo or dn >= hi:
-                            dn = 0.5 * (lo + hi)
-                        if abs(dn - d) <= 1e-16 + 1e-13 * d:
-                            d = dn
-                            ok = True
-                            break
-                        d = dn
-                    if not ok:
-                        return 1, n, j
-                    fj = k_h * d * np.sqrt(d)
-                dj = abs(fj - Fn[j]) * h
+                fj, ok = _contact_force(a, H[j, j], k_h, Fn[j])
+                if not ok or not np.isfinite(fj):
+                    return 1, i_fine + nsub, j
+                dj = abs(fj - Fn[j]) * H[j, j]
                 if dj > change:
                     change = dj
+                    worst = j
                 Fn[j] = fj
             if change <= tol_m:
-                converged = True
+                done = True
                 break
-        if not converged:
-            worst = 0
-            return 1, n, worst
-        # --- update states ------------------------------------------------------------
+        if not done:
+            return 2, i_fine + nsub, worst
+        # --- update the states ----------------------------------------------------------
+        At = Ainv_t[r]
+        Av = Ainv_v[r]
+        xs = xp[hb:hb + n_t]
         for j in range(nw):
-            fj = Fn[j]
-            e = el[j]
             for a in range(4):
-                ra = rail_w[e] if a == 0 else (rail_t[e] if a == 1 else (rail_w[e + 1] if a == 2 else rail_t[e + 1]))
-                c = fj * Nc[j, a]
+                c = Fn[j] * Nc[j, a]
                 if c != 0.0:
+                    row = At[dof[j, a]]  # Â⁻¹ is symmetric: its row is the response
                     for i in range(n_t):
-                        s_t[i] += c * Ainv_t[ra, i]  # symmetric: row access
-            cd = contact_dof[j]
+                        xs[i] += c * row[i]
+            rowv = Av[contact_dof[j]]
+            fj = Fn[j]
             for i in range(n_v):
-                s_v[i] -= fj * Ainv_v[cd, i]  # symmetric
+                s_v[i] -= fj * rowv[i]
         for i in range(n_t):
-            un = s_t[i] - u_t[i]
+            un = xp[hb + i] - u_t[i]
             v_t[i] = a2 * (un - u_t[i]) - v_t[i]
             u_t[i] = un
         for i in range(n_v):
@@ -285,12 +308,18 @@ def run(dt, n_steps, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, b
             p_v[i] = a2 * (qn - q_v[i]) - p_v[i]
             q_v[i] = qn
         for j in range(nw):
+            F_old[j] = F[j]
             F[j] = Fn[j]
-            el_prev[j] = el[j]
+            if Fn[j] > peak[j]:
+                peak[j] = Fn[j]
             for a in range(4):
+                dof_prev[j, a] = dof[j, a]
                 N_prev[j, a] = Nc[j, a]
-        if (n + 1) % out_every == 0:
-            for j in range(nw):
-                out_F[j, i_out] = F[j]
-            i_out += 1
-    return 0, n_steps, -1
+        for m in range(1, nsub + 1):
+            if (i_fine + m) % out_every == 0 and i_out < out_F.shape[1]:
+                w = m / nsub
+                for j in range(nw):
+                    out_F[j, i_out] = F_old[j] + (F[j] - F_old[j]) * w
+                i_out += 1
+        i_fine += nsub
+    return 0, i_fine, -1

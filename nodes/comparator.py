@@ -1,0 +1,180 @@
+"""comparator node: every /railvib/sensors/<id> → /railvib/metrics, /railvib/alarms,
+/railvib/passages and /diagnostics.
+
+Parameters (DIN 4150 classes as in ``railvib analyze``):
+  line (int, 2), location ("foundation"), duration ("short_term")        DIN 4150-3
+  area ("residential"), period ("day"), source ("surface_tram")          DIN 4150-2
+  warning_fraction (0.8), clear_fraction (0.7), hold_s (2.0)             alarm episodes
+  metrics_period_s (1.0)                                                 /railvib/metrics, sample clock
+  onset_kb (0.1), onset_ppv_mm_s (0.3), passage_hold_s (2.0)             passage detection
+  sensors (string[], empty = every sensor topic that appears)
+  silence_timeout_s (2.0), campaign ("railvib")
+
+The work is in railvib.monitoring.comparator; this node converts messages and owns QoS,
+discovery of sensor topics and diagnostics.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from railvib_msgs.msg import (AxisMetrics, PassageEvent, SensorPassageResult, VibrationAlarm,
+                              VibrationChunk, VibrationMetrics)
+
+from railvib import topics
+from railvib.node_specs import NODE_PARAMETERS
+from railvib.evaluation import EvaluationSettings
+from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSettings
+from nodes import qos
+from nodes.ros_util import ERROR, OK, WARN, declare, diagnostic_array, from_stamp, spin_node, status, to_stamp
+
+PARAMETERS = NODE_PARAMETERS["comparator"]
+
+
+class ComparatorNode(Node):
+    def __init__(self):
+        super().__init__("comparator")
+        self.name_for_errors = f"comparator {self.get_name()}"
+        p = self._params()
+        ev = EvaluationSettings(line=p["line"], location=p["location"], duration=p["duration"], area=p["area"],
+                                period=p["period"], source=p["source"])
+        self.settings = ComparatorSettings(ev, p["warning_fraction"], p["clear_fraction"], p["hold_s"],
+                                           p["metrics_period_s"], p["onset_kb"], p["onset_ppv_mm_s"] * 1e-3,
+                                           p["passage_hold_s"], p["campaign"])
+        self.silence_timeout_s = p["silence_timeout_s"]
+        self.core = Comparator(self.settings, p["sensors"] or None)
+        self.pub_alarm = self.create_publisher(VibrationAlarm, topics.ALARMS, qos.ALARMS)
+        self.pub_metrics = self.create_publisher(VibrationMetrics, topics.METRICS, qos.METRICS)
+        self.pub_passage = self.create_publisher(PassageEvent, topics.PASSAGES, qos.PASSAGES)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.subs = {}
+        self.last_rx = {}
+        self.proc_s = []
+        self.received = 0
+        self.create_timer(1.0, self.discover)
+        self.create_timer(1.0, self.publish_diagnostics)
+        for sid in p["sensors"]:
+            self._subscribe(topics.sensor_topic(sid))
+        self.discover()
+        self._t0 = time.monotonic()
+
+    def _params(self):
+        for name, (typ, default, _doc) in PARAMETERS.items():
+            if typ is list:
+                from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+                self.declare_parameter(name, [""], ParameterDescriptor(type=ParameterType.PARAMETER_STRING_ARRAY))
+        vals = declare(self, {k: v for k, v in PARAMETERS.items() if v[0] is not list})
+        vals["sensors"] = [s for s in self.get_parameter("sensors").value if s]
+        return vals
+
+    def discover(self):
+        for name, types in self.get_topic_names_and_types():
+            if name.startswith(topics.SENSOR_PREFIX) and name not in self.subs:
+                if "railvib_msgs/msg/VibrationChunk" in types:
+                    self._subscribe(name)
+
+    def _subscribe(self, topic):
+        if topic in self.subs:
+            return
+        self.subs[topic] = self.create_subscription(VibrationChunk, topic, self.on_chunk, qos.SENSOR)
+        self.get_logger().info(f"subscribed to {topic}")
+
+    def on_chunk(self, m: VibrationChunk):
+        t = time.perf_counter()
+        self.received += 1
+        self.last_rx[m.sensor_id] = time.monotonic()
+        n = m.samples_per_axis
+        samples = np.asarray(m.samples, dtype=np.float64)
+        if samples.size != n * len(m.axes):
+            self.get_logger().warn(f"chunk {m.sensor_id}#{m.sequence}: {samples.size} samples for "
+                                   f"{len(m.axes)} axes x {n}: dropped")
+            return
+        chunk = ChunkIn(m.sensor_id, from_stamp(m.header.stamp), m.sample_rate, list(m.axes),
+                        samples.reshape(len(m.axes), n), m.sequence, m.flags, m.gap_samples)
+        alarms, metrics, passages = self.core.process(chunk)
+        for a in alarms:
+            self.pub_alarm.publish(self.alarm_msg(a))
+            if a.severity in (VibrationAlarm.SEVERITY_WARNING, VibrationAlarm.SEVERITY_ALARM):
+                self.get_logger().warn(a.text)
+            else:
+                self.get_logger().info(a.text)
+        for mo in metrics:
+            self.pub_metrics.publish(self.metrics_msg(mo))
+        for po in passages:
+            self.pub_passage.publish(self.passage_msg(po))
+        self.proc_s.append(time.perf_counter() - t)
+
+    def alarm_msg(self, a) -> VibrationAlarm:
+        m = VibrationAlarm()
+        m.header.stamp = to_stamp(a.t_s)
+        m.header.frame_id = a.sensor_id
+        m.severity, m.source, m.episode_id = a.severity, VibrationAlarm.SOURCE_MEASURED, a.episode_id
+        m.standard, m.clause, m.sensor_id, m.axis, m.quantity = a.standard, a.clause, a.sensor_id, a.axis, a.quantity
+        m.value, m.limit, m.frequency = float(a.value), float(a.limit), float(a.frequency_hz)
+        m.passage_id, m.text = a.passage_id, a.text
+        return m
+
+    def metrics_msg(self, mo) -> VibrationMetrics:
+        m = VibrationMetrics()
+        m.header.stamp = to_stamp(mo.t_end_s)
+        m.header.frame_id = mo.sensor_id
+        m.sensor_id = mo.sensor_id
+        m.interval_start = to_stamp(mo.t_start_s)
+        m.din4150_3_class = self.settings.evaluation.din4150_3_class
+        m.din4150_2_class = self.settings.evaluation.din4150_2_class
+        m.axes = [AxisMetrics(**{k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in ax.items()})
+                  for ax in mo.axes]
+        return m
+
+    def passage_msg(self, po) -> PassageEvent:
+        m = PassageEvent()
+        m.header.stamp = to_stamp(po.t_start_s)
+        m.passage_id, m.origin = po.passage_id, PassageEvent.ORIGIN_DETECTED
+        m.speed, m.speed_source = math.nan, "unknown"
+        m.defect.type = "none"
+        m.start, m.end = to_stamp(po.t_start_s), to_stamp(po.t_end_s)
+        m.sensors = [SensorPassageResult(sensor_id=s, axis=a, measured_ppv=ppv, predicted_ppv=math.nan,
+                                         measured_kb_fmax=kb, predicted_kb_fmax=math.nan)
+                     for s, a, ppv, kb in po.sensors]
+        return m
+
+    def publish_diagnostics(self):
+        now = time.monotonic()
+        sts = []
+        for sid, st in self.core.stats.items():
+            silent = now - self.last_rx.get(sid, now)
+            level, msg = OK, "ok"
+            if silent > self.silence_timeout_s:
+                level, msg = ERROR, f"no chunks for {silent:.1f} s"
+            elif st.lost_chunks or st.invalid_chunks or st.rate_changes or not st.kb_valid:
+                level, msg = WARN, "; ".join(st.notes[-2:]) or (
+                    f"{st.lost_chunks} chunks lost, {st.invalid_chunks} invalid chunks excluded")
+            sts.append(status(f"railvib comparator: sensor {sid}", level, msg, hardware_id=sid,
+                              chunks=st.chunks, lost_chunks=st.lost_chunks, invalid_chunks=st.invalid_chunks,
+                              gap_chunks=st.gap_chunks, rate_changes=st.rate_changes, sample_rate_hz=st.fs_hz,
+                              kb_evaluated=st.kb_valid, silent_s=silent))
+        for sid in self.core.known or ():
+            if sid not in self.core.stats and now - self._t0 > self.silence_timeout_s:
+                sts.append(status(f"railvib comparator: sensor {sid}", ERROR, "expected sensor never seen",
+                                  hardware_id=sid))
+        proc = np.array(self.proc_s[-1000:]) if self.proc_s else np.zeros(1)
+        unknown = self.core.unknown
+        sts.append(status("railvib comparator", WARN if unknown else OK,
+                          f"unknown sensors: {sorted(unknown)}" if unknown else "ok",
+                          chunks_received=self.received, sensor_topics=len(self.subs),
+                          processing_mean_ms=float(proc.mean() * 1e3), processing_max_ms=float(proc.max() * 1e3),
+                          unknown_sensor_chunks=sum(unknown.values())))
+        self.proc_s = self.proc_s[-1000:]
+        self.pub_diag.publish(diagnostic_array(self, sts))
+
+
+def main(argv=None) -> int:
+    return spin_node(ComparatorNode, argv, name="comparator")
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

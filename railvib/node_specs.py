@@ -1,0 +1,36 @@
+"""Parameters of every railvib node: name → (type, default, description); default None = required.
+
+The nodes declare exactly these; ``railvib up`` validates a campaign's ``params`` against them
+before starting anything. Parameters ending in ``_file`` are paths, resolved relative to the
+campaign file.
+"""
+from types import MappingProxyType
+
+NODE_PARAMETERS = MappingProxyType({
+    "sensor_driver": {
+        "sensors_file": (str, None, "config/sensors/*.yaml of this device"),
+        "diagnostics_period_s": (float, 1.0, "period of /diagnostics [s]"),
+        "exit_when_done": (bool, True, "a finished file replay ends the node (exit code 0)"),
+    },
+    "comparator": {
+        "line": (int, 2, "DIN 4150-3 building line 1 | 2 | 3"),
+        "location": (str, "foundation", "DIN 4150-3 location: foundation | top_floor | floor_slab"),
+        "duration": (str, "short_term", "DIN 4150-3 duration: short_term | long_term"),
+        "area": (str, "residential", "DIN 4150-2 area: industrial | commercial | mixed | residential | special"),
+        "period": (str, "day", "DIN 4150-2 period: day | night"),
+        "source": (str, "surface_tram", "DIN 4150-2 rules: general | rail | surface_tram"),
+        "warning_fraction": (float, 0.8, "fraction of a limit that starts a WARNING"),
+        "clear_fraction": (float, 0.7, "an episode clears below this fraction of the warning threshold"),
+        "hold_s": (float, 2.0, "... held for this long [s]"),
+        "metrics_period_s": (float, 1.0, "period of /railvib/metrics in sample time [s]"),
+        "onset_kb": (float, 0.1, "KB_F that starts a passage"),
+        "onset_ppv_mm_s": (float, 0.3, "|v| that starts a passage [mm/s]"),
+        "passage_hold_s": (float, 2.0, "quiet time that ends a passage [s]"),
+        "sensors": (list, [], "expected sensor ids (empty: every sensor topic that appears)"),
+        "silence_timeout_s": (float, 2.0, "a sensor without chunks for this long is reported [s]"),
+        "campaign": (str, "railvib", "campaign name, prefix of passage ids"),
+    },
+})
+
+#: module of each node type (run as ``python -m <module>``)
+NODE_MODULES = MappingProxyType({"sensor_driver": "nodes.sensor_driver", "comparator": "nodes.comparator"})
