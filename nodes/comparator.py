@@ -94,7 +94,7 @@ class ComparatorNode(Node):
                                    f"{len(m.axes)} axes x {n}: dropped")
             return
         chunk = ChunkIn(m.sensor_id, from_stamp(m.header.stamp), m.sample_rate, list(m.axes),
-                        samples.reshape(len(m.axes), n), m.sequence, m.flags, m.gap_samples)
+                        samples.reshape(len(m.axes), n), m.sequence, m.flags, m.gap_samples, m.header.frame_id)
         alarms, metrics, passages = self.core.process(chunk)
         for a in alarms:
             self.pub_alarm.publish(self.alarm_msg(a))
@@ -124,7 +124,7 @@ class ComparatorNode(Node):
         m.header.frame_id = mo.sensor_id
         m.sensor_id = mo.sensor_id
         m.interval_start = to_stamp(mo.t_start_s)
-        m.din4150_3_class = self.settings.evaluation.din4150_3_class
+        m.din4150_3_class = self.core.sensors[mo.sensor_id].evaluation.din4150_3_class
         m.din4150_2_class = self.settings.evaluation.din4150_2_class
         m.axes = [AxisMetrics(**{k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in ax.items()})
                   for ax in mo.axes]

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import time
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from railvib import topics
@@ -62,10 +64,11 @@ def main(argv=None) -> int:
         rclpy.shutdown()
         return 2
     t_end = time.monotonic() + args.timeout if args.timeout else None
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
     try:
         while rclpy.ok() and not node.done and (t_end is None or time.monotonic() < t_end):
             rclpy.spin_once(node, timeout_sec=0.05)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.destroy_node()

@@ -8,6 +8,7 @@ import sys
 from typing import Callable
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -111,7 +112,7 @@ def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None, name: str =
                 rclpy.spin_once(node, timeout_sec=0.0)
                 work()
         code = getattr(node, "exit_code", 0)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:

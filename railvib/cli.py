@@ -39,6 +39,7 @@ def _node_main(module: str):  # also used for core modules: imported only when c
 
 
 COMMANDS = {
+    "demo": (_node_main("nodes.demo"), "the main job end to end: record → live nodes → alarms → analysis"),
     "analyze": (_node_main("railvib.analyze"), "DIN 4150-3 / DIN 4150-2 / FTA metrics of a CSV, WAV or bag"),
     "msgs-json": (_msgs_json, "generate / check the JSON Schemas in msgs_json/"),
     "up": (_node_main("nodes.up"), "start a campaign's node graph (one process per node)"),

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import pathlib
+import re
 from typing import Any, Iterable
 
 import yaml
@@ -26,6 +27,7 @@ class ConfigError(ValueError):
 
 
 _MISSING = object()
+_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
 def load_yaml(path) -> dict:
@@ -73,6 +75,8 @@ class Fields:
     def number(self, key, default=_MISSING, *, positive=False, nonnegative=False,
                minimum=None, maximum=None) -> float:
         v = self.raw(key, default)
+        if isinstance(v, str) and _FLOAT.match(v.strip()):
+            v = float(v)  # YAML 1.1 reads 3.6e8 (no dot) as a string
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise ConfigError(self.path, self.name(key), "a finite number", v, has_got=True)
         v = float(v)

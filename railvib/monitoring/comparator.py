@@ -18,6 +18,7 @@ as lost chunks, a changed sample rate restarts that sensor's meter and is report
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -28,6 +29,8 @@ from railvib.evaluation import EvaluationSettings, ppv_limit_m_s
 from railvib.monitoring.episodes import WARNING, Episode
 from railvib.signal.meter import VibrationMeter
 from railvib.standards import din4150_2
+
+LOCATIONS = ("foundation", "top_floor", "floor_slab")
 
 
 @dataclass
@@ -41,6 +44,7 @@ class ChunkIn:
     sequence: int
     flags: int = 0
     gap_samples: int = 0
+    location: str = ""       # DIN 4150-3 location of the sensor (the chunk's frame_id), "" = default
 
 
 @dataclass
@@ -123,8 +127,13 @@ def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float) -> float:
 
 
 class _SensorState:
-    def __init__(self, sensor_id, axes, fs_hz, t0_s, s: ComparatorSettings):
+    def __init__(self, sensor_id, axes, fs_hz, t0_s, s: ComparatorSettings, location: str = ""):
         self.sensor_id, self.axes, self.fs_hz = sensor_id, list(axes), fs_hz
+        ev = s.evaluation
+        if location in LOCATIONS and location != ev.location:
+            ev = dataclasses.replace(ev, location=location, duration="short_term")
+        self.evaluation = ev
+        self.min_ppv_limit = min(ppv_limit_m_s(f, ev) for f in (1.0, 10.0, 50.0, 100.0))
         self.meter = VibrationMeter(fs_hz, self.axes, t0_s, allow_low_rate=True)
         self.t_next = t0_s                                # sample time expected next
         self.hist = np.zeros((len(axes), 0))              # last second of samples (frequency estimate)
@@ -149,7 +158,6 @@ class Comparator:
         self._passage_count = 0
         ev = self.s.evaluation
         self.lim2 = din4150_2.limits(ev.area, ev.period, ev.source)
-        self._min_ppv_limit = min(ppv_limit_m_s(f, ev) for f in (1.0, 10.0, 50.0, 100.0))
 
     # ------------------------------------------------------------------------------------------
     def process(self, c: ChunkIn):
@@ -166,7 +174,7 @@ class Comparator:
                             f"{c.fs_hz:g} Hz {list(c.axes)}; metrics restarted")
             ss = None
         if ss is None:
-            ss = self.sensors[c.sensor_id] = _SensorState(c.sensor_id, c.axes, c.fs_hz, c.t0_s, self.s)
+            ss = self.sensors[c.sensor_id] = _SensorState(c.sensor_id, c.axes, c.fs_hz, c.t0_s, self.s, c.location)
             st.fs_hz, st.kb_valid = c.fs_hz, ss.meter.kb_valid
             if not ss.meter.kb_valid:
                 st.notes.append(f"sample rate {c.fs_hz:g} Hz is below 200 Hz: DIN 45669-1 / DIN 4150-2 "
@@ -202,7 +210,7 @@ class Comparator:
 
     # ------------------------------------------------------------------------------------------
     def _check_limits(self, ss: _SensorState, c: ChunkIn, t_end) -> list[AlarmOut]:
-        ev = self.s.evaluation
+        ev = ss.evaluation
         out = []
         absv = np.abs(c.samples)
         k_pk = np.argmax(absv, axis=1)
@@ -210,7 +218,7 @@ class Comparator:
         pid = self._passage[0] if self._passage else ""
         for i, axis in enumerate(ss.axes):
             pk = float(absv[i, k_pk[i]])
-            if pk > self.s.warning_fraction * self._min_ppv_limit or ss.ep3[axis].level:
+            if pk > self.s.warning_fraction * ss.min_ppv_limit or ss.ep3[axis].level:
                 x = np.concatenate([ss.hist[i], c.samples[i]])
                 f = local_frequency_hz(x, ss.hist.shape[1] + int(k_pk[i]), c.fs_hz)
                 limit = ppv_limit_m_s(f, ev)
@@ -298,7 +306,7 @@ class Comparator:
                 "axis": a, "kb_f": rec[a].kb_f_now, "kb_fmax": float(kb_int[i]), "kb_ftm": rec[a].kb_ftm,
                 "ppv": r.ppv_m_s, "dominant_frequency": r.dominant_frequency_hz,
                 "frequency_method": r.frequency_method, "vdb_max": rec[a].vdb_max,
-                "ppv_limit": ppv_limit_m_s(r.dominant_frequency_hz, self.s.evaluation),
+                "ppv_limit": ppv_limit_m_s(r.dominant_frequency_hz, ss.evaluation),
                 "a_u": self.lim2.a_u, "a_o": self.lim2.a_o, "a_r": self.lim2.a_r})
         out = MetricsOut(ss.sensor_id, ss.interval_start, t_end, axes)
         ss.interval_start = t_end

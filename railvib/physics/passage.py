@@ -305,13 +305,16 @@ def step_matrices(s: _Setup, dt: float):
     hb = ab.shape[0] - 1
     Lrow, Lcol, invd = solver.band_factor_rows(ab)
     Ainv = scipy.linalg.solveh_banded(ab, np.eye(tm.n_dof), lower=True)
+    big = np.abs(Ainv) > 1e-18 * np.abs(Ainv).max()
+    ii, jj = np.nonzero(big)
+    reach = int(np.abs(ii - jj).max())
     Mf = solver.full_band_rows((4 / dt) * tm.M, hb)
     Cf = solver.full_band_rows((4 / dt) * tm.C, hb)
     Av = vm.K + (2 / dt) * vm.C + (4 / dt**2) * vm.M
     Ainv_v = np.linalg.inv(Av)
     B1v = (4 / dt) * (2 / dt) * vm.M + (4 / dt) * vm.C
     B2v = (4 / dt) * vm.M
-    return hb, Lrow, Lcol, invd, Mf, Cf, Ainv, Ainv_v, B1v, B2v
+    return hb, Lrow, Lcol, invd, Mf, Cf, Ainv, np.int64(reach), Ainv_v, B1v, B2v
 
 
 def step_schedule(s: _Setup) -> np.ndarray:
@@ -352,8 +355,8 @@ def run_prepared(s: _Setup, output_every: int = 1):
     rates = [step_matrices(s, s.dt)]
     rates.append(step_matrices(s, s.dt * s.coarse_factor) if s.coarse_factor > 1 else rates[0])
     hb = rates[0][0]
-    stack = [np.ascontiguousarray(np.stack([r[i] for r in rates])) for i in range(1, 10)]
-    Lrow, Lcol, invd, Mf, Cf, Ainv, Ainv_v, B1v, B2v = stack
+    stack = [np.ascontiguousarray(np.stack([r[i] for r in rates])) for i in range(1, 11)]
+    Lrow, Lcol, invd, Mf, Cf, Ainv, reach, Ainv_v, B1v, B2v = stack
     tm, vm = s.tm, s.vm
     u = s.u0.copy()
     v = np.zeros_like(u)
@@ -371,7 +374,7 @@ def run_prepared(s: _Setup, output_every: int = 1):
     status, step, wheel = solver.run(
         s.dt, sub, s.speed, s.x0.astype(float), float(s.window_x0), s.shift, float(s.shift_front_m),
         float(s.trk.sleeper_spacing_m), int(tm.dofs_per_bay), int(epb), int(hb),
-        Lrow, Lcol, invd, Mf, Cf, Ainv, tm.rail_w.astype(np.int64), tm.rail_t.astype(np.int64),
+        Lrow, Lcol, invd, Mf, Cf, Ainv, reach.astype(np.int64), tm.rail_w.astype(np.int64), tm.rail_t.astype(np.int64),
         float(tm.element_length_m), int(n_elem), float(s.trk.rail_bending_stiffness_n_m2),
         Ainv_v, B1v, B2v, vm.gravity_n.copy(), vm.contact_dof.astype(np.int64), float(s.k_h),
         float(dx0), float(ddx), np.ascontiguousarray(dvals), float(s.defect.final_height_m),

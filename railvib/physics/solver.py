@@ -123,7 +123,7 @@ def _contact_force(a, h, k_h, f_guess):
 
 @njit(cache=True, fastmath={"reassoc", "contract", "nsz"})
 def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, bay_m, dofs_per_bay,
-        elem_per_bay, hb, Lrow, Lcol, inv_diag, Mf, Cf, Ainv_t, rail_w, rail_t, le, n_elem, ei,
+        elem_per_bay, hb, Lrow, Lcol, inv_diag, Mf, Cf, Ainv_t, reach, rail_w, rail_t, le, n_elem, ei,
         Ainv_v, B1v, B2v, grav_v, contact_dof, k_h,
         def_x0, def_dx, def_tab, def_after, irr_x0, irr_dx, irr_tab,
         u_t, v_t, q_v, p_v, F, out_F, out_every, peak, tol_m, max_sweeps):
@@ -133,7 +133,9 @@ def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_fron
     Units SI. Step n spans step_sub[n] fine steps of fine_dt [s] (1 = fine rate r = 0,
     else the coarse rate r = 1); per-rate matrices are stacked on the first axis:
     Lrow/Lcol/inv_diag (Cholesky factor of Â_t), Mf/Cf (full-band rows of (4/Δt)M and
-    (4/Δt)C), Ainv_t (Â_t⁻¹), Ainv_v (Â_v⁻¹), B1v/B2v (vehicle history matrices).
+    (4/Δt)C), Ainv_t (Â_t⁻¹), reach (DOF distance beyond which every entry of Â_t⁻¹ is
+    below 1e-18 of its largest: skipped, exactly), Ainv_v (Â_v⁻¹), B1v/B2v (vehicle
+    history matrices).
     ``x_wheel0[j]`` absolute wheel positions at t = 0 [m] (defect leading edge at 0);
     ``window_x0`` the track section's start [m]; ``F`` the contact forces at t = 0 [N].
     The state arrays (u_t, v_t, q_v, p_v, F) are advanced in place; out_F[:, i] receives
@@ -249,8 +251,12 @@ def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_fron
                 zr += Nc[j, a] * (xp[hb + d] - u_t[d])
             cd = contact_dof[j]
             dstar[j] = (s_v[cd] - q_v[cd]) - zr + rr
+        rch = reach[r]
         for j in range(nw):
             for k in range(nw):
+                if abs(dof[j, 0] - dof[k, 0]) > rch + 4:
+                    H[j, k] = Ainv_v[r, contact_dof[j], contact_dof[k]]
+                    continue
                 g = 0.0
                 for a in range(4):
                     ga = 0.0
@@ -292,8 +298,9 @@ def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_fron
             for a in range(4):
                 c = Fn[j] * Nc[j, a]
                 if c != 0.0:
-                    row = At[dof[j, a]]  # Â⁻¹ is symmetric: its row is the response
-                    for i in range(n_t):
+                    d = dof[j, a]
+                    row = At[d]  # Â⁻¹ is symmetric: its row is the response
+                    for i in range(max(0, d - rch), min(n_t, d + rch + 1)):
                         xs[i] += c * row[i]
             rowv = Av[contact_dof[j]]
             fj = Fn[j]
