@@ -56,7 +56,7 @@ class ComparatorNode(Node):
         self.proc_s = []
         self.received = 0
         self.create_timer(1.0, self.discover)
-        self.create_timer(1.0, self.publish_diagnostics)
+        self.create_timer(0.5, self.publish_diagnostics)
         for sid in p["sensors"]:
             self._subscribe(topics.sensor_topic(sid))
         self.discover()

@@ -2,7 +2,7 @@
 
     railvib echo /railvib/alarms [/railvib/passages ...] [--count N] [--timeout S]
 
-One line per message: {"topic": ..., "type": ..., "msg": {...}}. Uses the
+One line per message: {"topic": ..., "type": ..., "t_rx": <receive time, epoch s>, "msg": {...}}. Uses the
 topic's own QoS (nodes/qos.py), so transient-local topics deliver their history
 to a late subscriber. This is also the starting point for an alarm subscriber.
 """
@@ -42,7 +42,7 @@ class Echo(Node):
                 cls, topic, lambda m, t=topic, n=type_name: self._on(t, n, m), qos_for(topic)))
 
     def _on(self, topic, type_name, msg):
-        line = {"topic": topic, "type": type_name, "msg": to_json(msg, type_name)}
+        line = {"topic": topic, "type": type_name, "t_rx": time.time(), "msg": to_json(msg, type_name)}
         self.out.write(json.dumps(line) + "\n")
         self.out.flush()
         self.received += 1

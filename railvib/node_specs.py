@@ -9,7 +9,7 @@ from types import MappingProxyType
 NODE_PARAMETERS = MappingProxyType({
     "sensor_driver": {
         "sensors_file": (str, None, "config/sensors/*.yaml of this device"),
-        "diagnostics_period_s": (float, 1.0, "period of /diagnostics [s]"),
+        "diagnostics_period_s": (float, 0.5, "period of /diagnostics [s]"),
         "exit_when_done": (bool, True, "a finished file replay ends the node (exit code 0)"),
     },
     "comparator": {
@@ -27,7 +27,7 @@ NODE_PARAMETERS = MappingProxyType({
         "onset_ppv_mm_s": (float, 0.3, "|v| that starts a passage [mm/s]"),
         "passage_hold_s": (float, 2.0, "quiet time that ends a passage [s]"),
         "sensors": (list, [], "expected sensor ids (empty: every sensor topic that appears)"),
-        "silence_timeout_s": (float, 2.0, "a sensor without chunks for this long is reported [s]"),
+        "silence_timeout_s": (float, 1.0, "a sensor without chunks for this long is reported [s]"),
         "campaign": (str, "railvib", "campaign name, prefix of passage ids"),
     },
 })

@@ -22,10 +22,10 @@ def ros_env(tmp_path):
     return env
 
 
-def start(args, env, **kw):
-    """Start a child Python process (``python -m ...`` or a script) with pipes."""
+def start(args, env, stdout=subprocess.PIPE, **kw):
+    """Start a child Python process (``python -m ...`` or a script); output to pipes by default."""
     return subprocess.Popen([sys.executable, *args], env=env, cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+                            stdout=stdout, stderr=subprocess.PIPE, text=True, **kw)
 
 
 def stop(proc, timeout=10.0):

@@ -4,7 +4,7 @@
 # down to 1 Hz so that 1–4.5 Hz is measured flat (see railvib/acquisition/calibration.py).
 device: shake_rd1
 chunk_s: 0.25              # a Shake sends 0.25 s per datagram at 100 Hz
-silence_timeout_s: 2.0
+silence_timeout_s: 1.0
 backend: {type: udp, port: 8888, sample_rate_hz: 100}
 sensors:
   - id: shake_free_field

@@ -2,7 +2,7 @@
 
     device: site_a_daq1
     chunk_s: 0.05              # chunk length [s]
-    silence_timeout_s: 2.0     # no data for this long: a diagnostic
+    silence_timeout_s: 1.0     # no data for this long: an ERROR on /diagnostics (checked every 0.5 s)
     backend: {type: udp, port: 8888, sample_rate_hz: 100}
     sensors:
       - id: geo_found           # topic /railvib/sensors/geo_found
@@ -128,7 +128,7 @@ def load_device_config(path) -> DeviceConfig:
     if not sensors:
         raise ConfigError(path, "sensors", "at least one sensor")
     return DeviceConfig(str(path), top.string("device"), top.number("chunk_s", 0.05, positive=True, maximum=10.0),
-                        top.number("silence_timeout_s", 2.0, positive=True), backend, tuple(sensors))
+                        top.number("silence_timeout_s", 1.0, positive=True), backend, tuple(sensors))
 
 
 def make_backend(cfg: DeviceConfig):

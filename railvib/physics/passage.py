@@ -30,7 +30,7 @@ MAX_SPEED_M_S = 100.0  # 360 km/h: beyond any vehicle this model is meant for
 # DEFAULT_COARSE_FACTOR times the fine one: there only the vehicle modes (< 350 Hz) and
 # the sleeper-passing ripple are excited (tests/test_physics_convergence.py checks that
 # the whole force history matches a run at the fine step throughout).
-DEFAULT_COARSE_FACTOR = 8
+DEFAULT_COARSE_FACTOR = 16
 
 
 @dataclasses.dataclass
@@ -80,7 +80,7 @@ class _Setup:
     speed: float
     lead_in_m: float
     coarse_factor: int = 1
-    post_impact_s: float = 0.06
+    post_impact_s: float = 0.05
 
 
 def default_time_step(vehicle: Vehicle, defect: Defect | None, speed_m_s: float) -> float:
@@ -157,7 +157,7 @@ def _static_equilibrium(vm: VehicleModel, tm: TrackModel, k_h: float, x_rel: np.
 
 def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run_out_s=0.5, duration_s=None,
             irregularity_class=None, rng=None, moving_track=True, margin_m=None, coarse_factor=None,
-            post_impact_s=0.06) -> _Setup:
+            post_impact_s=0.05) -> _Setup:
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     trk = track if isinstance(track, Track) else load_track(track)
     defect = defect if defect is not None else Defect("none")
@@ -252,7 +252,7 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
                      output_every: int = 1, irregularity_class: int | None = None,
                      rng: np.random.Generator | None = None, moving_track: bool = True,
                      margin_m: float | None = None, coarse_factor: int | None = None,
-                     post_impact_s: float = 0.06) -> PassageResult:
+                     post_impact_s: float = 0.05) -> PassageResult:
     """Simulate a vehicle passing a defect at constant speed; return the wheel/rail forces.
 
     vehicle: Vehicle or a name in config/vehicles (``"t2006"``) or a YAML path;
@@ -266,7 +266,7 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
     added to the defect; moving_track: move the track section with the vehicle (default)
     or model one fixed section covering the whole passage; margin_m [m]: track modelled
     beyond the outer wheelsets (default the track's ``margin_m``); coarse_factor: the step
-    away from the defect is coarse_factor · dt_s (default 8, or 1 with a random
+    away from the defect is coarse_factor · dt_s (default 16, or 1 with a random
     irregularity), the fine step dt_s being used from just before each wheelset reaches
     the defect until post_impact_s [s] after it has left it; forces between coarse steps
     are interpolated linearly onto the fine output grid.
@@ -296,25 +296,23 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
 def step_matrices(s: _Setup, dt: float):
     """Per-rate matrices of the kernel for step dt [s]: the Cholesky factor of the
     effective track matrix Â_t = K + (2/Δt) C + (4/Δt²) M (banded, factorised once), the
-    full-band rows of (4/Δt) M and (4/Δt) C, the dense Â_t⁻¹ (its entries at the contact
-    DOFs are the step flexibilities, its rows the response to a contact force), and the
-    vehicle's Â_v⁻¹ and history matrices."""
+    dense Â_t⁻¹ (its entries at the contact DOFs are the step flexibilities, its rows the
+    response to a contact force) with its reach, and the vehicle's Â_v⁻¹."""
     tm, vm = s.tm, s.vm
     A = (tm.K + (2 / dt) * tm.C + (4 / dt**2) * tm.M).tocsr()
     ab = lower_band(A)
-    hb = ab.shape[0] - 1
     Lrow, Lcol, invd = solver.band_factor_rows(ab)
     Ainv = scipy.linalg.solveh_banded(ab, np.eye(tm.n_dof), lower=True)
     big = np.abs(Ainv) > 1e-18 * np.abs(Ainv).max()
     ii, jj = np.nonzero(big)
     reach = int(np.abs(ii - jj).max())
-    Mf = solver.full_band_rows((4 / dt) * tm.M, hb)
-    Cf = solver.full_band_rows((4 / dt) * tm.C, hb)
+    rw = tm.rail_w
+    sub = np.abs(Ainv[np.ix_(rw, rw)]) > 1e-10 * np.diag(Ainv)[rw].min()
+    ii, jj = np.nonzero(sub)
+    pair_reach = int(np.abs(rw[ii] - rw[jj]).max())
     Av = vm.K + (2 / dt) * vm.C + (4 / dt**2) * vm.M
     Ainv_v = np.linalg.inv(Av)
-    B1v = (4 / dt) * (2 / dt) * vm.M + (4 / dt) * vm.C
-    B2v = (4 / dt) * vm.M
-    return hb, Lrow, Lcol, invd, Mf, Cf, Ainv, np.int64(reach), Ainv_v, B1v, B2v
+    return Lrow, Lcol, invd, Ainv, np.int64(reach), Ainv_v, np.int64(pair_reach)
 
 
 def step_schedule(s: _Setup) -> np.ndarray:
@@ -349,14 +347,30 @@ def step_schedule(s: _Setup) -> np.ndarray:
     return np.array(sub, dtype=np.int64)
 
 
-def run_prepared(s: _Setup, output_every: int = 1):
+def _on_pattern(A, pattern) -> np.ndarray:
+    """Values of sparse A at the (sorted) CSR pattern's entries, zero where A has none."""
+    A = sp.csr_matrix(A)
+    rows = np.repeat(np.arange(pattern.shape[0]), np.diff(pattern.indptr))
+    return np.asarray(A[rows, pattern.indices]).ravel().astype(float)
+
+
+def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_m: float = 1e-13):
     """Run the kernel on a prepared setup; returns (final forces [N], forces at every
-    output_every-th fine step [N] (n_w, n_out), peak forces [N])."""
+    output_every-th fine step [N] (n_w, n_out), peak forces [N]). max_sweeps and tol_m
+    [m] bound the contact iteration of each step (ConvergenceError beyond)."""
     rates = [step_matrices(s, s.dt)]
     rates.append(step_matrices(s, s.dt * s.coarse_factor) if s.coarse_factor > 1 else rates[0])
-    hb = rates[0][0]
-    stack = [np.ascontiguousarray(np.stack([r[i] for r in rates])) for i in range(1, 11)]
-    Lrow, Lcol, invd, Mf, Cf, Ainv, reach, Ainv_v, B1v, B2v = stack
+    stack = [np.ascontiguousarray(np.stack([r[i] for r in rates])) for i in range(7)]
+    Lrow, Lcol, invd, Ainv, reach, Ainv_v, pair_reach = stack
+    if not np.allclose(np.diag(np.diag(s.vm.M)), s.vm.M):
+        raise ValueError("the kernel expects a diagonal vehicle mass matrix")
+    pattern = (abs(s.tm.M) + abs(s.tm.C)).tocsr()
+    pattern.sort_indices()
+    Mt = _on_pattern(s.tm.M, pattern)
+    Ct = _on_pattern(s.tm.C, pattern)
+    Cv = sp.csr_matrix(s.vm.C)
+    # rows of Â⁻¹ cost 4 n_w (2 reach + 1) multiply-adds, a band solve ~3 n_t
+    resolve = np.array([4 * len(s.F0) * (2 * int(rc) + 1) > 3 * s.tm.n_dof for rc in reach], dtype=np.bool_)
     tm, vm = s.tm, s.vm
     u = s.u0.copy()
     v = np.zeros_like(u)
@@ -373,13 +387,15 @@ def run_prepared(s: _Setup, output_every: int = 1):
     sub = step_schedule(s)
     status, step, wheel = solver.run(
         s.dt, sub, s.speed, s.x0.astype(float), float(s.window_x0), s.shift, float(s.shift_front_m),
-        float(s.trk.sleeper_spacing_m), int(tm.dofs_per_bay), int(epb), int(hb),
-        Lrow, Lcol, invd, Mf, Cf, Ainv, reach.astype(np.int64), tm.rail_w.astype(np.int64), tm.rail_t.astype(np.int64),
+        float(s.trk.sleeper_spacing_m), int(tm.dofs_per_bay), int(epb),
+        Lrow, Lcol, invd, pattern.indptr.astype(np.int64), pattern.indices.astype(np.int64), Mt, Ct,
+        Ainv, reach.astype(np.int64), resolve, pair_reach.astype(np.int64), tm.rail_w.astype(np.int64), tm.rail_t.astype(np.int64),
         float(tm.element_length_m), int(n_elem), float(s.trk.rail_bending_stiffness_n_m2),
-        Ainv_v, B1v, B2v, vm.gravity_n.copy(), vm.contact_dof.astype(np.int64), float(s.k_h),
+        Ainv_v, np.ascontiguousarray(np.diag(vm.M)), Cv.indptr.astype(np.int64), Cv.indices.astype(np.int64),
+        Cv.data.astype(float), vm.gravity_n.copy(), vm.contact_dof.astype(np.int64), float(s.k_h),
         float(dx0), float(ddx), np.ascontiguousarray(dvals), float(s.defect.final_height_m),
         float(ix0), float(idx), np.ascontiguousarray(ivals),
-        u, v, q, p, F, out, int(output_every), peak, 1e-13, 50)
+        u, v, q, p, F, out, int(output_every), peak, float(tol_m), int(max_sweeps))
     if status != 0:
         t = step * s.dt
         name = s.veh.wheelset_names[wheel] if wheel >= 0 else "?"

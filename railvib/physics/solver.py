@@ -36,49 +36,66 @@ def band_factor_rows(ab_lower: np.ndarray):
     """Cholesky factor of a symmetric positive definite band matrix given in LAPACK lower
     storage ab[i - j, j] = A[i, j], rearranged for the kernel's solves:
     (Lrow, Lcol, inv_diag) with Lrow[i, k] = L[i, i - k], Lcol[i, k] = L[i + k, i]
-    (zero outside the matrix)."""
+    (zero outside the matrix), except that column k = 1 is divided by L[i, i]."""
     import scipy.linalg
     c = scipy.linalg.cholesky_banded(ab_lower, lower=True)  # c[i - j, j] = L[i, j]
     hb1, n = c.shape
-    Lrow = np.zeros((n, hb1))
-    Lcol = np.ascontiguousarray(c.T)
+    if hb1 > HB_MAX + 1:
+        raise ValueError(f"half-bandwidth {hb1 - 1} above the kernel's HB_MAX = {HB_MAX}")
+    Lrow = np.zeros((n, HB_MAX + 1))
+    Lcol = np.zeros((n, HB_MAX + 1))
     for k in range(hb1):
         Lrow[k:, k] = c[k, :n - k]
-    for k in range(hb1):
-        Lcol[n - k:, k] = 0.0
-    return Lrow, Lcol, 1.0 / c[0]
+        Lcol[:n - k, k] = c[k, :n - k]
+    inv_diag = 1.0 / c[0]
+    Lrow[:, 1] *= inv_diag  # pre-divided: see band_solve_padded
+    Lcol[:, 1] *= inv_diag
+    return Lrow, Lcol, inv_diag
 
 
-def full_band_rows(A, hb: int) -> np.ndarray:
-    """Row-major full band storage B[i, k] = A[i, i - hb + k], k = 0 .. 2 hb."""
-    import scipy.sparse as sp
-    A = sp.coo_matrix(A)
-    B = np.zeros((A.shape[0], 2 * hb + 1))
-    np.add.at(B, (A.row, A.col - A.row + hb), A.data)
-    return B
+HB_MAX = 6  # half-bandwidth of the kernel's band solve (the track's is 6 with a CLM foundation)
 
 
 @njit(cache=True, fastmath={"contract"})
-def band_solve_padded(Lrow, Lcol, inv_diag, b, xp, hb):
-    """Solve L Lᵀ x = b; x is returned in xp[hb : hb + n] (xp zero-padded by hb each side).
-    The terms that do not depend on the previous unknown are summed first, so that each
-    row waits on one multiply-add only."""
+def band_solve_padded(Lrow, Lcol, inv_diag, b, xp):
+    """Solve L Lᵀ x = b; x is returned in xp[HB_MAX : HB_MAX + n] (xp zero-padded by HB_MAX
+    on each side); Lrow, Lcol of width HB_MAX + 1 from band_factor_rows.
+
+    Column 1 of Lrow and Lcol is pre-divided by the diagonal, so that each row waits on the
+    previous unknown through one multiply-add only; the other terms of the row do not depend
+    on it and are summed first. The last HB_MAX unknowns are carried in registers."""
     n = b.shape[0]
-    hb1 = hb + 1
-    last = 0.0  # the previous unknown, kept in a register (the critical dependency)
+    x1 = x2 = x3 = x4 = x5 = x6 = 0.0
     for i in range(n):
-        acc = 0.0
-        for k in range(2, hb1):
-            acc += Lrow[i, k] * xp[hb + i - k]
-        last = (b[i] - acc - Lrow[i, 1] * last) * inv_diag[i]
-        xp[hb + i] = last
-    last = 0.0
+        acc = Lrow[i, 2] * x2 + Lrow[i, 3] * x3 + Lrow[i, 4] * x4 + Lrow[i, 5] * x5 + Lrow[i, 6] * x6
+        x6 = x5
+        x5 = x4
+        x4 = x3
+        x3 = x2
+        x2 = x1
+        x1 = (b[i] - acc) * inv_diag[i] - Lrow[i, 1] * x1
+        xp[HB_MAX + i] = x1
+    x1 = x2 = x3 = x4 = x5 = x6 = 0.0
     for i in range(n - 1, -1, -1):
+        acc = Lcol[i, 2] * x2 + Lcol[i, 3] * x3 + Lcol[i, 4] * x4 + Lcol[i, 5] * x5 + Lcol[i, 6] * x6
+        x6 = x5
+        x5 = x4
+        x4 = x3
+        x3 = x2
+        x2 = x1
+        x1 = (xp[HB_MAX + i] - acc) * inv_diag[i] - Lcol[i, 1] * x1
+        xp[HB_MAX + i] = x1
+
+
+@njit(cache=True)
+def csr2_matvec(indptr, indices, a, b, x, y, out):
+    """out = A x + B y for A, B sharing one CSR pattern (values a, b)."""
+    for i in range(out.shape[0]):
         acc = 0.0
-        for k in range(2, hb1):
-            acc += Lcol[i, k] * xp[hb + i + k]
-        last = (xp[hb + i] - acc - Lcol[i, 1] * last) * inv_diag[i]
-        xp[hb + i] = last
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            acc += a[p] * x[j] + b[p] * y[j]
+        out[i] = acc
 
 
 @njit(cache=True)
@@ -123,8 +140,9 @@ def _contact_force(a, h, k_h, f_guess):
 
 @njit(cache=True, fastmath={"reassoc", "contract", "nsz"})
 def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, bay_m, dofs_per_bay,
-        elem_per_bay, hb, Lrow, Lcol, inv_diag, Mf, Cf, Ainv_t, reach, rail_w, rail_t, le, n_elem, ei,
-        Ainv_v, B1v, B2v, grav_v, contact_dof, k_h,
+        elem_per_bay, Lrow, Lcol, inv_diag, MC_ptr, MC_idx, M_val, C_val, Ainv_t, reach, resolve,
+        pair_reach,
+        rail_w, rail_t, le, n_elem, ei, Ainv_v, m_v, Cv_ptr, Cv_idx, Cv_val, grav_v, contact_dof, k_h,
         def_x0, def_dx, def_tab, def_after, irr_x0, irr_dx, irr_tab,
         u_t, v_t, q_v, p_v, F, out_F, out_every, peak, tol_m, max_sweeps):
     """March the coupled system; returns (status, fine-step index, wheel): status 0 ok,
@@ -132,10 +150,13 @@ def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_fron
 
     Units SI. Step n spans step_sub[n] fine steps of fine_dt [s] (1 = fine rate r = 0,
     else the coarse rate r = 1); per-rate matrices are stacked on the first axis:
-    Lrow/Lcol/inv_diag (Cholesky factor of Â_t), Mf/Cf (full-band rows of (4/Δt)M and
-    (4/Δt)C), Ainv_t (Â_t⁻¹), reach (DOF distance beyond which every entry of Â_t⁻¹ is
-    below 1e-18 of its largest: skipped, exactly), Ainv_v (Â_v⁻¹), B1v/B2v (vehicle
-    history matrices).
+    Lrow/Lcol/inv_diag (Cholesky factor of Â_t), Ainv_t (Â_t⁻¹), reach (DOF distance
+    beyond which every entry of Â_t⁻¹ is below 1e-18 of its largest: skipped, exactly),
+    resolve (per rate: add the contact forces by a second band solve rather than by rows
+    of Â_t⁻¹, when these reach far), pair_reach (DOF distance beyond which the track
+    coupling of two wheels is below 1e-10 of a wheel's own flexibility: not computed),
+    Ainv_v (Â_v⁻¹). MC_*, M_val, C_val: track mass and damping (CSR on one pattern);
+    m_v, Cv_*: vehicle mass (diagonal) and damping (CSR).
     ``x_wheel0[j]`` absolute wheel positions at t = 0 [m] (defect leading edge at 0);
     ``window_x0`` the track section's start [m]; ``F`` the contact forces at t = 0 [N].
     The state arrays (u_t, v_t, q_v, p_v, F) are advanced in place; out_F[:, i] receives
@@ -145,9 +166,11 @@ def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_fron
     n_v = q_v.shape[0]
     nw = x_wheel0.shape[0]
     rhs = np.empty(n_t)
+    hb = HB_MAX
     xp = np.zeros(n_t + 2 * hb)
-    wp = np.zeros(n_t + 2 * hb)
-    up = np.zeros(n_t + 2 * hb)
+    wv = np.empty(n_t)
+    cu = np.empty(n_t)
+    wq = np.empty(n_v)
     rhs_v = np.empty(n_v)
     s_v = np.empty(n_v)
     dof_prev = np.empty((nw, 4), np.int64)
@@ -195,31 +218,26 @@ def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_fron
                 for a in range(4):
                     dof_prev[j, a] -= dofs_per_bay
         # --- known right-hand sides ----------------------------------------------------
+        a1 = 4.0 / dt
         for i in range(n_t):
-            wp[hb + i] = a2 * u_t[i] + v_t[i]
-            up[hb + i] = u_t[i]
-        Mr = Mf[r]
-        Cr = Cf[r]
-        for i in range(n_t):
-            acc = 0.0
-            for k in range(2 * hb + 1):
-                acc += Mr[i, k] * wp[i + k] + Cr[i, k] * up[i + k]
-            rhs[i] = acc
+            wv[i] = a1 * (a2 * u_t[i] + v_t[i])
+            cu[i] = a1 * u_t[i]
+        csr2_matvec(MC_ptr, MC_idx, M_val, C_val, wv, cu, rhs)
         for j in range(nw):  # f_n on the rail: F_n N(x_n), downwards on the rail
             for a in range(4):
                 rhs[dof_prev[j, a]] += F[j] * N_prev[j, a]
-        band_solve_padded(Lrow[r], Lcol[r], inv_diag[r], rhs, xp, hb)  # known part of u_{n+1} + u_n
+        band_solve_padded(Lrow[r], Lcol[r], inv_diag[r], rhs, xp)  # known part of u_{n+1} + u_n
         for i in range(n_v):
             rhs_v[i] = 2.0 * grav_v[i]
         for j in range(nw):
             rhs_v[contact_dof[j]] -= F[j]
-        B1 = B1v[r]
-        B2 = B2v[r]
         Avr = Ainv_v[r]
         for i in range(n_v):
-            acc = rhs_v[i]
-            for k in range(n_v):
-                acc += B1[i, k] * q_v[k] + B2[i, k] * p_v[k]
+            wq[i] = a1 * q_v[i]
+        for i in range(n_v):
+            acc = rhs_v[i] + a1 * m_v[i] * (a2 * q_v[i] + p_v[i])
+            for p in range(Cv_ptr[i], Cv_ptr[i + 1]):
+                acc += Cv_val[p] * wq[Cv_idx[p]]
             rhs_v[i] = acc
         for i in range(n_v):
             acc = 0.0
@@ -252,9 +270,10 @@ def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_fron
             cd = contact_dof[j]
             dstar[j] = (s_v[cd] - q_v[cd]) - zr + rr
         rch = reach[r]
+        prch = pair_reach[r]
         for j in range(nw):
             for k in range(nw):
-                if abs(dof[j, 0] - dof[k, 0]) > rch + 4:
+                if abs(dof[j, 0] - dof[k, 0]) > prch + 4:
                     H[j, k] = Ainv_v[r, contact_dof[j], contact_dof[k]]
                     continue
                 g = 0.0
@@ -291,17 +310,24 @@ def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_fron
         if not done:
             return 2, i_fine + nsub, worst
         # --- update the states ----------------------------------------------------------
-        At = Ainv_t[r]
+        if resolve[r]:  # far-reaching Â⁻¹ (coarse step): solve again with f_{n+1} added
+            for j in range(nw):
+                for a in range(4):
+                    rhs[dof[j, a]] += Fn[j] * Nc[j, a]
+            band_solve_padded(Lrow[r], Lcol[r], inv_diag[r], rhs, xp)
+        else:  # local Â⁻¹ (fine step): add the response to f_{n+1}, row by row
+            At = Ainv_t[r]
+            xs = xp[hb:hb + n_t]
+            for j in range(nw):
+                for a in range(4):
+                    c = Fn[j] * Nc[j, a]
+                    if c != 0.0:
+                        d = dof[j, a]
+                        row = At[d]  # Â⁻¹ is symmetric: its row is the response
+                        for i in range(max(0, d - rch), min(n_t, d + rch + 1)):
+                            xs[i] += c * row[i]
         Av = Ainv_v[r]
-        xs = xp[hb:hb + n_t]
         for j in range(nw):
-            for a in range(4):
-                c = Fn[j] * Nc[j, a]
-                if c != 0.0:
-                    d = dof[j, a]
-                    row = At[d]  # Â⁻¹ is symmetric: its row is the response
-                    for i in range(max(0, d - rch), min(n_t, d + rch + 1)):
-                        xs[i] += c * row[i]
             rowv = Av[contact_dof[j]]
             fj = Fn[j]
             for i in range(n_v):

@@ -15,7 +15,12 @@ Per rail (the vehicle model is the half vehicle over one rail, see vehicle.py):
 
 The model is a finite section; ``simulate_passage`` moves it with the vehicle one bay at a
 time (see solver.py) and keeps a margin of track beyond the outer wheelsets, so that the
-ends are where the track is at rest.
+ends are where the track is at rest. Waves radiated by an impact (bending waves of the
+rail travel at ~3 km/s at 1 kHz) would come back from free ends within milliseconds, so
+both ends are absorbing: over the last ``absorbing_length_m`` every mass gets a viscous
+damper to ground c = η(x)·m, with η rising quadratically to ``absorbing_rate_1_s`` at the
+end (a sponge layer: gradual, so that it does not itself reflect; viscous, so that it
+does not change the static deflection).
 
 Degree-of-freedom order (banded): for every rail node its deflection w [m] and rotation
 [rad]; after a support node, its sleeper and its foundation mass. Deflections positive
@@ -29,7 +34,7 @@ import pathlib
 import numpy as np
 import scipy.sparse as sp
 
-from railvib.config import Fields, load_yaml
+from railvib.config import ConfigError, Fields, load_yaml
 
 CONFIG_DIR = pathlib.Path(__file__).resolve().parents[2] / "config"
 
@@ -58,6 +63,8 @@ class Track:
     foundation: Foundation | None = None
     elements_per_bay: int = 2
     margin_m: float = 6.0
+    absorbing_length_m: float = 3.0
+    absorbing_rate_1_s: float = 2.0e4
     source: str = "<memory>"
 
 
@@ -77,7 +84,8 @@ def load_track(name_or_path) -> Track:
     the file and field."""
     path = track_path(name_or_path)
     f = Fields(load_yaml(path), path)
-    f.reject_unknown({"name", "description", "rail", "support", "foundation", "elements_per_bay", "margin_m"})
+    f.reject_unknown({"name", "description", "rail", "support", "foundation", "elements_per_bay", "margin_m",
+                      "absorbing_ends"})
     rail = f.mapping("rail")
     rail.reject_unknown({"bending_stiffness_n_m2", "mass_kg_m", "profile"})
     sup = f.mapping("support")
@@ -91,6 +99,11 @@ def load_track(name_or_path) -> Track:
         fnd = Foundation(fo.number("mass_kg", positive=True), fo.number("stiffness_n_m", positive=True),
                          fo.number("damping_n_s_m", nonnegative=True), fo.number("coupling_stiffness_n_m", nonnegative=True),
                          fo.number("coupling_damping_n_s_m", nonnegative=True))
+    ab = f.mapping("absorbing_ends", {})
+    ab.reject_unknown({"length_m", "max_damping_rate_1_s"})
+    if ab.number("length_m", 3.0, nonnegative=True) > f.number("margin_m", 6.0, positive=True):
+        raise ConfigError(path, "absorbing_ends.length_m", "a length not above margin_m (the absorbing zone "
+                          "must lie beyond the wheels)", ab.number("length_m", 3.0), has_got=True)
     return Track(
         name=f.string("name"),
         rail_bending_stiffness_n_m2=rail.number("bending_stiffness_n_m2", positive=True),
@@ -104,6 +117,8 @@ def load_track(name_or_path) -> Track:
         foundation=fnd,
         elements_per_bay=f.integer("elements_per_bay", 2, minimum=1),
         margin_m=f.number("margin_m", 6.0, positive=True),
+        absorbing_length_m=ab.number("length_m", 3.0, nonnegative=True),
+        absorbing_rate_1_s=ab.number("max_damping_rate_1_s", 2.0e4, nonnegative=True),
         source=str(path))
 
 
@@ -222,6 +237,15 @@ def build(track: Track, n_bays: int) -> TrackModel:
     K = sp.csr_matrix((km, (rows, cols)), shape=shape)
     M = sp.csr_matrix((mm, (rows, cols)), shape=shape)
     C = sp.csr_matrix((cm, (rows, cols)), shape=shape)
+    if track.absorbing_length_m > 0 and track.absorbing_rate_1_s > 0:
+        x = np.zeros(n)
+        x[rail_w] = x[rail_t] = np.arange(n_nodes) * le
+        x[sleeper] = np.arange(n_bays + 1) * track.sleeper_spacing_m
+        if has_f:
+            x[found] = np.arange(n_bays + 1) * track.sleeper_spacing_m
+        la, length = track.absorbing_length_m, n_bays * track.sleeper_spacing_m
+        depth = np.clip(np.maximum(la - x, x - (length - la)) / la, 0.0, 1.0)
+        C = (C + sp.diags(track.absorbing_rate_1_s * depth**2 * M.diagonal())).tocsr()
     dpb = 2 * ne + 1 + int(has_f)
     return TrackModel(track, n_bays, M, C, K, np.array(rail_w), np.array(rail_t), np.array(sleeper),
                       np.array(found, dtype=np.int64), le, dpb)

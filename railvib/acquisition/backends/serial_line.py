@@ -3,7 +3,8 @@
 ASCII lines, NMEA-style: ``$`` + fields separated by ``,`` + ``*`` + two hex digits, the XOR of
 every character between ``$`` and ``*``.
 
-- Header, sent at start and whenever the clock or channels change:
+- Header, sent at start, whenever the clock or channels change, and at least once a second (so
+  that a host that opens the port late learns the clock):
   ``$RVH,<sample_rate_hz>,<t0_epoch_s>,<ch0>|<ch1>|...*CS``
 - Data block: ``$RVD,<first_sample_index>,<n>,<ch0 s0>,...,<ch0 s(n-1)>,<ch1 s0>,...*CS``
   counts, channel-major; sample k of the block is at t0 + (first_sample_index + k) / rate.
@@ -87,7 +88,7 @@ class SerialBackend(Backend):
     def start(self):
         self.fd = os.open(self.port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
         if os.isatty(self.fd):
-            tty.setraw(self.fd)
+            tty.setraw(self.fd, termios.TCSANOW)  # TCSANOW: keep what the device already sent
             attrs = termios.tcgetattr(self.fd)
             attrs[4] = attrs[5] = _BAUD[self.baud]
             termios.tcsetattr(self.fd, termios.TCSANOW, attrs)

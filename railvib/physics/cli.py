@@ -1,0 +1,149 @@
+"""``railvib simulate``: wheel/rail forces of a vehicle passing a local defect.
+
+    railvib simulate --vehicle t2006 --speed-kmh 30 --defect pulse --height-mm 1 \\
+        --length-mm 5 [--track ballasted] [--json] [--out forces.csv] [--plot forces.png]
+
+``--json`` prints one JSON object::
+
+    {"wheelsets": [{"name": "ws1", "impact_time_s": 0.98, "peak_force_kn": 135.9,
+                    "static_load_kn": 29.7}, ...],
+     "static_wheel_load_kn": 29.2, ...}
+
+wheelsets in vehicle order (front first); ``static_wheel_load_kn`` is the mean static
+load of one wheel (vehicle weight / number of wheels), each entry's ``static_load_kn`` the
+wheel's own. ``--out`` writes a CSV: header ``time_s,<wheelset>_n,...``, forces of one
+wheel on one rail in N. Bad input: a one-line error on stderr and exit code 2.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+
+import numpy as np
+
+from railvib.config import ConfigError
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage dump
+        raise _UsageError(message)
+
+
+def _parser() -> argparse.ArgumentParser:
+    from railvib.physics.defects import DEFECT_TYPES
+    ap = _Parser(prog="railvib simulate", description="Wheel/rail forces of a vehicle passing a local rail defect "
+                 "(multibody vehicle on a finite-element track, Hertz contact).")
+    ap.add_argument("--vehicle", required=True, help="vehicle name in config/vehicles (t2006, am96) or a YAML path")
+    ap.add_argument("--speed-kmh", type=float, required=True, help="constant speed [km/h]")
+    ap.add_argument("--defect", required=True, help="one of " + ", ".join(DEFECT_TYPES))
+    ap.add_argument("--height-mm", type=float, default=1.0, help="defect height [mm] (default 1)")
+    ap.add_argument("--length-mm", type=float, default=None,
+                    help="defect length [mm] (default 5; 6 for rectangular_joint, seed 000)")
+    ap.add_argument("--track", default="ballasted", help="track name in config/tracks (ballasted, slab) or a YAML path")
+    ap.add_argument("--dt-s", type=float, default=None, help="time step [s] (default: the converged step)")
+    ap.add_argument("--sample-rate-hz", type=float, default=None,
+                    help="output sample rate [Hz] (default: every step, 1/dt)")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--out", help="write the forces to this CSV file")
+    ap.add_argument("--plot", help="write a plot of the forces to this PNG file")
+    return ap
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        return _run(argv)
+    except _UsageError as exc:
+        print(f"railvib simulate: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(argv) -> int:
+    from railvib.physics import ConvergenceError, Defect, simulate_passage
+    from railvib.physics.defects import DEFECT_TYPES
+    from railvib.physics.passage import MAX_SPEED_M_S
+    from railvib.physics.track import available_tracks, track_path
+    from railvib.physics.vehicle import available_vehicles, vehicle_path
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    if not vehicle_path(args.vehicle).is_file():
+        raise _UsageError(f"unknown vehicle {args.vehicle!r}: expected one of {', '.join(available_vehicles())} "
+                          "or a YAML file")
+    if not track_path(args.track).is_file():
+        raise _UsageError(f"unknown track {args.track!r}: expected one of {', '.join(available_tracks())} "
+                          "or a YAML file")
+    if args.defect not in DEFECT_TYPES:
+        raise _UsageError(f"unknown defect type {args.defect!r}: expected one of {', '.join(DEFECT_TYPES)}")
+    if not (np.isfinite(args.speed_kmh) and 0 < args.speed_kmh <= MAX_SPEED_M_S * 3.6):
+        raise _UsageError(f"--speed-kmh must be in (0, {MAX_SPEED_M_S * 3.6:g}], got {args.speed_kmh:g}")
+    length_mm = args.length_mm if args.length_mm is not None else (6.0 if args.defect == "rectangular_joint" else 5.0)
+    try:
+        defect = Defect(args.defect, args.height_mm * 1e-3, length_mm * 1e-3)
+        out_every = 1
+        if args.sample_rate_hz is not None:
+            from railvib.physics import default_time_step, load_vehicle
+            dt = args.dt_s or default_time_step(load_vehicle(args.vehicle), defect, args.speed_kmh / 3.6)
+            if not (np.isfinite(args.sample_rate_hz) and 0 < args.sample_rate_hz <= 1 / dt):
+                raise ValueError(f"--sample-rate-hz must be in (0, {1 / dt:g}] (1/dt)")
+            out_every = max(1, int(round(1 / (dt * args.sample_rate_hz))))
+        res = simulate_passage(args.vehicle, args.track, defect, args.speed_kmh / 3.6, args.dt_s,
+                               output_every=out_every)
+    except (ConfigError, ValueError, ConvergenceError) as exc:
+        raise _UsageError(str(exc).replace("\n", " ")) from None
+    if args.out:
+        with open(args.out, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["time_s"] + [f"{n}_n" for n in res.wheelset_names])
+            for i, t in enumerate(res.time_s):
+                w.writerow([f"{t:.6f}"] + [f"{f:.2f}" for f in res.force_n[:, i]])
+    if args.plot:
+        _plot(res, args.plot)
+    summary = {
+        "wheelsets": [{"name": n, "impact_time_s": round(float(t), 4), "peak_force_kn": round(float(p) / 1e3, 3),
+                       "static_load_kn": round(float(s) / 1e3, 3)}
+                      for n, t, p, s in zip(res.wheelset_names, res.impact_time_s, res.peak_force_n,
+                                            res.static_wheel_load_n)],
+        "static_wheel_load_kn": round(float(np.mean(res.static_wheel_load_n)) / 1e3, 3),
+        "vehicle": res.vehicle_name, "track": res.track_name, "defect": defect.kind,
+        "height_mm": args.height_mm, "length_mm": length_mm, "speed_kmh": args.speed_kmh,
+        "dt_s": res.dt_s, "sample_rate_hz": res.sample_rate_hz, "compute_time_s": round(res.compute_time_s, 3),
+    }
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{res.vehicle_name} at {args.speed_kmh:g} km/h over a {defect.kind} ({args.height_mm:g} mm x "
+              f"{length_mm:g} mm) on {res.track_name} track; static wheel load "
+              f"{summary['static_wheel_load_kn']:.1f} kN")
+        for w in summary["wheelsets"]:
+            print(f"  {w['name']:>6}  reaches the defect at {w['impact_time_s']:.3f} s  "
+                  f"peak {w['peak_force_kn']:.1f} kN")
+    return 0
+
+
+def _plot(res, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(10, 4))
+    for name, f in zip(res.wheelset_names, res.force_n):
+        ax.plot(res.time_s, f / 1e3, lw=0.7, label=name)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("wheel/rail force [kN]")
+    ax.set_title(f"{res.vehicle_name} at {res.speed_m_s * 3.6:g} km/h, {res.defect.kind if res.defect else ''}")
+    ax.legend(ncol=min(len(res.wheelset_names), 6), fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,143 @@
+"""The comparison core without ROS: one alarm per episode, hysteresis, passages, bad chunks."""
+import math
+
+import numpy as np
+import pytest
+
+from railvib.evaluation import EvaluationSettings
+from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSettings, local_frequency_hz
+from railvib.monitoring.episodes import ALARM, CLEAR, WARNING, Episode
+from tests.helpers.records import burst
+
+FS = 1024.0
+
+
+def run(v, fs=FS, chunk_s=0.05, settings=None, sensor="geo1", axes=("z",), t0=1000.0, location=""):
+    c = Comparator(settings)
+    n = int(round(chunk_s * fs))
+    v = np.atleast_2d(v)
+    alarms, metrics, passages = [], [], []
+    for k, i in enumerate(range(0, v.shape[1], n)):
+        a, m, p = c.process(ChunkIn(sensor, t0 + i / fs, fs, list(axes), v[:, i:i + n], k, location=location))
+        alarms += a
+        metrics += m
+        passages += p
+    return c, alarms, metrics, passages
+
+
+def din3(alarms):
+    return [a for a in alarms if a.standard == "DIN 4150-3"]
+
+
+def test_one_alarm_and_one_clear_for_a_burst_above_the_limit():
+    t, v = burst(FS, 20.0, 8e-3, f_hz=8.0, at_s=8.0)  # 8 mm/s at 8 Hz > 5 mm/s (line 2, foundation)
+    _, alarms, _, _ = run(v)
+    d3 = din3(alarms)
+    assert [a.severity for a in d3].count(ALARM) == 1 and [a.severity for a in d3].count(CLEAR) == 1
+    alarm = next(a for a in d3 if a.severity == ALARM)
+    assert alarm.limit == pytest.approx(5e-3) and alarm.frequency_hz == pytest.approx(8.0, rel=0.05)
+    # stamped with the first sample above the limit, from the sample clock
+    first = 1000.0 + np.argmax(np.abs(v) > 5e-3) / FS
+    assert alarm.t_s == pytest.approx(first, abs=0.5 / FS)
+    assert d3[-1].severity == CLEAR and d3[-1].value == pytest.approx(np.max(np.abs(v)), rel=1e-6)
+    assert {a.episode_id for a in d3} == {alarm.episode_id}
+
+
+def test_signal_below_the_limit_gives_no_din4150_3_event():
+    t, v = burst(FS, 20.0, 3.5e-3, f_hz=8.0)   # 3.5 mm/s < 0.8 × 5 mm/s
+    _, alarms, _, _ = run(v)
+    assert din3(alarms) == []
+
+
+def test_frequency_dependent_limit_no_alarm_for_7mm_s_at_40hz():
+    t, v = burst(FS, 20.0, 7e-3, f_hz=40.0, width_s=0.4)  # limit at 40 Hz: 5 + 10·30/40 = 12.5 mm/s
+    _, alarms, _, _ = run(v)
+    assert all(a.severity != ALARM for a in din3(alarms))
+
+
+def test_hovering_at_the_limit_does_not_flood():
+    t = np.arange(int(30 * FS)) / FS
+    amp = 5e-3 * (1 + 0.05 * np.sin(2 * np.pi * 0.7 * t))  # ±5 % around the limit for 30 s
+    v = amp * np.sin(2 * np.pi * 8 * t)
+    _, alarms, _, _ = run(v)
+    d3 = din3(alarms)
+    assert [a.severity for a in d3].count(ALARM) == 1 and [a.severity for a in d3].count(CLEAR) == 0
+
+
+def test_top_floor_sensor_uses_its_own_location():
+    t, v = burst(FS, 20.0, 8e-3, f_hz=8.0)   # above 5 (foundation) but below 15 mm/s (top floor, line 2)
+    _, alarms, _, _ = run(v, location="top_floor")
+    assert all(a.severity != ALARM for a in din3(alarms))
+
+
+def test_din4150_2_general_rules_alarm_above_a_o():
+    s = ComparatorSettings(evaluation=EvaluationSettings(source="general", area="residential", period="night"))
+    t, v = burst(FS, 20.0, 1e-3, f_hz=16.0)   # KB_F ≈ 0.667·e^0 ≈ 0.67 > A_o 0.2 (night)
+    _, alarms, _, _ = run(v, settings=s)
+    d2 = [a for a in alarms if a.standard == "DIN 4150-2"]
+    assert [a.severity for a in d2] == [WARNING, ALARM, CLEAR]
+
+
+def test_passage_detected_with_measured_peaks():
+    t, v = burst(FS, 20.0, 2e-3, f_hz=10.0, at_s=8.0)
+    _, _, metrics, passages = run(v)
+    assert len(passages) == 1
+    p = passages[0]
+    (sid, axis, ppv, kb), = p.sensors
+    assert ppv == pytest.approx(np.max(np.abs(v)), rel=1e-6)
+    assert 1000.0 + 5.0 < p.t_start_s < 1000.0 + 8.0 < p.t_end_s < 1000.0 + 12.0
+    assert len(metrics) == pytest.approx(20, abs=1)
+    assert all(m.t_end_s - m.t_start_s == pytest.approx(1.0, abs=0.06) for m in metrics)
+
+
+def test_nan_chunk_is_excluded_and_counted():
+    t, v = burst(FS, 10.0, 1e-3)
+    v[5000] = np.nan
+    c, _, _, _ = run(v)
+    st = c.stats["geo1"]
+    assert st.invalid_chunks == 1
+    clean = v.copy()
+    clean[5000] = 0.0
+    r = c.sensors["geo1"].meter.results()["z"]
+    assert math.isfinite(r.kb_fmax) and math.isfinite(r.ppv_m_s)
+
+
+def test_lost_chunks_and_rate_change_are_reported():
+    c = Comparator()
+    z = np.zeros((1, 51))
+    c.process(ChunkIn("g", 0.0, FS, ["z"], z, 0))
+    c.process(ChunkIn("g", 3 * 51 / FS, FS, ["z"], z, 3))
+    assert c.stats["g"].lost_chunks == 2
+    c.process(ChunkIn("g", 1.0, 2048.0, ["z"], np.zeros((1, 102)), 4))
+    assert c.stats["g"].rate_changes == 1 and "2048" in c.stats["g"].notes[-1]
+
+
+def test_unknown_sensor_is_reported_not_absorbed():
+    c = Comparator(known_sensors=["geo1"])
+    c.process(ChunkIn("intruder", 0.0, FS, ["z"], np.zeros((1, 51)), 0))
+    assert c.unknown == {"intruder": 1} and "intruder" not in c.sensors
+
+
+def test_low_sample_rate_evaluates_ppv_but_not_kb():
+    fs = 100.0
+    t, v = burst(fs, 20.0, 8e-3, f_hz=5.0)
+    c, alarms, metrics, _ = run(v, fs=fs, chunk_s=0.25)
+    assert not c.stats["geo1"].kb_valid and "below 200 Hz" in c.stats["geo1"].notes[0]
+    assert any(a.severity == ALARM for a in din3(alarms))
+    assert all(math.isnan(m.axes[0]["kb_fmax"]) for m in metrics)
+
+
+def test_local_frequency_of_a_sine():
+    fs = 1000.0
+    x = np.sin(2 * np.pi * 13.0 * np.arange(400) / fs + 0.3)
+    k = int(np.argmax(np.abs(x[100:300]))) + 100
+    assert local_frequency_hz(x, k, fs) == pytest.approx(13.0, rel=0.01)
+
+
+def test_episode_hysteresis_literal():
+    e = Episode(warning_fraction=0.8, clear_fraction=0.7, hold_s=2.0)
+    ev = []
+    for k, val in enumerate([0.5, 0.85, 1.2, 0.9, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5]):  # 1 s steps, limit 1
+        ev += e.update(k, k + 1, val, 1.0, 10.0)
+    assert [x.severity for x in ev] == [WARNING, ALARM, CLEAR]
+    assert ev[-1].t_s == 6 and ev[-1].value == 1.2

@@ -1,0 +1,202 @@
+"""The real nodes as separate processes over DDS: alarms once, late subscribers, UDP and serial."""
+import json
+import os
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from tests.conftest import start, stop
+from tests.helpers.records import burst, sensors_yaml, write_csv
+
+
+def node(module, env, **params):
+    args = ["-m", module, "--ros-args"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={v}"]
+    return start(args, env)
+
+
+def echo(env, *topics, timeout=30, count=0):
+    return start(["-m", "nodes.echo", *topics, "--timeout", str(timeout), "--count", str(count)], env)
+
+
+def records(out):
+    return [json.loads(x) for x in out.splitlines() if x.strip()]
+
+
+def wait_finished(proc, timeout):
+    try:
+        proc.wait(timeout)
+    except Exception:
+        pass
+
+
+@pytest.mark.parametrize("peak_mm_s, alarms_expected", [(8.0, 1), (3.0, 0)])
+def test_file_replay_through_nodes_gives_one_alarm_and_one_clear(ros_env, tmp_path, peak_mm_s, alarms_expected):
+    t, v = burst(1024.0, 14.0, peak_mm_s * 1e-3, f_hz=8.0, at_s=6.0)
+    rec = write_csv(tmp_path / "rec.csv", t, {"z": v})
+    sens = sensors_yaml(tmp_path / "s.yaml", rec, sensor_id="geo1", pace="realtime")
+    comp = node("nodes.comparator", ros_env, line=2, location="foundation")
+    early = echo(ros_env, "/railvib/alarms", timeout=40)
+    time.sleep(1.5)
+    drv = node("nodes.sensor_driver", ros_env, sensors_file=str(sens))
+    wait_finished(drv, 40)
+    time.sleep(1.0)
+    # a subscriber that joins after everything happened still gets the alarms (transient local)
+    late = echo(ros_env, "/railvib/alarms", timeout=6)
+    late_out, _ = late.communicate(timeout=30)
+    early_out, _ = stop(early)
+    stop(comp)
+    d_out, d_err = drv.communicate()
+    assert drv.returncode == 0, d_err
+    for out in (early_out, late_out):
+        d3 = [r["msg"] for r in records(out) if r["msg"]["standard"] == "DIN 4150-3"]
+        sev = [m["severity"] for m in d3]
+        assert sev.count(2) == alarms_expected, sev
+        assert sev.count(3) == alarms_expected, sev
+    if alarms_expected:
+        alarm = next(r["msg"] for r in records(late_out) if r["msg"]["severity"] == 2)
+        assert alarm["sensor_id"] == "geo1" and alarm["axis"] == "z"
+        assert alarm["limit"] == pytest.approx(5e-3) and alarm["value"] > 5e-3
+        # stamp = the first sample above the limit on the file's clock (epoch 0 + file time)
+        first = t[np.argmax(np.abs(v) > 5e-3)]
+        stamp = alarm["header"]["stamp"]["sec"] + alarm["header"]["stamp"]["nanosec"] * 1e-9
+        assert stamp == pytest.approx(first, abs=1e-3)
+
+
+def _free_udp_port():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def _wait_udp_bound(port, timeout=30.0):
+    """Wait until some process has bound UDP ``port`` (the driver is up)."""
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        with open("/proc/net/udp") as fh:
+            if any(line.split()[1].endswith(f":{port:04X}") for line in fh.readlines()[1:]):
+                return
+        time.sleep(0.1)
+    raise AssertionError(f"nothing bound UDP port {port}")
+
+
+def test_udp_backend_fed_by_a_shake_sender_on_loopback(ros_env, tmp_path):
+    port = _free_udp_port()
+    counts_per_m_s = 3.6e8
+    sens = tmp_path / "udp.yaml"
+    sens.write_text(f"""device: shake
+chunk_s: 0.25
+backend: {{type: udp, host: 127.0.0.1, port: {port}, sample_rate_hz: 100}}
+sensors:
+  - id: shake1
+    kind: geophone
+    axes: [{{axis: z, channel: EHZ, calibration: {{input: geophone, volts_per_count: 1.0, sensitivity: {counts_per_m_s}}}}}]
+""")
+    chunks_file = tmp_path / "chunks.jsonl"
+    with open(chunks_file, "w") as fh:
+        sub = start(["-m", "nodes.echo", "/railvib/sensors/shake1", "--timeout", "40"], ros_env, stdout=fh)
+    diag = echo(ros_env, "/diagnostics", timeout=40)
+    drv = node("nodes.sensor_driver", ros_env, sensors_file=str(sens))
+    _wait_udp_bound(port)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    t0 = 1765620000.0
+    sent, lost = {}, 30
+    # a Shake streams one datagram per 0.25 s; keep going until the subscriber has 6 chunks after the gap
+    for k in range(120):
+        counts = (1000 * np.sin(np.arange(25 * k, 25 * (k + 1)) * 0.3)).astype(int)
+        sent[k] = counts
+        if k != lost:  # datagram 30 is lost on the network: a gap of 25 samples
+            tx.sendto(("{'EHZ', %.3f, %s}" % (t0 + 0.25 * k, ", ".join(map(str, counts)))).encode(),
+                      ("127.0.0.1", port))
+        if k == 3:
+            tx.sendto(b"{'EHZ', garbage}", ("127.0.0.1", port))
+            tx.sendto(b"{'XYZ', 1.0, 5}", ("127.0.0.1", port))
+        time.sleep(0.25)
+        if k > lost + 6 and len(chunks_file.read_text().splitlines()) >= 8:
+            break
+    t_last = time.time()
+    time.sleep(3.0)
+    stop(sub)
+    stop(drv)
+    d_out, _ = stop(diag)
+    chunks = [r["msg"] for r in records(chunks_file.read_text())]
+    assert len(chunks) >= 8
+    for c in chunks:
+        seq = c["sequence"]
+        k = seq if seq < lost else seq + 1   # chunk numbers run on across the gap
+        stamp = c["header"]["stamp"]["sec"] + c["header"]["stamp"]["nanosec"] * 1e-9
+        assert c["sample_rate"] == 100.0 and c["samples_per_axis"] == 25
+        assert stamp == pytest.approx(t0 + 0.25 * k, abs=1e-6)
+        assert np.allclose(c["samples"], sent[k] / counts_per_m_s, rtol=1e-6)
+        assert bool(c["flags"] & 1) == (k == lost + 1)
+    gap = next(c for c in chunks if c["flags"] & 1)
+    assert gap["gap_samples"] == 25
+    dev = [s for r in records(d_out) for s in r["msg"]["status"] if s["name"] == "railvib device shake"]
+    vals = {kv["key"]: kv["value"] for kv in dev[-1]["values"]}
+    assert vals["malformed"] == "1" and vals["unknown_channel"] == "1"
+    # the sensor fell silent after the last datagram: an ERROR within 2 s
+    silent = [r for r in records(d_out) for s in r["msg"]["status"]
+              if s["name"] == "railvib sensor shake1" and s["level"] == 2 and "silent" in s["message"]
+              and r["t_rx"] > t_last]
+    assert silent and silent[0]["t_rx"] - t_last <= 2.0
+
+
+def test_serial_backend_through_a_pseudo_terminal(ros_env, tmp_path):
+    from railvib.acquisition.backends.serial_line import data_line, header_line
+    master, slave = os.openpty()
+    sens = tmp_path / "ser.yaml"
+    sens.write_text(f"""device: adc
+chunk_s: 0.05
+backend: {{type: serial, port: {os.ttyname(slave)}, baud: 921600}}
+sensors:
+  - id: adc1
+    kind: geophone
+    axes:
+      - {{axis: z, channel: ch0, calibration: {{input: geophone, volts_per_count: 1.0e-6, sensitivity: 28.8, full_scale_counts: 8000}}}}
+      - {{axis: x, channel: ch1, calibration: {{input: geophone, volts_per_count: 1.0e-6, sensitivity: 28.8}}}}
+""")
+    chunks_file = tmp_path / "chunks.jsonl"
+    with open(chunks_file, "w") as fh:
+        sub = start(["-m", "nodes.echo", "/railvib/sensors/adc1", "--timeout", "40"], ros_env, stdout=fh)
+    diag = echo(ros_env, "/diagnostics", timeout=40)
+    drv = node("nodes.sensor_driver", ros_env, sensors_file=str(sens))
+    fs, t0 = 1000.0, 1765620000.0
+    from railvib.acquisition.backends.serial_line import frame
+    os.write(master, frame("RVD,0,1,5,5").encode())  # data before any header: dropped
+    blocks = {}
+    for k in range(400):  # a 1 kHz ADC sending 50-sample blocks, paced like the device
+        c = np.vstack([np.arange(50) + 100 * k, -np.arange(50) - k]).astype(int) % 7000
+        if k % 10 == 5:
+            c[0, 10] = 9000  # clipped
+        blocks[k] = c
+        if k % 20 == 0:  # the device repeats its header every second
+            os.write(master, header_line(fs, t0, ["ch0", "ch1"]).encode())
+        os.write(master, data_line(50 * k, c).encode())
+        if k == 1:
+            os.write(master, b"$RVD,1,1,5*00\n")  # bad checksum
+        time.sleep(0.05)
+        if k > 20 and len(chunks_file.read_text().splitlines()) >= 12:
+            break
+    time.sleep(1.0)
+    stop(sub)
+    stop(drv)
+    d_out, _ = stop(diag)
+    os.close(master)
+    os.close(slave)
+    chunks = [r["msg"] for r in records(chunks_file.read_text())]
+    assert len(chunks) >= 12 and chunks[0]["axes"] == ["z", "x"]
+    for c in chunks:
+        k = c["sequence"]
+        got = np.array(c["samples"]).reshape(2, 50)
+        assert np.allclose(got, blocks[k] * 1e-6 / 28.8, rtol=1e-6)
+        assert bool(c["flags"] & 2) == (k % 10 == 5)   # FLAG_CLIPPED
+        stamp = c["header"]["stamp"]["sec"] + c["header"]["stamp"]["nanosec"] * 1e-9
+        assert stamp == pytest.approx(t0 + 0.05 * k, abs=1e-6)
+    dev = [s for r in records(d_out) for s in r["msg"]["status"] if s["name"] == "railvib device adc"]
+    vals = {kv["key"]: kv["value"] for kv in dev[-1]["values"]}
+    assert vals["malformed"] == "1" and int(vals["before_header"]) >= 1

@@ -1,0 +1,97 @@
+"""Track model against closed forms (physics.md: beam on a two-layer elastic foundation),
+and the moving track section against a fixed long track."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from railvib.physics import Defect, simulate_passage
+from railvib.physics.track import Track, build, load_track, receptance
+
+# physics.md's worked example (checked there: peaks near 80 Hz and 350 Hz, 9.05 µm/kN)
+EXAMPLE = Track(name="physics.md example", rail_bending_stiffness_n_m2=6.4e6, rail_mass_kg_m=60.0,
+                sleeper_spacing_m=0.6, pad_stiffness_n_m=150e6, pad_damping_n_s_m=30e3, sleeper_mass_kg=150.0,
+                ballast_stiffness_n_m=60e6, ballast_damping_n_s_m=60e3, foundation=None)
+
+
+def closed_form_receptance(f_hz, ei, mr, d, kp, cp, ms, kb, cb, foundation=None):
+    """α(ω) = 1 / (8 EI β³), β⁴ = (k_f(ω) − m_r ω²) / (4 EI), typed from physics.md (not from
+    the code); an optional lumped foundation (m_f, k_f, c_f) in series below the ballast."""
+    w = 2 * np.pi * np.asarray(f_hz, dtype=float)
+    kpt = kp + 1j * w * cp
+    kbt = kb + 1j * w * cb
+    if foundation is not None:
+        mf, kf, cf = foundation
+        zf = kf + 1j * w * cf - mf * w**2
+        kbt = kbt * zf / (kbt + zf)
+    kfw = kpt * (kbt - ms * w**2) / (kpt + kbt - ms * w**2) / d
+    beta = ((kfw - mr * w**2) / (4 * ei)) ** 0.25
+    return 1 / (8 * ei * beta**3)
+
+
+def peaks(f, a):
+    """Frequencies of the local maxima of |a|."""
+    m = np.abs(a)
+    i = np.nonzero((m[1:-1] > m[:-2]) & (m[1:-1] > m[2:]))[0] + 1
+    return f[i]
+
+
+def fe_receptance(track, f):
+    model = build(track, 100)  # 60-70 m with absorbing ends
+    mid = 50 * track.sleeper_spacing_m
+    # mean of the point receptance above a sleeper and at mid-span (the continuous
+    # support of the closed form smears the sleepers)
+    return 0.5 * (receptance(model, f, mid) + receptance(model, f, mid + track.sleeper_spacing_m / 2))
+
+
+def test_static_receptance_is_winkler_deflection_of_physics_md():
+    a = fe_receptance(EXAMPLE, [0.5])[0]
+    assert abs(a) * 1e9 == pytest.approx(9.05, rel=0.02)  # µm/kN, physics.md
+
+
+def test_receptance_peaks_match_two_layer_closed_form():
+    f = np.arange(20.0, 700.0, 2.0)
+    fe = fe_receptance(EXAMPLE, f)
+    cf = closed_form_receptance(f, 6.4e6, 60.0, 0.6, 150e6, 30e3, 150.0, 60e6, 60e3)
+    p_cf = peaks(f, cf)
+    p_fe = peaks(f, fe)
+    assert len(p_cf) == 2 and 60 < p_cf[0] < 100 and 300 < p_cf[1] < 400  # physics.md: ~80 and ~350 Hz
+    assert len(p_fe) == 2
+    np.testing.assert_allclose(p_fe, p_cf, rtol=0.05)
+    # below the pinned-pinned resonance the two agree closely in magnitude too
+    np.testing.assert_allclose(np.abs(fe), np.abs(cf), rtol=0.12)
+
+
+@pytest.mark.parametrize("name", ["ballasted", "slab"])
+def test_shipped_tracks_have_their_resonances_where_the_parameters_put_them(name):
+    """The shipped tracks against the closed form with their foundation mass as one more
+    layer in series. The closed form has no neighbour coupling of the foundation masses,
+    so the comparison switches it off; below 0.8 f_pp (pinned-pinned, physics.md)."""
+    trk = load_track(name)
+    fo = trk.foundation
+    uncoupled = dataclasses.replace(trk, foundation=dataclasses.replace(fo, coupling_stiffness_n_m=0.0,
+                                                                        coupling_damping_n_s_m=0.0))
+    ei, mr, d = trk.rail_bending_stiffness_n_m2, trk.rail_mass_kg_m, trk.sleeper_spacing_m
+    f_pp = (np.pi / d) ** 2 * np.sqrt(ei / mr) / (2 * np.pi)
+    f = np.arange(10.0, 0.8 * f_pp, 2.0)
+    cf = closed_form_receptance(f, ei, mr, d, trk.pad_stiffness_n_m, trk.pad_damping_n_s_m, trk.sleeper_mass_kg,
+                                trk.ballast_stiffness_n_m, trk.ballast_damping_n_s_m,
+                                (fo.mass_kg, fo.stiffness_n_m, fo.damping_n_s_m))
+    fe = fe_receptance(uncoupled, f)
+    p_cf, p_fe = peaks(f, cf), peaks(f, fe)
+    assert len(p_cf) >= 2 and len(p_fe) == len(p_cf)
+    np.testing.assert_allclose(p_fe, p_cf, rtol=0.05)
+    assert abs(fe[0]) == pytest.approx(abs(cf[0]), rel=0.03)
+    # the coupling spreads the load over more foundation masses: a stiffer track
+    assert abs(fe_receptance(trk, f[:1])[0]) < abs(fe[0])
+
+
+def test_moving_track_section_matches_a_fixed_long_track():
+    """The section that moves with the vehicle (margins 8 m, absorbing ends) gives the same
+    forces as one fixed section covering the whole run."""
+    d = Defect("pulse", 1e-3, 5e-3)
+    kw = dict(lead_in_s=0.1, duration_s=0.25, coarse_factor=1)
+    moving = simulate_passage("t2006", "ballasted", d, 30 / 3.6, **kw)
+    fixed = simulate_passage("t2006", "ballasted", d, 30 / 3.6, moving_track=False, margin_m=20.0, **kw)
+    np.testing.assert_allclose(moving.peak_force_n, fixed.peak_force_n, rtol=1e-3)
+    assert np.abs(moving.force_n - fixed.force_n).max() < 0.015 * fixed.peak_force_n.max()
