@@ -1,0 +1,146 @@
+"""Alarm latency through the real nodes: 12 channels at 2048 Hz, UDP device → sensor_driver →
+comparator → a separate alarm subscriber process.
+
+A generator (this script) streams 4 three-axis sensors as Raspberry-Shake-style UDP datagrams
+(50 ms blocks, stamped with the wall clock at the first sample, sent when the block's last sample
+is due). Every 1.5 s one sensor (in turn) gets an 8 Hz burst of 8 mm/s on one axis, above the
+DIN 4150-3 line 2 foundation limit of 5 mm/s. Latency = time the subscriber received the ALARM −
+time of the first sample above the limit (known to the generator). Lost chunks: the comparator's
+count of sequence gaps on /diagnostics, plus the driver's gap count.
+
+    ./run python bench/alarm_latency.py [--minutes 10]
+"""
+import argparse
+import json
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FS = 2048.0
+BLOCK = 102          # samples per datagram ≈ 50 ms (the chunk length at 2048 Hz is 102 samples)
+SENSORS = [f"s{i}" for i in range(4)]
+AXES = ["z", "x", "y"]
+LIMIT = 5e-3
+
+
+def start(args, env, stdout=subprocess.DEVNULL):
+    return subprocess.Popen([sys.executable, *args], cwd=ROOT, env=env, stdout=stdout, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--minutes", type=float, default=10.0)
+    args = ap.parse_args()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    tmp = tempfile.mkdtemp(prefix="railvib-bench-")
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    port = sock.getsockname()[1]
+    sock.close()
+    lines = [f"device: bench\nchunk_s: {BLOCK / FS:.9f}\nbackend: {{type: udp, host: 127.0.0.1, port: {port}, "
+             f"sample_rate_hz: {FS}}}\nsensors:"]
+    for s in SENSORS:
+        lines.append(f"  - id: {s}\n    kind: geophone\n    axes:")
+        for a in AXES:
+            lines.append(f"      - {{axis: {a}, channel: {s}{a.upper()}, calibration: {{input: geophone, "
+                         f"volts_per_count: 1.0, sensitivity: 1.0e6}}}}")
+    sens = os.path.join(tmp, "sensors.yaml")
+    open(sens, "w").write("\n".join(lines) + "\n")
+    alarms_path = os.path.join(tmp, "alarms.jsonl")
+    diag_path = os.path.join(tmp, "diag.jsonl")
+    procs = [start(["-m", "nodes.comparator", "--ros-args", "-p", "hold_s:=1.0"], env),
+             start(["-m", "nodes.echo", "/railvib/alarms"], env, open(alarms_path, "w")),
+             start(["-m", "nodes.echo", "/diagnostics"], env, open(diag_path, "w")),
+             start(["-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"], env)]
+    time.sleep(6.0)  # processes up and discovered
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    tx.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4 << 20)
+    rng = np.random.default_rng(1)
+    t_start = time.time() + 0.5
+    duration = args.minutes * 60.0
+    n_blocks = int(duration * FS / BLOCK)
+    truth = []                       # (sensor, axis, t_first_exceeding)
+    burst_every = int(1.5 * FS / BLOCK)
+    burst_t = np.arange(int(0.5 * FS)) / FS
+    burst = 8e-3 * np.sin(2 * np.pi * 8.0 * burst_t + 0.2)
+    pending = {}                      # (sensor, axis) -> remaining burst samples
+    print(f"streaming {len(SENSORS) * len(AXES)} channels at {FS:g} Hz for {duration:.0f} s ...", flush=True)
+    for b in range(n_blocks):
+        t0 = t_start + b * BLOCK / FS
+        due = t0 + BLOCK / FS
+        now = time.time()
+        if due > now:
+            time.sleep(due - now)
+        if b % burst_every == 0 and b > 0:
+            k = (b // burst_every) % len(SENSORS)
+            axis = AXES[(b // burst_every // len(SENSORS)) % len(AXES)]
+            pending[(SENSORS[k], axis)] = 0
+            first = int(np.argmax(np.abs(burst) > LIMIT))
+            truth.append((SENSORS[k], axis, t0 + first / FS))
+        for s in SENSORS:
+            for a in AXES:
+                v = 2e-5 * rng.standard_normal(BLOCK)
+                key = (s, a)
+                if key in pending:
+                    i = pending[key]
+                    seg = burst[i:i + BLOCK]
+                    v[:seg.size] += seg
+                    pending[key] = i + BLOCK
+                    if pending[key] >= burst.size:
+                        del pending[key]
+                counts = np.round(v * 1e6).astype(int)  # sensitivity 1e6 counts per m/s
+                tx.sendto(("{'%s%s', %.6f, %s}" % (s, a.upper(), t0, ", ".join(map(str, counts)))).encode(),
+                          ("127.0.0.1", port))
+        if b % int(60 * FS / BLOCK) == 0 and b:
+            print(f"  {b * BLOCK / FS / 60:.0f} of {duration / 60:.0f} min", flush=True)
+    time.sleep(4.0)
+    for p in procs[::-1]:
+        p.terminate()
+    for p in procs:
+        p.wait(20)
+    alarms = [json.loads(x) for x in open(alarms_path) if x.strip()]
+    got = {}
+    for a in alarms:
+        m = a["msg"]
+        if m["severity"] == 2 and m["standard"] == "DIN 4150-3":
+            stamp = m["header"]["stamp"]["sec"] + m["header"]["stamp"]["nanosec"] * 1e-9
+            got.setdefault((m["sensor_id"], m["axis"]), []).append((stamp, a["t_rx"]))
+    lat, stamp_err, missed = [], [], 0
+    for s, a, t_first in truth:
+        cand = [(st, rx) for st, rx in got.get((s, a), []) if abs(st - t_first) < 0.2]
+        if not cand:
+            missed += 1
+            continue
+        st, rx = cand[0]
+        lat.append(rx - t_first)
+        stamp_err.append(st - t_first)
+    lost = gaps = 0
+    for x in open(diag_path):
+        for st in json.loads(x)["msg"]["status"]:
+            vals = {kv["key"]: kv["value"] for kv in st["values"]}
+            if st["name"].startswith("railvib comparator: sensor"):
+                lost = max(lost, int(vals.get("lost_chunks", 0)))
+            if st["name"].startswith("railvib sensor "):
+                gaps = max(gaps, int(vals.get("gaps", 0)))
+    lat_ms = np.array(lat) * 1e3
+    res = {"latency_p50_ms": round(float(np.percentile(lat_ms, 50)), 2) if lat else None,
+           "latency_p99_ms": round(float(np.percentile(lat_ms, 99)), 2) if lat else None,
+           "latency_max_ms": round(float(lat_ms.max()), 2) if lat else None,
+           "chunk_ms": round(BLOCK / FS * 1e3, 2), "exceedances": len(truth), "alarms_matched": len(lat),
+           "alarms_missed": missed, "max_stamp_error_ms": round(float(np.max(np.abs(stamp_err))) * 1e3, 3) if lat else None,
+           "chunks_lost": lost, "driver_gaps": gaps, "channels": len(SENSORS) * len(AXES), "fs_hz": FS,
+           "minutes": args.minutes}
+    print(f"{len(truth)} exceedances, {len(lat)} alarms matched; latency p50 {res['latency_p50_ms']} ms, "
+          f"p99 {res['latency_p99_ms']} ms (chunk {res['chunk_ms']} ms); chunks lost {lost}, driver gaps {gaps}")
+    print(json.dumps(res))
+
+
+if __name__ == "__main__":
+    main()
