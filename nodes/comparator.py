@@ -80,7 +80,7 @@ class ComparatorNode(Node):
     def _subscribe(self, topic):
         if topic in self.subs:
             return
-        self.subs[topic] = self.create_subscription(VibrationChunk, topic, self.on_chunk, qos.SENSOR)
+        self.subs[topic] = self.create_subscription(VibrationChunk, topic, self.on_chunk, qos.SENSOR_LIVE)
         self.get_logger().info(f"subscribed to {topic}")
 
     def on_chunk(self, m: VibrationChunk):

@@ -1,9 +1,14 @@
 """QoS of every railvib topic (the table in the README mirrors this file)."""
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-#: Sensor chunks: reliable and deep (1000 chunks = 50 s at 50 ms) so that a recorder loses nothing.
+#: Sensor chunks: reliable and deep (1000 chunks = 50 s at 50 ms), transient local, so that a
+#: recorder that discovers a sensor topic a moment after its first chunk still gets every chunk.
 SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: What the comparator subscribes with: the same, but volatile — a restarted comparator starts
+#: from the live stream instead of re-judging (and re-alarming) the last 50 s.
+SENSOR_LIVE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 #: Alarms: reliable + transient-local, the last 100 kept for subscribers that join late.
 ALARMS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

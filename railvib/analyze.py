@@ -35,10 +35,54 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def analyze_bag(path, settings: EvaluationSettings) -> dict:
+    """The live comparator's core run over a bag's sensor chunks, without DDS.
+
+    Chunks are fed in the bag's order (the order the recorder received them), so the alarms,
+    passages and metrics are those a live comparator with the same settings produced.
+    """
+    from railvib.io.bags import Decoder, bag_info, iter_raw
+    from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSettings
+    from railvib.topics import SENSOR_PREFIX, SENSOR_TYPE
+    info = bag_info(path)
+    sensor_topics = [t for t, v in info.topics.items() if t.startswith(SENSOR_PREFIX) and v.type == SENSOR_TYPE]
+    if not sensor_topics:
+        raise RecordError(f"{path}: no sensor topics ({SENSOR_PREFIX}<id>) in the bag; it has {sorted(info.topics)}")
+    dec = Decoder(info)
+    comp = Comparator(ComparatorSettings(evaluation=settings))
+    alarms, passages = [], []
+    import numpy as np
+    for topic, type_name, _t, data in iter_raw(path, sensor_topics):
+        m = dec.decode(type_name, data)
+        n = int(m.samples_per_axis)
+        samples = np.asarray(m.samples, dtype=np.float64).reshape(len(m.axes), n)
+        chunk = ChunkIn(m.sensor_id, m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, float(m.sample_rate),
+                        list(m.axes), samples, int(m.sequence), int(m.flags), int(m.gap_samples), m.header.frame_id)
+        a, _m, p = comp.process(chunk)
+        alarms += a
+        passages += p
+    channels, fs = {}, None
+    for sid, ss in comp.sensors.items():
+        res = ss.meter.results()
+        fs = ss.fs_hz
+        for axis in ss.axes:
+            if not ss.meter.kb_valid:
+                continue
+            channels[f"{sid}/{axis}"] = evaluate(res[axis], ss.evaluation)
+    from dataclasses import asdict
+    return {"input": str(path), "sample_rate_hz": fs, "duration_s": info.duration_s,
+            "settings": settings_dict(settings), "channels": channels, "worst": worst(channels),
+            "alarms": [asdict(a) for a in alarms], "passages": [asdict(p) for p in passages],
+            "sensor_stats": {k: asdict(v) for k, v in comp.stats.items()},
+            "warnings": [n for st in comp.stats.values() for n in st.notes] + info.problems}
+
+
 def run(args) -> dict:
     settings = EvaluationSettings(line=args.line, location=args.location, duration=args.duration, area=args.area,
                                   period=args.period, source=args.source, cycles=args.cycles,
                                   trains_per_hour=args.trains_per_hour, frequency_method=args.frequency_method)
+    if args.input.is_dir():
+        return analyze_bag(args.input, settings)
     record = read_record(args.input, args.unit, args.scale)
     results = analyze_record(record.v_m_s, record.fs_hz, record.channels, record.t0_s, args.ppv_highpass_hz)
     channels = {name: evaluate(results[name], settings, record.v_m_s[i], record.fs_hz)
@@ -60,7 +104,7 @@ def run(args) -> dict:
 def print_table(report, out=sys.stdout):
     s = report["settings"]
     print(f"{report['input']}: {len(report['channels'])} channels, {report['duration_s']:.2f} s at "
-          f"{report['sample_rate_hz']:g} Hz", file=out)
+          f"{report['sample_rate_hz'] or 0:g} Hz", file=out)
     print(f"DIN 4150-3 {report['channels'] and next(iter(report['channels'].values()))['din4150_3']['class']}; "
           f"DIN 4150-2 {s['area']}, {s['period']}, {s['source']}", file=out)
     hdr = (f"{'channel':<14}{'PPV mm/s':>10}{'f Hz':>8}{'limit':>8}{'util':>7}  {'4150-3':<9}"
@@ -73,6 +117,11 @@ def print_table(report, out=sys.stdout):
               f"{d3['utilisation']:>7.2f}  {d3['verdict']:<9}{c['kb_fmax']:>9.3f}{fmt(c['kb_ftm'], 3):>8}"
               f"{fmt(d2['kb_ftr'], 3):>8}  {d2['verdict'] + ('*' if d2['investigate'] else ''):<13}"
               f"{fmt(c['vdb_max'], 1):>6}", file=out)
+    sev = {0: "INFO", 1: "WARNING", 2: "ALARM", 3: "CLEAR"}
+    for a in report.get("alarms", []):
+        print(f"{sev[a['severity']]:<8} t = {a['t_s']:.3f} s  {a['text']}", file=out)
+    for p in report.get("passages", []):
+        print(f"PASSAGE  {p['passage_id']}: {p['t_start_s']:.3f} .. {p['t_end_s']:.3f} s", file=out)
     for w in report["warnings"]:
         print(f"warning: {w}", file=out)
 
@@ -81,7 +130,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         report = run(args)
-    except (RecordError, ValueError) as exc:
+    except (RecordError, ValueError) as exc:  # BagError and ConfigError are ValueErrors too
         print(f"railvib analyze: {exc}", file=sys.stderr)
         return 2
     if args.json:

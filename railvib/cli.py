@@ -43,6 +43,8 @@ COMMANDS = {
     "analyze": (_node_main("railvib.analyze"), "DIN 4150-3 / DIN 4150-2 / FTA metrics of a CSV, WAV or bag"),
     "msgs-json": (_msgs_json, "generate / check the JSON Schemas in msgs_json/"),
     "up": (_node_main("nodes.up"), "start a campaign's node graph (one process per node)"),
+    "bag": (_node_main("railvib.bag_cli"), "info | recover | export of a recorded bag"),
+    "play": (_node_main("nodes.player"), "republish a bag on its original topics (+ /clock)"),
     "echo": (_node_main("nodes.echo"), "print messages of railvib topics as JSON lines"),
 }
 

@@ -30,7 +30,16 @@ NODE_PARAMETERS = MappingProxyType({
         "silence_timeout_s": (float, 1.0, "a sensor without chunks for this long is reported [s]"),
         "campaign": (str, "railvib", "campaign name, prefix of passage ids"),
     },
+    "recorder": {
+        "campaign": (str, "railvib", "bag folder bags/<campaign>/<UTC start time>/"),
+        "bags_dir": (str, "", "where bags go (empty: <repo>/bags)"),
+        "split_size_mb": (float, 512.0, "start a new MCAP file after this size [MiB]"),
+        "split_duration_s": (float, 3600.0, "start a new MCAP file after this duration [s]"),
+        "sync_period_s": (float, 0.5, "close the chunk, flush and fsync at least this often [s]"),
+        "topics": (list, [], "topics to record (empty: all railvib topics, /diagnostics, /rosout)"),
+    },
 })
 
 #: module of each node type (run as ``python -m <module>``)
-NODE_MODULES = MappingProxyType({"sensor_driver": "nodes.sensor_driver", "comparator": "nodes.comparator"})
+NODE_MODULES = MappingProxyType({"sensor_driver": "nodes.sensor_driver", "comparator": "nodes.comparator",
+                                 "recorder": "nodes.recorder"})

@@ -236,3 +236,32 @@ def _json_primitive(value, type_str):
     if isinstance(value, (bytes, bytearray)):
         return value[0]
     return int(value)
+
+
+def message_definition_text(type_name: str, search=None) -> str:
+    """The ``ros2msg`` definition of a type with the full text of every nested type.
+
+    The format rosbag2 and the MCAP ros2 profile use: the type's own .msg text, then for each
+    dependency (depth first, once each) a line of 80 ``=``, ``MSG: pkg/Name`` and its text.
+    """
+    pkg, name = _split(type_name)
+    parts = [find_msg_file(type_name, search).read_text().rstrip("\n")]
+    seen: set[str] = set()
+    order: list[str] = []
+
+    def walk(tn):
+        for field in load_spec(tn, search).fields:
+            t = field.type
+            if t.is_primitive_type():
+                continue
+            dep = f"{t.pkg_name}/{t.type}"
+            if dep not in seen:
+                seen.add(dep)
+                order.append(dep)
+                walk(_full(t.pkg_name, t.type))
+    walk(type_name)
+    for dep in order:
+        p, n = dep.split("/")
+        text = find_msg_file(_full(p, n), search).read_text().rstrip("\n")
+        parts.append("=" * 80 + f"\nMSG: {dep}\n{text}")
+    return "\n".join(parts) + "\n"

@@ -26,10 +26,12 @@ from railvib.physics.track import Track, TrackModel, build, load_track
 from railvib.physics.vehicle import Vehicle, VehicleModel, assemble, load_vehicle
 
 MAX_SPEED_M_S = 100.0  # 360 km/h: beyond any vehicle this model is meant for
-# Away from the defect (no wheel within it or less than post_impact_s after it) the step is
-# DEFAULT_COARSE_FACTOR times the fine one: there only the vehicle modes (< 350 Hz) and
-# the sleeper-passing ripple are excited (tests/test_physics_convergence.py checks that
-# the whole force history matches a run at the fine step throughout).
+# Away from the defect (no wheel on it, and more than post_impact_s = 30 ms after one left
+# it) the step is DEFAULT_COARSE_FACTOR times the fine one: there the impact transients
+# have decayed and only the vehicle modes and the sleeper-passing ripple remain.
+# tests/test_physics_passage.py checks the whole force history against the fine step
+# throughout (T2006 pulse at 30 km/h: 0.4 % of the peak; measured, worst case seen: ramp
+# at 50 km/h 2 % at one instant of the second impact; peaks within 0.12 % in all cases).
 DEFAULT_COARSE_FACTOR = 16
 
 
@@ -80,13 +82,15 @@ class _Setup:
     speed: float
     lead_in_m: float
     coarse_factor: int = 1
-    post_impact_s: float = 0.05
+    post_impact_s: float = 0.03
 
 
 def default_time_step(vehicle: Vehicle, defect: Defect | None, speed_m_s: float) -> float:
-    """The converged step [s] (tests/test_physics_convergence.py halves it): 40 µs, and at
-    least 30 steps across the wheel's climb onto the defect, l0 / V with
-    l0 = sqrt(h (2R − h)) (physics.md: accuracy, not stability, sets the step)."""
+    """The converged step [s]: 40 µs (25 steps per period of the ~1 kHz contact resonance
+    of the resilient T2006 tyres) and at least 30 steps across the wheel's climb onto the
+    defect, l0 / V with l0 = sqrt(h (2R − h)) (physics.md: accuracy, not stability, sets
+    the step). tests/test_physics_passage.py halves it: the peak changes by 0.15 %
+    (T2006, pulse, 30 km/h), where 80 µs → 40 µs changes it by 1.8 %."""
     dt = 4e-5
     if defect is not None and defect.kind != "none":
         h = defect.height_m
@@ -157,7 +161,7 @@ def _static_equilibrium(vm: VehicleModel, tm: TrackModel, k_h: float, x_rel: np.
 
 def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run_out_s=0.5, duration_s=None,
             irregularity_class=None, rng=None, moving_track=True, margin_m=None, coarse_factor=None,
-            post_impact_s=0.05) -> _Setup:
+            post_impact_s=0.03) -> _Setup:
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     trk = track if isinstance(track, Track) else load_track(track)
     defect = defect if defect is not None else Defect("none")
@@ -252,7 +256,7 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
                      output_every: int = 1, irregularity_class: int | None = None,
                      rng: np.random.Generator | None = None, moving_track: bool = True,
                      margin_m: float | None = None, coarse_factor: int | None = None,
-                     post_impact_s: float = 0.05) -> PassageResult:
+                     post_impact_s: float = 0.03) -> PassageResult:
     """Simulate a vehicle passing a defect at constant speed; return the wheel/rail forces.
 
     vehicle: Vehicle or a name in config/vehicles (``"t2006"``) or a YAML path;

@@ -15,7 +15,14 @@ e_jᵀ Â_v⁻¹ e_k (plus the local rail flexibility), and the n_w non-linear e
 
 are solved by a safeguarded Newton iteration per wheel inside Gauss–Seidel sweeps over the
 wheels (H is diagonally dominant: the wheels are metres apart). A step that does not
-converge is reported with its time and wheel.
+converge is reported with its time and wheel. Â_t⁻¹ is kept dense: its rows give the
+track's response to the contact forces (a row decays within a few metres at the fine step,
+so only the part above 1e-18 of its peak is added; at the coarse step a second band solve
+is cheaper).
+
+Two step sizes, each with its own factorisation: the fine (converged) step while a wheel
+is at the defect and shortly after, a multiple of it elsewhere (passage.step_schedule);
+the state carries over unchanged, as the scheme is one-step.
 
 The track section moves with the vehicle: when the leading wheel has advanced one sleeper
 bay, the state is shifted by one bay (the rear bay leaves, a bay at rest enters at the

@@ -115,11 +115,18 @@ def load_track(name_or_path) -> Track:
         ballast_stiffness_n_m=sup.number("ballast_stiffness_n_m", positive=True),
         ballast_damping_n_s_m=sup.number("ballast_damping_n_s_m", nonnegative=True),
         foundation=fnd,
-        elements_per_bay=f.integer("elements_per_bay", 2, minimum=1),
+        elements_per_bay=_elements_per_bay(f),
         margin_m=f.number("margin_m", 6.0, positive=True),
         absorbing_length_m=ab.number("length_m", 3.0, nonnegative=True),
         absorbing_rate_1_s=ab.number("max_damping_rate_1_s", 2.0e4, nonnegative=True),
         source=str(path))
+
+
+def _elements_per_bay(f: Fields) -> int:
+    n = f.integer("elements_per_bay", 2, minimum=1)
+    if n > 2:  # the kernel's band solve is written for a half-bandwidth up to 6
+        raise ConfigError(f.path, f.name("elements_per_bay"), "1 or 2", n, has_got=True)
+    return n
 
 
 @dataclasses.dataclass

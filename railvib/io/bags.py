@@ -1,0 +1,283 @@
+"""Reading rosbag2 bags (MCAP or sqlite3) for ``railvib bag``, ``railvib play`` and ``railvib analyze``.
+
+- MCAP files are read with the ``mcap`` reader; where a file is truncated (a crash, a power cut)
+  its records are read in order up to the damage and what follows is reported, never guessed.
+- sqlite3 bags (and any bag rosbags can open) are read with ``rosbags``.
+- A bag without ``metadata.yaml`` is read from its ``.mcap`` files alone (MCAP describes itself).
+- Messages are decoded with a rosbags typestore built from the schema text stored in the bag, so
+  nothing depends on the types installed on this machine.
+
+:func:`recover` rewrites each damaged MCAP file from its complete chunks (the damaged original is
+kept as ``<name>.mcap.damaged``) and rewrites ``metadata.yaml``.
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import yaml
+
+from railvib.io.bag_writer import BagWriter
+
+
+class BagError(ValueError):
+    """A bag that cannot be read (nothing readable), with what is wrong."""
+
+
+@dataclass
+class TopicSummary:
+    name: str
+    type: str
+    count: int = 0
+    schema: str = ""     # ros2msg text (MCAP) or msgdef (rosbags)
+    offered_qos: list = field(default_factory=list)
+    type_hash: str = ""
+
+
+@dataclass
+class BagInfo:
+    path: str
+    storage: str
+    files: list
+    topics: dict
+    start_ns: int
+    end_ns: int
+    size_bytes: int
+    completeness: dict
+    problems: list
+    metadata_present: bool
+
+    @property
+    def duration_s(self) -> float:
+        return max(0, self.end_ns - self.start_ns) / 1e9
+
+    @property
+    def message_count(self) -> int:
+        return sum(t.count for t in self.topics.values())
+
+
+def _metadata(bag: pathlib.Path):
+    p = bag / "metadata.yaml"
+    if not p.is_file():
+        return None, f"{p}: missing; reading the .mcap files directly"
+    try:
+        data = yaml.safe_load(p.read_text())
+        return data["rosbag2_bagfile_information"], None
+    except (yaml.YAMLError, KeyError, TypeError) as exc:
+        return None, f"{p}: unreadable ({exc}); reading the .mcap files directly"
+
+
+def _mcap_files(bag: pathlib.Path, meta) -> list[pathlib.Path]:
+    if meta and meta.get("relative_file_paths"):
+        files = [bag / f for f in meta["relative_file_paths"]]
+        extra = sorted(set(bag.glob("*.mcap")) - set(files))
+        return [f for f in files if f.exists()] + extra
+    return sorted(bag.glob("*.mcap"))
+
+
+def scan_mcap(path: pathlib.Path, want_messages: bool = True):
+    """Read one MCAP file in order. Yields ('schema', rec) / ('channel', rec) / ('message', (ch, msg))
+    / ('metadata', rec) and finally ('end', error or None)."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Chunk, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+    with open(path, "rb") as fh:
+        reader = StreamReader(fh, skip_magic=False, emit_chunks=False)
+        channels = {}
+        try:
+            for rec in reader.records:
+                if isinstance(rec, Schema):
+                    yield "schema", rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                    yield "channel", rec
+                elif isinstance(rec, Message):
+                    if want_messages:
+                        yield "message", (channels.get(rec.channel_id), rec)
+                elif isinstance(rec, Metadata):
+                    yield "metadata", rec
+                elif isinstance(rec, Chunk):
+                    pass
+            yield "end", None
+        except (McapError, EOFError, ValueError, OSError, Exception) as exc:  # truncated / corrupt tail
+            yield "end", f"{path.name}: damaged after offset {fh.tell()} ({type(exc).__name__}: {exc})"
+
+
+def bag_info(path) -> BagInfo:
+    bag = pathlib.Path(path)
+    if not bag.is_dir():
+        raise BagError(f"{bag}: not a bag directory")
+    meta, problem = _metadata(bag)
+    problems = [problem] if problem else []
+    storage = (meta or {}).get("storage_identifier") or ("mcap" if list(bag.glob("*.mcap")) else
+                                                         "sqlite3" if list(bag.glob("*.db3")) else "")
+    if storage == "sqlite3":
+        return _rosbags_info(bag, meta, problems)
+    files = _mcap_files(bag, meta)
+    if not files:
+        raise BagError(f"{bag}: no .mcap or .db3 files")
+    topics: dict[str, TopicSummary] = {}
+    schemas = {}
+    start, end = None, None
+    completeness = {}
+    for f in files:
+        for kind, rec in scan_mcap(f):
+            if kind == "schema":
+                schemas[rec.id] = rec
+            elif kind == "channel":
+                sch = schemas.get(rec.schema_id)
+                if rec.topic not in topics:
+                    qos = rec.metadata.get("offered_qos_profiles", "")
+                    topics[rec.topic] = TopicSummary(
+                        rec.topic, _type_name(sch.name) if sch else "?", 0,
+                        sch.data.decode() if sch else "", yaml.safe_load(qos) if qos else [],
+                        rec.metadata.get("topic_type_hash", ""))
+                    if sch is None:
+                        problems.append(f"{f.name}: topic {rec.topic} has no schema; its messages cannot be decoded")
+            elif kind == "message":
+                ch, m = rec
+                if ch is None:
+                    continue
+                topics[ch.topic].count += 1
+                start = m.log_time if start is None else min(start, m.log_time)
+                end = m.log_time if end is None else max(end, m.log_time)
+            elif kind == "metadata" and rec.name == "railvib_completeness":
+                completeness = json.loads(rec.metadata.get("json", "{}"))
+            elif kind == "end" and rec:
+                problems.append(rec + "; run: railvib bag recover " + str(bag))
+    if meta and not completeness:
+        completeness = json.loads((meta.get("custom_data") or {}).get("railvib_completeness", "{}"))
+    if meta:
+        for t in meta.get("topics_with_message_count", []):
+            name = t["topic_metadata"]["name"]
+            if name in topics and t["message_count"] != topics[name].count:
+                problems.append(f"metadata.yaml counts {t['message_count']} messages on {name}, "
+                                f"the files hold {topics[name].count}")
+    size = sum(f.stat().st_size for f in files)
+    return BagInfo(str(bag), "mcap", [f.name for f in files], topics, start or 0, end or 0, size,
+                   completeness, problems, meta is not None)
+
+
+def _type_name(schema_name: str) -> str:
+    parts = schema_name.split("/")
+    return schema_name if len(parts) == 3 else f"{parts[0]}/msg/{parts[-1]}"
+
+
+def _rosbags_info(bag, meta, problems) -> BagInfo:
+    from rosbags.rosbag2 import Reader
+    try:
+        with Reader(bag) as r:
+            topics = {c.topic: TopicSummary(c.topic, c.msgtype, c.msgcount, c.msgdef.data if c.msgdef else "")
+                      for c in r.connections}
+            info = BagInfo(str(bag), "sqlite3", [str(p.name) for p in bag.glob("*.db3")], topics, r.start_time,
+                           r.end_time, sum(p.stat().st_size for p in bag.iterdir() if p.is_file()),
+                           json.loads(((meta or {}).get("custom_data") or {}).get("railvib_completeness", "{}")),
+                           problems, meta is not None)
+    except Exception as exc:
+        raise BagError(f"{bag}: rosbags cannot open it: {exc}") from None
+    return info
+
+
+def iter_raw(path, topics=None) -> Iterator[tuple[str, str, int, bytes]]:
+    """(topic, type, log_time_ns, serialized bytes) in file order (log time order within a file)."""
+    bag = pathlib.Path(path)
+    info = bag_info(bag)
+    wanted = set(topics) if topics else None
+    if info.storage == "sqlite3":
+        from rosbags.rosbag2 import Reader
+        with Reader(bag) as r:
+            conns = [c for c in r.connections if wanted is None or c.topic in wanted]
+            for c, t, raw in r.messages(connections=conns):
+                yield c.topic, c.msgtype, t, bytes(raw)
+        return
+    schemas = {}
+    for f in _mcap_files(bag, _metadata(bag)[0]):
+        for kind, rec in scan_mcap(f):
+            if kind == "schema":
+                schemas[rec.id] = rec
+            elif kind == "message":
+                ch, m = rec
+                if ch is None or (wanted is not None and ch.topic not in wanted):
+                    continue
+                sch = schemas.get(ch.schema_id)
+                yield ch.topic, _type_name(sch.name) if sch else "?", m.log_time, bytes(m.data)
+
+
+class Decoder:
+    """Decodes serialized messages with types taken from the bag's own schema texts (rosbags)."""
+
+    def __init__(self, info: BagInfo):
+        from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+        self.ts = get_typestore(Stores.EMPTY)
+        self.problems = []
+        for t in info.topics.values():
+            if not t.schema:
+                continue
+            try:
+                self.ts.register(get_types_from_msg(t.schema, t.type))
+            except Exception as exc:
+                self.problems.append(f"{t.name}: schema of {t.type} does not parse ({exc})")
+
+    def decode(self, type_name: str, data: bytes):
+        return self.ts.deserialize_cdr(data, type_name)
+
+
+def recover(path) -> dict:
+    """Rewrite damaged MCAP files from their complete records; returns what was kept and lost."""
+    bag = pathlib.Path(path)
+    meta, _ = _metadata(bag)
+    files = _mcap_files(bag, meta)
+    if not files:
+        raise BagError(f"{bag}: no .mcap files to recover")
+    report = {"files": {}, "messages": 0}
+    tmp_dir = bag / ".recover"
+    if tmp_dir.exists():
+        raise BagError(f"{tmp_dir}: exists from an earlier recovery; remove it first")
+    writer = BagWriter(tmp_dir, split_bytes=1 << 62, split_s=1e12)
+    completeness = {}
+    custom = (meta or {}).get("custom_data") or {}
+    for f in files:
+        schemas, n, err = {}, 0, None
+        for kind, rec in scan_mcap(f):
+            if kind == "schema":
+                schemas[rec.id] = rec
+            elif kind == "channel":
+                sch = schemas.get(rec.schema_id)
+                qos = rec.metadata.get("offered_qos_profiles", "")
+                if sch is not None:
+                    writer.add_topic(rec.topic, _type_name(sch.name), yaml.safe_load(qos) if qos else [],
+                                     rec.metadata.get("topic_type_hash", ""))
+            elif kind == "message":
+                ch, m = rec
+                if ch is not None and ch.topic in writer.topics:
+                    writer.write(ch.topic, bytes(m.data), m.log_time, m.publish_time)
+                    n += 1
+            elif kind == "metadata" and rec.name == "railvib_completeness":
+                completeness = json.loads(rec.metadata.get("json", "{}"))
+            elif kind == "end":
+                err = rec
+        report["files"][f.name] = {"messages": n, "damage": err}
+        report["messages"] += n
+    if not completeness:
+        completeness = json.loads(custom.get("railvib_completeness", "{}"))
+    writer.completeness = completeness
+    writer.custom_data = {k: v for k, v in custom.items() if k != "railvib_completeness"}
+    writer.custom_data["recovered_by"] = "railvib bag recover"
+    writer.close()
+    # swap in: originals kept as .damaged, the recovered file takes the bag's name
+    for f in files:
+        f.rename(f.with_suffix(".mcap.damaged"))
+    new = tmp_dir / f"{tmp_dir.name}_0.mcap"
+    target = bag / f"{bag.name}_recovered_0.mcap"
+    new.rename(target)
+    md = yaml.safe_load((tmp_dir / "metadata.yaml").read_text())
+    info = md["rosbag2_bagfile_information"]
+    info["relative_file_paths"] = [target.name]
+    info["files"][0]["path"] = target.name
+    (bag / "metadata.yaml").write_text(yaml.safe_dump(md, sort_keys=False))
+    (tmp_dir / "metadata.yaml").unlink()
+    tmp_dir.rmdir()
+    report["file"] = target.name
+    return report
