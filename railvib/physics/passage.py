@@ -58,6 +58,7 @@ class PassageResult:
     track_name: str = ""
     defect: Defect | None = None
     compute_time_s: float = 0.0
+    dt_coarse_s: float = 0.0
 
 
 @dataclasses.dataclass
@@ -101,8 +102,10 @@ def default_time_step(vehicle: Vehicle, defect: Defect | None, speed_m_s: float)
 
 
 def _check_speed(speed_m_s):
-    if not (isinstance(speed_m_s, (int, float)) and math.isfinite(speed_m_s) and 0 < speed_m_s <= MAX_SPEED_M_S):
-        raise ValueError(f"speed must be in (0, {MAX_SPEED_M_S * 3.6:g} km/h], got {speed_m_s * 3.6 if isinstance(speed_m_s, (int, float)) else speed_m_s!r} km/h")
+    ok = isinstance(speed_m_s, (int, float)) and math.isfinite(speed_m_s) and 0 < speed_m_s <= MAX_SPEED_M_S
+    if not ok:
+        got = f"{speed_m_s * 3.6:g} km/h" if isinstance(speed_m_s, (int, float)) else repr(speed_m_s)
+        raise ValueError(f"speed must be in (0, {MAX_SPEED_M_S * 3.6:g} km/h], got {got}")
 
 
 def _static_equilibrium(vm: VehicleModel, tm: TrackModel, k_h: float, x_rel: np.ndarray, r: np.ndarray):
@@ -148,7 +151,7 @@ def _static_equilibrium(vm: VehicleModel, tm: TrackModel, k_h: float, x_rel: np.
             if alpha < 1e-12:
                 raise solver.ConvergenceError("static equilibrium of the vehicle on the track did not converge")
         q, d, res = qn, dn, rn
-        if np.max(np.abs(alpha * step[nv:])) < 1e-13 * max(1e-9, np.max(np.abs(d))) * 1e3:
+        if np.max(np.abs(alpha * step[nv:])) < 1e-10 * np.max(np.abs(d)):  # compressions to 1e-10
             break
     else:
         raise solver.ConvergenceError("static equilibrium of the vehicle on the track did not converge")
@@ -162,6 +165,9 @@ def _static_equilibrium(vm: VehicleModel, tm: TrackModel, k_h: float, x_rel: np.
 def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run_out_s=0.5, duration_s=None,
             irregularity_class=None, rng=None, moving_track=True, margin_m=None, coarse_factor=None,
             post_impact_s=0.03) -> _Setup:
+    """Validate the input and build everything a run needs (see simulate_passage for the
+    arguments): the vehicle and track models, the defect tables, the track section and the
+    static equilibrium the run starts from."""
     veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     trk = track if isinstance(track, Track) else load_track(track)
     defect = defect if defect is not None else Defect("none")
@@ -183,6 +189,9 @@ def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run
         raise ValueError(f"duration must be in (0, 600] s, got {duration_s!r}")
     n_steps = int(round(duration_s / dt))
     margin = trk.margin_m if margin_m is None else float(margin_m)
+    if not (math.isfinite(margin) and margin >= trk.absorbing_length_m + trk.sleeper_spacing_m):
+        raise ValueError(f"margin_m must be at least the absorbing length plus one bay "
+                         f"({trk.absorbing_length_m + trk.sleeper_spacing_m:g} m), got {margin!r}")
     d = trk.sleeper_spacing_m
     x0 = -lead_in_m - offsets  # absolute positions at t = 0, front first (largest x)
     travel = v * n_steps * dt
@@ -242,15 +251,6 @@ def lower_band(A: sp.spmatrix) -> np.ndarray:
     return ab
 
 
-def _band_for_matvec(A: sp.spmatrix, hb: int) -> np.ndarray:
-    A = sp.coo_matrix(A)
-    k = A.row - A.col
-    keep = k >= 0
-    ab = np.zeros((hb + 1, A.shape[0]))
-    np.add.at(ab, (k[keep], A.col[keep]), A.data[keep])
-    return ab
-
-
 def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | None = None, *,
                      lead_in_s: float = 0.98, run_out_s: float = 0.5, duration_s: float | None = None,
                      output_every: int = 1, irregularity_class: int | None = None,
@@ -294,7 +294,7 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
                          static_wheel_load_n=s.F0.copy(), wheelset_names=s.veh.wheelset_names,
                          sample_rate_hz=1.0 / (s.dt * output_every), dt_s=s.dt, speed_m_s=s.speed,
                          vehicle_name=s.veh.name, track_name=s.trk.name, defect=s.defect,
-                         compute_time_s=_time.perf_counter() - t_start)
+                         compute_time_s=_time.perf_counter() - t_start, dt_coarse_s=s.dt * s.coarse_factor)
 
 
 def step_matrices(s: _Setup, dt: float):
@@ -391,7 +391,7 @@ def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_
     sub = step_schedule(s)
     status, step, wheel = solver.run(
         s.dt, sub, s.speed, s.x0.astype(float), float(s.window_x0), s.shift, float(s.shift_front_m),
-        float(s.trk.sleeper_spacing_m), int(tm.dofs_per_bay), int(epb),
+        float(s.trk.sleeper_spacing_m), int(tm.dofs_per_bay),
         Lrow, Lcol, invd, pattern.indptr.astype(np.int64), pattern.indices.astype(np.int64), Mt, Ct,
         Ainv, reach.astype(np.int64), resolve, pair_reach.astype(np.int64), tm.rail_w.astype(np.int64), tm.rail_t.astype(np.int64),
         float(tm.element_length_m), int(n_elem), float(s.trk.rail_bending_stiffness_n_m2),

@@ -147,9 +147,7 @@ def _contact_force(a, h, k_h, f_guess):
 
 @njit(cache=True, fastmath={"reassoc", "contract", "nsz"})
 def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, bay_m, dofs_per_bay,
-        elem_per_bay, Lrow, Lcol, inv_diag, MC_ptr, MC_idx, M_val, C_val, Ainv_t, reach, resolve,
-        pair_reach,
-        rail_w, rail_t, le, n_elem, ei, Ainv_v, m_v, Cv_ptr, Cv_idx, Cv_val, grav_v, contact_dof, k_h,
+        Lrow, Lcol, inv_diag, MC_ptr, MC_idx, M_val, C_val, Ainv_t, reach, resolve, pair_reach, rail_w, rail_t, le, n_elem, ei, Ainv_v, m_v, Cv_ptr, Cv_idx, Cv_val, grav_v, contact_dof, k_h,
         def_x0, def_dx, def_tab, def_after, irr_x0, irr_dx, irr_tab,
         u_t, v_t, q_v, p_v, F, out_F, out_every, peak, tol_m, max_sweeps):
     """March the coupled system; returns (status, fine-step index, wheel): status 0 ok,
