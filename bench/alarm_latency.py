@@ -29,9 +29,10 @@ AXES = ["z", "x", "y"]
 LIMIT = 5e-3
 
 
-def start(args, env, stdout=subprocess.DEVNULL):
-    return subprocess.Popen([sys.executable, *args], cwd=ROOT, env=env, stdout=stdout, stderr=subprocess.PIPE,
-                            text=True)
+def start(args, env, stdout=subprocess.DEVNULL, log=None):
+    """A node process; its log goes to a file (a pipe nobody reads would fill and stall it)."""
+    return subprocess.Popen([sys.executable, *args], cwd=ROOT, env=env, stdout=stdout,
+                            stderr=log or subprocess.DEVNULL, text=True)
 
 
 def main():
@@ -55,10 +56,11 @@ def main():
     open(sens, "w").write("\n".join(lines) + "\n")
     alarms_path = os.path.join(tmp, "alarms.jsonl")
     diag_path = os.path.join(tmp, "diag.jsonl")
-    procs = [start(["-m", "nodes.comparator", "--ros-args", "-p", "hold_s:=1.0"], env),
+    logs = {n: open(os.path.join(tmp, f"{n}.log"), "w") for n in ("comparator", "driver")}
+    procs = [start(["-m", "nodes.comparator", "--ros-args", "-p", "hold_s:=1.0"], env, log=logs["comparator"]),
              start(["-m", "nodes.echo", "/railvib/alarms"], env, open(alarms_path, "w")),
              start(["-m", "nodes.echo", "/diagnostics"], env, open(diag_path, "w")),
-             start(["-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"], env)]
+             start(["-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"], env, log=logs["driver"])]
     time.sleep(6.0)  # processes up and discovered
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     tx.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4 << 20)
@@ -101,10 +103,15 @@ def main():
         if b % int(60 * FS / BLOCK) == 0 and b:
             print(f"  {b * BLOCK / FS / 60:.0f} of {duration / 60:.0f} min", flush=True)
     time.sleep(4.0)
+    died = [p.args[2] for p in procs if p.poll() is not None]
     for p in procs[::-1]:
         p.terminate()
     for p in procs:
         p.wait(20)
+    for name, fh in logs.items():
+        fh.close()
+        if any(name in d for d in died):
+            print(f"{name} died during the run; its log: {fh.name}", file=sys.stderr)
     alarms = [json.loads(x) for x in open(alarms_path) if x.strip()]
     got = {}
     for a in alarms:
@@ -135,7 +142,7 @@ def main():
            "latency_max_ms": round(float(lat_ms.max()), 2) if lat else None,
            "chunk_ms": round(BLOCK / FS * 1e3, 2), "exceedances": len(truth), "alarms_matched": len(lat),
            "alarms_missed": missed, "max_stamp_error_ms": round(float(np.max(np.abs(stamp_err))) * 1e3, 3) if lat else None,
-           "chunks_lost": lost, "driver_gaps": gaps, "channels": len(SENSORS) * len(AXES), "fs_hz": FS,
+           "chunks_lost": lost, "driver_gaps": gaps, "processes_died": died, "channels": len(SENSORS) * len(AXES), "fs_hz": FS,
            "minutes": args.minutes}
     print(f"{len(truth)} exceedances, {len(lat)} alarms matched; latency p50 {res['latency_p50_ms']} ms, "
           f"p99 {res['latency_p99_ms']} ms (chunk {res['chunk_ms']} ms); chunks lost {lost}, driver gaps {gaps}")

@@ -52,7 +52,7 @@ def analyze_bag(path, settings: EvaluationSettings) -> dict:
     comp = Comparator(ComparatorSettings(evaluation=settings))
     alarms, passages = [], []
     import numpy as np
-    for topic, type_name, _t, data in iter_raw(path, sensor_topics):
+    for topic, type_name, _t, data in iter_raw(path, sensor_topics, info):
         m = dec.decode(type_name, data)
         n = int(m.samples_per_axis)
         samples = np.asarray(m.samples, dtype=np.float64).reshape(len(m.axes), n)

@@ -123,6 +123,27 @@ def bag_info(path) -> BagInfo:
     start, end = None, None
     completeness = {}
     for f in files:
+        summary = _summary(f)
+        if summary is not None:  # an intact file: its index says everything
+            s_, chans, stats, meta_recs = summary
+            for ch in chans.values():
+                sch = s_.get(ch.schema_id)
+                t = topics.get(ch.topic)
+                if t is None:
+                    qos = ch.metadata.get("offered_qos_profiles", "")
+                    t = topics[ch.topic] = TopicSummary(
+                        ch.topic, _type_name(sch.name) if sch else "?", 0, sch.data.decode() if sch else "",
+                        yaml.safe_load(qos) if qos else [], ch.metadata.get("topic_type_hash", ""))
+                    if sch is None:
+                        problems.append(f"{f.name}: topic {ch.topic} has no schema; its messages cannot be decoded")
+                t.count += stats.channel_message_counts.get(ch.id, 0)
+            if stats.message_count:
+                start = stats.message_start_time if start is None else min(start, stats.message_start_time)
+                end = stats.message_end_time if end is None else max(end, stats.message_end_time)
+            for rec in meta_recs:
+                if rec.name == "railvib_completeness":
+                    completeness = json.loads(rec.metadata.get("json", "{}"))
+            continue
         for kind, rec in scan_mcap(f):
             if kind == "schema":
                 schemas[rec.id] = rec
@@ -160,6 +181,21 @@ def bag_info(path) -> BagInfo:
                    completeness, problems, meta is not None)
 
 
+def _summary(path: pathlib.Path):
+    """(schemas, channels, statistics, metadata records) from an intact MCAP file's index, else None."""
+    from mcap.reader import make_reader
+    try:
+        with open(path, "rb") as fh:
+            reader = make_reader(fh)
+            summary = reader.get_summary()
+            if summary is None or summary.statistics is None:
+                return None
+            meta = list(reader.iter_metadata())
+            return summary.schemas, summary.channels, summary.statistics, meta
+    except Exception:  # truncated or corrupt: the caller scans the file record by record
+        return None
+
+
 def _type_name(schema_name: str) -> str:
     parts = schema_name.split("/")
     return schema_name if len(parts) == 3 else f"{parts[0]}/msg/{parts[-1]}"
@@ -180,10 +216,10 @@ def _rosbags_info(bag, meta, problems) -> BagInfo:
     return info
 
 
-def iter_raw(path, topics=None) -> Iterator[tuple[str, str, int, bytes]]:
+def iter_raw(path, topics=None, info: BagInfo | None = None) -> Iterator[tuple[str, str, int, bytes]]:
     """(topic, type, log_time_ns, serialized bytes) in file order (log time order within a file)."""
     bag = pathlib.Path(path)
-    info = bag_info(bag)
+    info = info or bag_info(bag)
     wanted = set(topics) if topics else None
     if info.storage == "sqlite3":
         from rosbags.rosbag2 import Reader
@@ -194,6 +230,13 @@ def iter_raw(path, topics=None) -> Iterator[tuple[str, str, int, bytes]]:
         return
     schemas = {}
     for f in _mcap_files(bag, _metadata(bag)[0]):
+        if _summary(f) is not None:  # intact: the indexed reader is faster
+            from mcap.reader import make_reader
+            with open(f, "rb") as fh:
+                for sch, ch, m in make_reader(fh).iter_messages(topics=list(wanted) if wanted else None,
+                                                                log_time_order=False):
+                    yield ch.topic, _type_name(sch.name) if sch else "?", m.log_time, bytes(m.data)
+            continue
         for kind, rec in scan_mcap(f):
             if kind == "schema":
                 schemas[rec.id] = rec

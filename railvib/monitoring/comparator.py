@@ -26,7 +26,7 @@ import numpy as np
 
 from railvib.acquisition.chunker import FLAG_GAP, FLAG_INVALID
 from railvib.evaluation import EvaluationSettings, ppv_limit_m_s
-from railvib.monitoring.episodes import WARNING, Episode
+from railvib.monitoring.episodes import ALARM, WARNING, Episode
 from railvib.signal.meter import VibrationMeter
 from railvib.standards import din4150_2
 
@@ -136,15 +136,43 @@ class _SensorState:
         self.min_ppv_limit = min(ppv_limit_m_s(f, ev) for f in (1.0, 10.0, 50.0, 100.0))
         self.meter = VibrationMeter(fs_hz, self.axes, t0_s, allow_low_rate=True)
         self.t_next = t0_s                                # sample time expected next
-        self.hist = np.zeros((len(axes), 0))              # last second of samples (frequency estimate)
+        self.recent = []                                  # last chunks (≥ 1 s) for the frequency estimate
+        self.recent_n = 0
         mk = lambda: Episode(s.warning_fraction, s.clear_fraction, s.hold_s)  # noqa: E731
         self.ep3 = {a: mk() for a in axes}
         self.ep2 = {a: mk() for a in axes}
+        lim2 = din4150_2.limits(ev.area, ev.period, ev.source)
+        if ev.source == "general":     # A_u: WARNING (KB_FTr decides), A_o: ALARM
+            self.lim2_value, self.lim2_name, max_sev = lim2.a_o, "A_o", ALARM
+        elif ev.period == "night":     # rail at night: KB_F above 0.6 asks to investigate
+            self.lim2_value, self.lim2_name, max_sev = din4150_2.RAIL_NIGHT_INVESTIGATE, "night investigation value", ALARM
+        else:                          # rail by day: A_o is no criterion; A_u advisory only
+            self.lim2_value, self.lim2_name, max_sev = lim2.a_u, "A_u", WARNING
+        self.kb_warn = lim2.a_u
+        for ep in self.ep2.values():
+            ep.warning_fraction = min(lim2.a_u / self.lim2_value, 1.0)
+            ep.max_severity = max_sev
         self.interval_start = t0_s
         self.active = False
         self.quiet_since = None
+        self.passage_end = None
         self.passage_ppv = np.zeros(len(axes))
         self.passage_kb = np.zeros(len(axes))
+
+    def history(self) -> np.ndarray:
+        """Samples of the recent chunks [n_axes, n] (up to about 1 s)."""
+        if not self.recent:
+            return np.zeros((len(self.axes), 0))
+        return np.concatenate(self.recent, axis=1)
+
+    def remember(self, samples):
+        self.recent.append(samples)
+        self.recent_n += samples.shape[1]
+        while self.recent_n - self.recent[0].shape[1] >= self.fs_hz:
+            self.recent_n -= self.recent.pop(0).shape[1]
+
+    def forget(self):
+        self.recent, self.recent_n = [], 0
 
 
 class Comparator:
@@ -157,7 +185,7 @@ class Comparator:
         self._passage = None          # (id, t_start)
         self._passage_count = 0
         ev = self.s.evaluation
-        self.lim2 = din4150_2.limits(ev.area, ev.period, ev.source)
+        self.lim2 = din4150_2.limits(ev.area, ev.period, ev.source)  # for metrics (same for every sensor)
 
     # ------------------------------------------------------------------------------------------
     def process(self, c: ChunkIn):
@@ -189,7 +217,7 @@ class Comparator:
         missing = int(round((c.t0_s - ss.t_next) * c.fs_hz))
         if missing > 0:
             ss.meter.skip(missing)
-            ss.hist = ss.hist[:, :0]
+            ss.forget()
             st.gap_chunks += 1
         elif c.flags & FLAG_GAP:
             st.gap_chunks += 1
@@ -197,50 +225,46 @@ class Comparator:
         if c.flags & FLAG_INVALID or not np.isfinite(c.samples).all():
             st.invalid_chunks += 1
             ss.meter.skip(n)
-            ss.hist = ss.hist[:, :0]
+            ss.forget()
             return alarms, metrics, passages
-        ss.meter.feed(c.samples)
+        ss.meter.feed(c.samples, check=False)
         t_end = c.t0_s + n / c.fs_hz
-        alarms += self._check_limits(ss, c, t_end)
-        passages += self._track_passage(ss, c, t_end)
+        absv = np.abs(c.samples)
+        pk = absv.max(axis=1)
+        kb = ss.meter.chunk_kb_fmax if ss.meter.kb_valid else None
+        alarms += self._check_limits(ss, c, t_end, absv, pk, kb)
+        passages += self._track_passage(ss, c, t_end, pk, kb)
         if t_end - ss.interval_start >= self.s.metrics_period_s - 0.5 / c.fs_hz:
             metrics.append(self._metrics(ss, t_end))
-        ss.hist = np.concatenate([ss.hist, c.samples], axis=1)[:, -int(c.fs_hz):]
+        ss.remember(c.samples)
         return alarms, metrics, passages
 
     # ------------------------------------------------------------------------------------------
-    def _check_limits(self, ss: _SensorState, c: ChunkIn, t_end) -> list[AlarmOut]:
+    def _check_limits(self, ss: _SensorState, c: ChunkIn, t_end, absv, pk, kb) -> list[AlarmOut]:
         ev = ss.evaluation
         out = []
-        absv = np.abs(c.samples)
-        k_pk = np.argmax(absv, axis=1)
-        kb = ss.meter.chunk_kb_fmax
         pid = self._passage[0] if self._passage else ""
-        for i, axis in enumerate(ss.axes):
-            pk = float(absv[i, k_pk[i]])
-            if pk > self.s.warning_fraction * ss.min_ppv_limit or ss.ep3[axis].level:
-                x = np.concatenate([ss.hist[i], c.samples[i]])
-                f = local_frequency_hz(x, ss.hist.shape[1] + int(k_pk[i]), c.fs_hz)
+        gate3 = self.s.warning_fraction * ss.min_ppv_limit
+        if pk.max() > gate3 or any(e.level for e in ss.ep3.values()):
+            hist = ss.history()
+            for i, axis in enumerate(ss.axes):
+                if not (pk[i] > gate3 or ss.ep3[axis].level):
+                    continue
+                k_pk = int(np.argmax(absv[i]))
+                x = np.concatenate([hist[i], c.samples[i]])
+                f = local_frequency_hz(x, hist.shape[1] + k_pk, c.fs_hz)
                 limit = ppv_limit_m_s(f, ev)
 
                 def first_above(thr, row=i):
                     return c.t0_s + int(np.argmax(absv[row] > thr)) / c.fs_hz
-                for e in ss.ep3[axis].update(c.t0_s, t_end, pk, limit, f, first_above):
+                for e in ss.ep3[axis].update(c.t0_s, t_end, float(pk[i]), limit, f, first_above):
                     out.append(self._alarm(e, "DIN 4150-3", ev.din4150_3_class, ss, axis, "ppv", pid))
-            if ss.meter.kb_valid:
-                kbv = float(kb[i])
-                ep = ss.ep2[axis]
-                if ev.source == "general":     # A_u: WARNING (KB_FTr decides), A_o: ALARM
-                    limit2, name = self.lim2.a_o, "A_o"
-                elif ev.period == "night":     # rail at night: KB_F above 0.6 asks to investigate
-                    limit2, name = din4150_2.RAIL_NIGHT_INVESTIGATE, "night investigation value"
-                else:                          # rail by day: A_o is no criterion; A_u advisory only
-                    limit2, name = self.lim2.a_u, "A_u"
-                    ep.max_severity = WARNING
-                ep.warning_fraction = min(self.lim2.a_u / limit2, 1.0)
-                events = ep.update(c.t0_s, t_end, kbv, limit2, math.nan)
-                for e in events:
-                    out.append(self._alarm(e, "DIN 4150-2", ev.din4150_2_class, ss, axis, "kb_f", pid, name))
+        if kb is not None and (kb.max() > self.s.warning_fraction * ss.kb_warn
+                               or any(e.level for e in ss.ep2.values())):
+            for i, axis in enumerate(ss.axes):
+                for e in ss.ep2[axis].update(c.t0_s, t_end, float(kb[i]), ss.lim2_value, math.nan):
+                    out.append(self._alarm(e, "DIN 4150-2", ev.din4150_2_class, ss, axis, "kb_f", pid,
+                                           ss.lim2_name))
         return out
 
     def _alarm(self, e, standard, clause, ss, axis, quantity, pid, limit_name="") -> AlarmOut:
@@ -258,12 +282,12 @@ class Comparator:
                         e.value, e.limit, e.frequency_hz, pid, text)
 
     # ------------------------------------------------------------------------------------------
-    def _track_passage(self, ss: _SensorState, c: ChunkIn, t_end) -> list[PassageOut]:
-        kb = ss.meter.chunk_kb_fmax
-        ppv = np.abs(c.samples).max(axis=1)
-        kb_now = np.nan_to_num(kb, nan=0.0)
-        loud = (kb_now > self.s.onset_kb).any() or (ppv > self.s.onset_ppv_m_s).any()
-        calm = (kb_now <= 0.5 * self.s.onset_kb).all() and (ppv <= 0.5 * self.s.onset_ppv_m_s).all()
+    def _track_passage(self, ss: _SensorState, c: ChunkIn, t_end, pk, kb) -> list[PassageOut]:
+        kb_max = float(kb.max()) if kb is not None else 0.0
+        pk_max = float(pk.max())
+        loud = kb_max > self.s.onset_kb or pk_max > self.s.onset_ppv_m_s
+        calm = kb_max <= 0.5 * self.s.onset_kb and pk_max <= 0.5 * self.s.onset_ppv_m_s
+        ppv = pk
         out = []
         if loud and not ss.active:
             ss.active, ss.quiet_since = True, None
@@ -274,7 +298,10 @@ class Comparator:
                 self._passage = (f"{self.s.campaign}-{c.t0_s:.3f}-{self._passage_count:04d}", c.t0_s)
         if ss.active:
             ss.passage_ppv = np.maximum(ss.passage_ppv, ppv)
-            ss.passage_kb = np.fmax(ss.passage_kb, kb)
+            if kb is not None:
+                ss.passage_kb = np.fmax(ss.passage_kb, kb)
+            else:
+                ss.passage_kb[:] = np.nan
             if calm:
                 ss.quiet_since = ss.quiet_since if ss.quiet_since is not None else c.t0_s
                 if t_end - ss.quiet_since >= self.s.passage_hold_s:

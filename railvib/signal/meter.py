@@ -133,8 +133,11 @@ class VibrationMeter:
         self._hp_zi = np.zeros((n, self._hp_sos.shape[0], 2))
 
     # ------------------------------------------------------------------------------------------
-    def feed(self, v_m_s) -> None:
-        """Add the next samples, shape [n_channels, n] (or [n] for one channel) [m/s]."""
+    def feed(self, v_m_s, check: bool = True) -> None:
+        """Add the next samples, shape [n_channels, n] (or [n] for one channel) [m/s].
+
+        ``check=False`` skips the NaN/Inf test for callers that have made it already.
+        """
         v = np.asarray(v_m_s, dtype=np.float64)
         if v.ndim == 1:
             v = v[None, :]
@@ -143,7 +146,7 @@ class VibrationMeter:
         n = v.shape[1]
         if n == 0:
             return
-        if not np.isfinite(v).all():
+        if check and not np.isfinite(v).all():
             ch, k = np.argwhere(~np.isfinite(v))[0]
             raise ValueError(f"channel {self.channels[ch]!r}: sample {self.n_seen + k} "
                              f"(t = {self.t0_s + (self.n_seen + k) / self.fs_hz:.6f} s) is {v[ch, k]}")

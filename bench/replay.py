@@ -1,0 +1,80 @@
+"""Offline analysis speed of a recorded bag (``railvib analyze BAG``), as a multiple of real time.
+
+Writes a bag like a campaign's: 4 three-axis sensors (12 channels) at 2048 Hz in 50 ms chunks,
+tram-like bursts every 90 s, ``--minutes`` long (serialized with rclpy, written by railvib's
+BagWriter), then runs the live comparator's core over it without DDS.
+
+    ./run python bench/replay.py [--minutes 10]
+"""
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import numpy as np  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+from railvib_msgs.msg import VibrationChunk  # noqa: E402
+
+from railvib.analyze import analyze_bag  # noqa: E402
+from railvib.evaluation import EvaluationSettings  # noqa: E402
+from railvib.io.bag_writer import BagWriter  # noqa: E402
+from nodes.ros_util import to_stamp  # noqa: E402
+
+FS, N = 2048.0, 102
+
+
+def write_bag(path, minutes, seed=5):
+    rng = np.random.default_rng(seed)
+    w = BagWriter(path)
+    sensors = [f"s{i}" for i in range(4)]
+    for s in sensors:
+        w.add_topic(f"/railvib/sensors/{s}", "railvib_msgs/msg/VibrationChunk", [])
+    t0 = 1.8e9
+    n_chunks = int(minutes * 60 * FS / N)
+    tb = np.arange(int(6 * FS)) / FS
+    burst = 3e-3 * np.exp(-((tb - 3) / 1.0) ** 2) * np.sin(2 * np.pi * 12 * tb)
+    for k in range(n_chunks):
+        t = t0 + k * N / FS
+        for s in sensors:
+            v = 2e-5 * rng.standard_normal((3, N))
+            i = int((t - t0) % 90.0 * FS)
+            if i < burst.size:
+                seg = burst[i:i + N]
+                v[0, :seg.size] += seg
+            m = VibrationChunk(sensor_id=s, axes=["z", "x", "y"], sample_rate=FS, sequence=k,
+                               samples_per_axis=N, quantity="velocity", unit="m/s")
+            m.header.stamp = to_stamp(t)
+            m.header.frame_id = "foundation"
+            m.samples = v.astype(np.float32).ravel()
+            w.write(f"/railvib/sensors/{s}", serialize_message(m), int(t * 1e9))
+    w.close()
+    return n_chunks * N / FS
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--minutes", type=float, default=10.0)
+    args = ap.parse_args()
+    tmp = tempfile.mkdtemp(prefix="railvib-replay-")
+    bag = os.path.join(tmp, "bench")
+    print(f"writing a {args.minutes:g} min bag (12 channels at {FS:g} Hz) ...", flush=True)
+    seconds = write_bag(bag, args.minutes)
+    size = sum(os.path.getsize(os.path.join(bag, f)) for f in os.listdir(bag))
+    analyze_bag(bag, EvaluationSettings())  # warm: numba kernel loaded
+    t = time.perf_counter()
+    rep = analyze_bag(bag, EvaluationSettings())
+    dt = time.perf_counter() - t
+    shutil.rmtree(tmp)
+    print(f"analyzed {seconds:.0f} s of recording ({size / 1e6:.1f} MB, {len(rep['channels'])} channels, "
+          f"{len(rep['alarms'])} alarms, {len(rep['passages'])} passages) in {dt:.2f} s")
+    print(json.dumps({"realtime_factor": round(seconds / dt, 1), "seconds": seconds, "channels": len(rep["channels"]),
+                      "bag_mb": round(size / 1e6, 2)}))
+
+
+if __name__ == "__main__":
+    main()
