@@ -45,6 +45,8 @@ COMMANDS = {
     "up": (_node_main("nodes.up"), "start a campaign's node graph (one process per node)"),
     "bag": (_node_main("railvib.bag_cli"), "info | recover | export of a recorded bag"),
     "play": (_node_main("nodes.player"), "republish a bag on its original topics (+ /clock)"),
+    "simulate": (_node_main("railvib.physics.cli"), "predicted wheel/rail forces of a vehicle over a defect"),
+    "announce": (_node_main("nodes.announce"), "announce a passage; the simulator answers with forces"),
     "echo": (_node_main("nodes.echo"), "print messages of railvib topics as JSON lines"),
 }
 

@@ -38,8 +38,20 @@ NODE_PARAMETERS = MappingProxyType({
         "sync_period_s": (float, 0.5, "close the chunk, flush and fsync at least this often [s]"),
         "topics": (list, [], "topics to record (empty: all railvib topics, /diagnostics, /rosout)"),
     },
+    "simulator": {
+        "vehicle": (str, "t2006", "vehicle for passages that do not name one (config/vehicles)"),
+        "track": (str, "ballasted", "track parameter set (config/tracks)"),
+        "speed_kmh": (float, 30.0, "speed for passages without a known speed [km/h]"),
+        "defect_type": (str, "pulse", "defect for passages that do not name one"),
+        "defect_height_mm": (float, 1.0, "its height [mm]"),
+        "defect_length_mm": (float, 5.0, "its length [mm]"),
+        "defect_id": (str, "", "its id (config/defects)"),
+        "output_rate_hz": (float, 4096.0, "sample rate of the published force histories [Hz]"),
+        "cache_size": (int, 64, "results kept, by (vehicle, track, speed, defect)"),
+        "use_detected": (bool, True, "predict also for passages the comparator detected"),
+    },
 })
 
 #: module of each node type (run as ``python -m <module>``)
 NODE_MODULES = MappingProxyType({"sensor_driver": "nodes.sensor_driver", "comparator": "nodes.comparator",
-                                 "recorder": "nodes.recorder"})
+                                 "recorder": "nodes.recorder", "simulator": "nodes.simulator"})

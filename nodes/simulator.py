@@ -1,0 +1,158 @@
+"""simulator node: a passage (vehicle, speed, defect) → predicted wheel/rail forces on /railvib/forces.
+
+Subscribes to /railvib/passages. For each PassageEvent it simulates the vehicle crossing the
+defect (railvib.physics.simulate_passage) and publishes a WheelRailForce: one force history per
+wheelset, front first, resampled to ``output_rate_hz``. What the event does not say is taken from
+the parameters (a detected passage carries no vehicle or speed: the line's vehicle and nominal
+speed are used, and the message says which values were used). Results are cached by
+(vehicle, track, speed, defect); compute time and cache use are on /diagnostics. The simulation
+runs in a worker thread, so the node keeps answering while it computes.
+
+Parameters: vehicle ("t2006"), track ("ballasted"), speed_kmh (30.0), defect_type ("pulse"),
+defect_height_mm (1.0), defect_length_mm (5.0), defect_id (""), output_rate_hz (4096.0),
+cache_size (64), use_detected (true: also predict for detected passages).
+"""
+from __future__ import annotations
+
+import math
+import queue
+import sys
+import threading
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from railvib_msgs.msg import ForceHistory, PassageEvent, WheelRailForce
+from scipy import signal
+
+from railvib import topics
+from railvib.node_specs import NODE_PARAMETERS
+from nodes import qos
+from nodes.ros_util import ERROR, OK, WARN, declare, diagnostic_array, from_stamp, spin_node, status, to_stamp
+
+PARAMETERS = NODE_PARAMETERS["simulator"]
+
+
+def resample_forces(force_n: np.ndarray, fs_in: float, fs_out: float) -> np.ndarray:
+    """Force histories [n_wheelsets, n] from fs_in to fs_out [Hz] with an anti-aliasing polyphase filter."""
+    from fractions import Fraction
+    if abs(fs_in - fs_out) < 1e-9 * fs_out:
+        return force_n
+    fr = Fraction(fs_out / fs_in).limit_denominator(1000)
+    # resample the deviation from the first (static) value so that the filter's edges do not ring
+    base = force_n[:, :1]
+    return base + signal.resample_poly(force_n - base, fr.numerator, fr.denominator, axis=1)
+
+
+class Simulator(Node):
+    def __init__(self):
+        super().__init__("simulator")
+        self.name_for_errors = f"simulator {self.get_name()}"
+        self.p = declare(self, PARAMETERS)
+        from railvib.physics import Defect, load_track, load_vehicle
+        self.vehicle = load_vehicle(self.p["vehicle"])   # validates the defaults at start
+        self.track = load_track(self.p["track"])
+        Defect(self.p["defect_type"], self.p["defect_height_mm"] * 1e-3, self.p["defect_length_mm"] * 1e-3)
+        self.pub = self.create_publisher(WheelRailForce, topics.FORCES, qos.FORCES)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.create_subscription(PassageEvent, topics.PASSAGES, self.on_passage, qos.PASSAGES)
+        self.create_timer(1.0, self.publish_diagnostics)
+        self.cache = {}
+        self.jobs = queue.Queue()
+        self.done_q = queue.Queue()
+        self.stats = {"requests": 0, "computed": 0, "cache_hits": 0, "failed": 0, "skipped": 0,
+                      "last_compute_s": 0.0, "max_compute_s": 0.0, "last_error": ""}
+        self.seen = set()
+        self.worker = threading.Thread(target=self._work, daemon=True)
+        self.worker.start()
+
+    # -------------------------------------------------------------------------------------------
+    def on_passage(self, m: PassageEvent):
+        if m.passage_id in self.seen:
+            return
+        self.seen.add(m.passage_id)
+        if m.origin == PassageEvent.ORIGIN_DETECTED and not self.p["use_detected"]:
+            self.stats["skipped"] += 1
+            return
+        vehicle = m.vehicle or self.p["vehicle"]
+        speed = m.speed if math.isfinite(m.speed) and m.speed > 0 else self.p["speed_kmh"] / 3.6
+        if m.defect.type and m.defect.type != "none":
+            d = (m.defect.type, m.defect.height, m.defect.length, m.defect.id, m.defect.position)
+        else:
+            d = (self.p["defect_type"], self.p["defect_height_mm"] * 1e-3, self.p["defect_length_mm"] * 1e-3,
+                 self.p["defect_id"], 0.0)
+        self.stats["requests"] += 1
+        self.jobs.put((m.passage_id, from_stamp(m.start) if m.start.sec or m.start.nanosec else time.time(),
+                       vehicle, speed, d))
+
+    def _work(self):
+        from railvib.physics import Defect, simulate_passage
+        while True:
+            pid, t0, vehicle, speed, d = self.jobs.get()
+            key = (vehicle, self.p["track"], round(speed, 4), d[0], round(d[1], 7), round(d[2], 7))
+            try:
+                res = self.cache.get(key)
+                if res is None:
+                    t = time.perf_counter()
+                    res = simulate_passage(vehicle, self.p["track"], Defect(d[0], d[1], d[2]), speed)
+                    dt = time.perf_counter() - t
+                    self.stats["computed"] += 1
+                    self.stats["last_compute_s"] = dt
+                    self.stats["max_compute_s"] = max(self.stats["max_compute_s"], dt)
+                    if len(self.cache) >= self.p["cache_size"]:
+                        self.cache.pop(next(iter(self.cache)))
+                    self.cache[key] = res
+                else:
+                    self.stats["cache_hits"] += 1
+                self.done_q.put((pid, t0, vehicle, speed, d, res))
+            except Exception as exc:  # bad request: reported, the node goes on
+                self.stats["failed"] += 1
+                self.stats["last_error"] = f"passage {pid}: {exc}"
+                self.done_q.put((pid, t0, vehicle, speed, d, None))
+
+    def work(self):
+        try:
+            pid, t0, vehicle, speed, d, res = self.done_q.get(timeout=0.02)
+        except queue.Empty:
+            return
+        if res is None:
+            self.get_logger().error(self.stats["last_error"])
+            return
+        self.pub.publish(self.to_msg(pid, t0, vehicle, speed, d, res))
+        self.get_logger().info(f"passage {pid}: {vehicle} at {speed * 3.6:.1f} km/h over {d[0]} "
+                               f"{d[1] * 1e3:g} mm x {d[2] * 1e3:g} mm: peak {res.peak_force_n.max() / 1e3:.1f} kN")
+
+    def to_msg(self, pid, t0, vehicle, speed, d, res) -> WheelRailForce:
+        fs = self.p["output_rate_hz"]
+        force = resample_forces(res.force_n, res.sample_rate_hz, fs)
+        m = WheelRailForce()
+        m.header.stamp = to_stamp(t0)
+        m.header.frame_id = d[3] or "defect"
+        m.passage_id, m.vehicle, m.speed = pid, vehicle, float(speed)
+        m.defect.type, m.defect.height, m.defect.length = d[0], float(d[1]), float(d[2])
+        m.defect.id, m.defect.position = d[3], float(d[4])
+        m.sample_rate = float(fs)
+        m.static_wheel_load = float(np.mean(res.static_wheel_load_n))
+        m.wheelsets = [ForceHistory(name=n, index=i, impact_time=float(res.impact_time_s[i]),
+                                    peak_force=float(res.peak_force_n[i]),
+                                    force=force[i].astype(np.float32))
+                       for i, n in enumerate(res.wheelset_names)]
+        return m
+
+    def publish_diagnostics(self):
+        s = self.stats
+        level = ERROR if s["failed"] else (WARN if self.jobs.qsize() > 2 else OK)
+        self.pub_diag.publish(diagnostic_array(self, [status(
+            "railvib simulator", level, s["last_error"] or "ok", hardware_id=self.p["vehicle"],
+            queue=self.jobs.qsize(), requests=s["requests"], computed=s["computed"], cache_hits=s["cache_hits"],
+            failed=s["failed"], skipped=s["skipped"], last_compute_s=s["last_compute_s"],
+            max_compute_s=s["max_compute_s"], cache_entries=len(self.cache))]))
+
+
+def main(argv=None) -> int:
+    return spin_node(Simulator, argv, name="simulator")
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
