@@ -35,6 +35,18 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def triaxial_groups(names) -> list[tuple]:
+    """Columns that form a triaxial sensor: a common prefix and the suffixes x, y, z (``geo_x``, ``geo_y``,
+    ``geo_z`` or ``geo.x`` ...); for the peak vector sum."""
+    import re
+    by_prefix = {}
+    for n in names:
+        m = re.match(r"^(.*?)[_.\-]?([xyzXYZ])$", n)
+        if m:
+            by_prefix.setdefault(m.group(1), {})[m.group(2).lower()] = n
+    return [tuple(d[a] for a in "xyz") for d in by_prefix.values() if set(d) == {"x", "y", "z"}]
+
+
 def analyze_bag(path, settings: EvaluationSettings) -> dict:
     """The live comparator's core run over a bag's sensor chunks, without DDS.
 
@@ -61,10 +73,12 @@ def analyze_bag(path, settings: EvaluationSettings) -> dict:
         a, _m, p = comp.process(chunk)
         alarms += a
         passages += p
-    channels, fs = {}, None
+    channels, fs, pvs = {}, None, {}
     for sid, ss in comp.sensors.items():
         res = ss.meter.results()
         fs = ss.fs_hz
+        for g, v in ss.meter.pvs_m_s.items():
+            pvs[sid] = v * 1e3
         for axis in ss.axes:
             if not ss.meter.kb_valid:
                 continue
@@ -72,7 +86,7 @@ def analyze_bag(path, settings: EvaluationSettings) -> dict:
     from dataclasses import asdict
     return {"input": str(path), "sample_rate_hz": fs, "duration_s": info.duration_s,
             "settings": settings_dict(settings), "channels": channels, "worst": worst(channels),
-            "alarms": [asdict(a) for a in alarms], "passages": [asdict(p) for p in passages],
+            "peak_vector_sum_mm_s": pvs, "alarms": [asdict(a) for a in alarms], "passages": [asdict(p) for p in passages],
             "sensor_stats": {k: asdict(v) for k, v in comp.stats.items()},
             "warnings": [n for st in comp.stats.values() for n in st.notes] + info.problems}
 
@@ -84,7 +98,10 @@ def run(args) -> dict:
     if args.input.is_dir():
         return analyze_bag(args.input, settings)
     record = read_record(args.input, args.unit, args.scale)
-    results = analyze_record(record.v_m_s, record.fs_hz, record.channels, record.t0_s, args.ppv_highpass_hz)
+    groups = triaxial_groups(record.channels)
+    results = analyze_record(record.v_m_s, record.fs_hz, record.channels, record.t0_s, args.ppv_highpass_hz,
+                             vector_groups=groups)
+    pvs = results.pop("_pvs", {})
     channels = {name: evaluate(results[name], settings, record.v_m_s[i], record.fs_hz)
                 for i, name in enumerate(record.channels)}
     warnings = []
@@ -94,6 +111,7 @@ def run(args) -> dict:
                         f"by up to {dev * 100:.1f} % below 80 Hz (use >= 1 kHz for 1 % accuracy)")
     report = {"input": str(args.input), "sample_rate_hz": record.fs_hz, "duration_s": record.v_m_s.shape[1] / record.fs_hz,
               "settings": settings_dict(settings), "channels": channels, "worst": worst(channels),
+              "peak_vector_sum_mm_s": {g.replace("+", ","): v * 1e3 for g, v in pvs.items()},
               "warnings": warnings}
     if args.plot:
         from railvib.plots import analyze_figure
@@ -122,6 +140,8 @@ def print_table(report, out=sys.stdout):
         print(f"{sev[a['severity']]:<8} t = {a['t_s']:.3f} s  {a['text']}", file=out)
     for p in report.get("passages", []):
         print(f"PASSAGE  {p['passage_id']}: {p['t_start_s']:.3f} .. {p['t_end_s']:.3f} s", file=out)
+    for g, v in report.get("peak_vector_sum_mm_s", {}).items():
+        print(f"peak vector sum {g}: {v:.3f} mm/s", file=out)
     for w in report["warnings"]:
         print(f"warning: {w}", file=out)
 

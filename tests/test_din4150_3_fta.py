@@ -67,3 +67,19 @@ def test_nan_sample_is_an_error_naming_channel_and_sample():
     v[1, 417] = np.nan
     with pytest.raises(ValueError, match=r"channel 'y': sample 417"):
         analyze_record(v, 1000.0, ["x", "y"])
+
+
+def test_peak_vector_sum_of_three_axes_streaming_equals_batch():
+    """Three orthogonal components of one sine with phase shifts: PVS = max sqrt(Σ v_i²), independent of chunks."""
+    from railvib.signal.meter import VibrationMeter
+    fs = 1024.0
+    t = np.arange(int(4 * fs)) / fs
+    v = np.vstack([3e-3 * np.sin(2 * np.pi * 10 * t), 4e-3 * np.sin(2 * np.pi * 10 * t), 1e-3 * np.cos(2 * np.pi * 7 * t)])
+    oracle = float(np.max(np.sqrt(np.sum(v ** 2, axis=0))))
+    res = analyze_record(v, fs, ["x", "y", "z"], vector_groups=[("x", "y", "z")])
+    assert res["_pvs"]["x+y+z"] == pytest.approx(oracle, rel=1e-12)
+    m = VibrationMeter(fs, ["x", "y", "z"], vector_groups=[("x", "y", "z")])
+    for i in range(0, v.shape[1], 37):
+        m.feed(v[:, i:i + 37])
+    assert m.pvs_m_s["x+y+z"] == pytest.approx(oracle, rel=1e-12)
+    assert oracle > max(res[a].ppv_m_s for a in "xyz")

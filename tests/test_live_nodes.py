@@ -200,3 +200,26 @@ sensors:
     dev = [s for r in records(d_out) for s in r["msg"]["status"] if s["name"] == "railvib device adc"]
     vals = {kv["key"]: kv["value"] for kv in dev[-1]["values"]}
     assert vals["malformed"] == "1" and int(vals["before_header"]) >= 1
+
+
+def test_example_alarm_subscriber_prints_schema_valid_json(ros_env, tmp_path):
+    """examples/alarm_subscriber.py, started after the alarms were raised, prints them as JSON lines
+    that validate against msgs_json/."""
+    import jsonschema
+    from tests.conftest import ROOT
+    pub = start(["tests/helpers/publish_examples.py", str(tmp_path / "sent.json"), "7"], ros_env)
+    # publish_examples waits for a subscriber on every topic: give it one on each, then let it publish
+    others = echo(ros_env, "/railvib/sensors/geo_1", "/railvib/forces", "/railvib/metrics", "/railvib/passages",
+                  "/diagnostics", "/clock", "/railvib/alarms", timeout=20, count=7)
+    others.communicate(timeout=60)
+    sub = start(["examples/alarm_subscriber.py"], ros_env)
+    time.sleep(4.0)
+    out, err = stop(sub)
+    stop(pub)
+    schema = json.loads((ROOT / "msgs_json" / "railvib_msgs.VibrationAlarm.schema.json").read_text())
+    lines = [json.loads(x) for x in out.splitlines()]
+    assert lines, err
+    sent = json.loads((tmp_path / "sent.json").read_text())["/railvib/alarms"]["msg"]
+    assert lines[0] == sent
+    for doc in lines:
+        jsonschema.validate(doc, schema)

@@ -260,3 +260,27 @@ def test_bad_bags_say_what_is_wrong_and_read_what_they_can(tmp_path, ros_env):
     assert out.returncode == 2 and "no .mcap or .db3" in out.stderr
 
 
+
+
+def test_bag_writer_splits_by_size_and_by_duration(tmp_path):
+    from railvib.io.bag_writer import BagWriter
+    from rosbags.rosbag2 import Reader
+    w = BagWriter(tmp_path / "by_size", split_bytes=20_000, chunk_bytes=4_000)
+    w.add_topic("/railvib/alarms", "railvib_msgs/msg/VibrationAlarm", [])
+    for k in range(200):
+        w.write("/railvib/alarms", bytes(k % 7 for _ in range(300)), 10**8 * k)
+        if k % 20 == 19:
+            w.sync()
+    w.close()
+    files = sorted((tmp_path / "by_size").glob("*.mcap"))
+    assert len(files) > 1
+    with Reader(tmp_path / "by_size") as r:
+        assert sum(1 for _ in r.messages()) == 200
+    w = BagWriter(tmp_path / "by_time", split_s=5.0)
+    w.add_topic("/railvib/alarms", "railvib_msgs/msg/VibrationAlarm", [])
+    for k in range(30):
+        w.write("/railvib/alarms", bytes(50), 10**9 * k)  # one per second for 30 s
+    w.close()
+    assert len(list((tmp_path / "by_time").glob("*.mcap"))) == 6
+    info = bag_info(tmp_path / "by_time")
+    assert info.message_count == 30 and info.duration_s == pytest.approx(29.0)

@@ -134,7 +134,8 @@ class _SensorState:
             ev = dataclasses.replace(ev, location=location, duration="short_term")
         self.evaluation = ev
         self.min_ppv_limit = min(ppv_limit_m_s(f, ev) for f in (1.0, 10.0, 50.0, 100.0))
-        self.meter = VibrationMeter(fs_hz, self.axes, t0_s, allow_low_rate=True)
+        groups = [tuple(a for a in ("x", "y", "z"))] if {"x", "y", "z"} <= set(self.axes) else []
+        self.meter = VibrationMeter(fs_hz, self.axes, t0_s, allow_low_rate=True, vector_groups=groups)
         self.t_next = t0_s                                # sample time expected next
         self.recent = []                                  # last chunks (≥ 1 s) for the frequency estimate
         self.recent_n = 0

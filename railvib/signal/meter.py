@@ -85,13 +85,15 @@ class VibrationMeter:
     t0_s : time of the first sample [s] (sample clock); times in results are t0_s + index / fs.
     ppv_highpass_hz : optional Butterworth (2-pole) high-pass applied before PPV, dominant
         frequency and VdB [Hz]; None leaves the velocity as it is.
+    vector_groups : channel-name tuples of triaxial sensors, e.g. [("x", "y", "z")]: for each the peak
+        vector sum max sqrt(vx² + vy² + vz²) of the same samples [m/s] (:attr:`pvs_m_s`).
     allow_low_rate : below 200 Hz the DIN 45669-1 chain cannot be applied; with True the meter
         still gives PPV, frequency and VdB and reports every KB value as NaN (``kb_valid`` False),
         with False (default) such a rate is an error.
     """
 
     def __init__(self, fs_hz: float, channels, t0_s: float = 0.0, ppv_highpass_hz: float | None = None,
-                 allow_low_rate: bool = False):
+                 allow_low_rate: bool = False, vector_groups=()):
         self.fs_hz = float(fs_hz)
         if not (self.fs_hz > 0) or not math.isfinite(self.fs_hz):
             raise ValueError(f"sample rate {fs_hz}: expected a positive number of Hz")
@@ -126,6 +128,13 @@ class VibrationMeter:
         self._ring = np.zeros((win, n))                # last second of v² [sample, channel]
         self._ring_state = np.zeros((n, 3))            # running sum, write position, samples filled
         self.vms2_max = np.full(n, _NAN)               # max mean-square over complete 1 s windows
+        self.vector_groups = [tuple(g) for g in vector_groups]
+        idx = {c: i for i, c in enumerate(self.channels)}
+        for g in self.vector_groups:
+            if len(g) < 2 or any(c not in idx for c in g):
+                raise ValueError(f"vector group {g}: expected two or more of the channels {self.channels}")
+        self._groups = [[idx[c] for c in g] for g in self.vector_groups]
+        self._pvs2 = np.zeros(len(self._groups))
         if ppv_highpass_hz:
             self._hp_sos = signal.butter(2, ppv_highpass_hz, "highpass", fs=self.fs_hz, output="sos")
         else:
@@ -150,6 +159,8 @@ class VibrationMeter:
             ch, k = np.argwhere(~np.isfinite(v))[0]
             raise ValueError(f"channel {self.channels[ch]!r}: sample {self.n_seen + k} "
                              f"(t = {self.t0_s + (self.n_seen + k) / self.fs_hz:.6f} s) is {v[ch, k]}")
+        for k, g in enumerate(self._groups):  # peak vector sum (unfiltered velocity, as the PPV)
+            self._pvs2[k] = max(self._pvs2[k], float(np.max(np.sum(v[g] ** 2, axis=0))))
         vt = np.ascontiguousarray(v.T)  # [n, n_channels]: the kernel walks samples, channels inner
         self._ckbmax2 = np.zeros(len(self.channels))
         pos = 0
@@ -191,6 +202,11 @@ class VibrationMeter:
         # a cycle that lost samples is void; a gap ending on a boundary leaves the next one whole
         self._cycle_valid = end % self._cycle_len == 0
         self.n_seen = end
+
+    @property
+    def pvs_m_s(self) -> dict:
+        """Peak vector sum of each vector group [m/s], keyed by the group's channel names joined with '+'."""
+        return {"+".join(g): float(np.sqrt(x)) for g, x in zip(self.vector_groups, self._pvs2)}
 
     @property
     def chunk_kb_fmax(self) -> np.ndarray:
@@ -256,14 +272,20 @@ BATCH_BLOCK = 1 << 13
 
 
 def analyze_record(v_m_s, fs_hz: float, channels=None, t0_s: float = 0.0,
-                   ppv_highpass_hz: float | None = None) -> dict[str, ChannelResult]:
-    """Batch metrics of a whole record ``v_m_s`` [n_channels, n] (or [n]) in m/s."""
+                   ppv_highpass_hz: float | None = None, vector_groups=()) -> dict[str, ChannelResult]:
+    """Batch metrics of a whole record ``v_m_s`` [n_channels, n] (or [n]) in m/s.
+
+    With ``vector_groups`` the peak vector sums are in ``results["_pvs"]`` ({group: m/s}).
+    """
     v = np.atleast_2d(np.asarray(v_m_s))
     names = channels or [f"ch{i}" for i in range(v.shape[0])]
-    meter = VibrationMeter(fs_hz, names, t0_s, ppv_highpass_hz)
+    meter = VibrationMeter(fs_hz, names, t0_s, ppv_highpass_hz, vector_groups=vector_groups)
     for i in range(0, v.shape[1], BATCH_BLOCK):
         meter.feed(v[:, i:i + BATCH_BLOCK])
-    return meter.results()
+    res = meter.results()
+    if vector_groups:
+        res["_pvs"] = meter.pvs_m_s
+    return res
 
 
 def spectrum_dominant_frequency(v_m_s, fs_hz: float, f_min_hz: float = 1.0, f_max_hz: float = 100.0,
