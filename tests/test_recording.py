@@ -1,6 +1,7 @@
 """Recording and replay: bags from live nodes read by two independent readers, crash recovery,
 replay through the live comparator against the offline analysis, other writers' bags, bad bags."""
 import json
+import os
 
 
 import resource
@@ -268,7 +269,7 @@ def test_bag_writer_splits_by_size_and_by_duration(tmp_path):
     w = BagWriter(tmp_path / "by_size", split_bytes=20_000, chunk_bytes=4_000)
     w.add_topic("/railvib/alarms", "railvib_msgs/msg/VibrationAlarm", [])
     for k in range(200):
-        w.write("/railvib/alarms", bytes(k % 7 for _ in range(300)), 10**8 * k)
+        w.write("/railvib/alarms", os.urandom(300), 10**8 * k)  # incompressible
         if k % 20 == 19:
             w.sync()
     w.close()
