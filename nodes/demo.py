@@ -5,9 +5,11 @@
    the first axle reaches the joint), each a decaying 12 Hz (foundation) / 18 Hz (top floor) ground
    response; the foundation peak exceeds the DIN 4150-3 line 2 limit of 5 mm/s;
 2. starts the campaign graph with ``railvib up``: a ``sensor_driver`` replaying the file at real-time
-   pace over DDS and the ``comparator``, while an alarm subscriber records /railvib/alarms and
-   /railvib/passages as JSON lines;
-3. analyzes the same recording offline with ``railvib analyze`` and draws the figures.
+   pace over DDS, the ``comparator``, the ``simulator`` (predicted wheel/rail forces for each detected
+   passage: T2006 at 30 km/h over a 1 mm × 5 mm pulse joint) and the ``recorder`` (MCAP bag), while an
+   alarm subscriber records /railvib/alarms, /railvib/passages and /railvib/forces as JSON lines;
+3. shows the bag (``railvib bag info``), analyzes it offline, analyzes the recording file and draws
+   the figures.
 
 Everything lands in ``bags/demo/``.
 """
@@ -66,19 +68,23 @@ sensors:
     location: top_floor
     axes: [{{axis: x, channel: geo_top_x, calibration: {{input: velocity, unit: m/s}}}}]
 """)
-    (out / "campaign.yaml").write_text("""campaign: demo
+    (out / "campaign.yaml").write_text(f"""campaign: demo
 description: railvib demo - replay of a synthetic T2006 passage over a joint
 nodes:
-  - {name: daq1, node: sensor_driver, params: {sensors_file: sensors.yaml}}
-  - {name: comparator, node: comparator, params: {line: 2, location: foundation, area: residential,
-     period: day, source: surface_tram, campaign: demo}}
+  - {{name: recorder, node: recorder, params: {{campaign: demo, bags_dir: {out / "bags"}}}}}
+  - {{name: daq1, node: sensor_driver, params: {{sensors_file: sensors.yaml}}}}
+  - {{name: comparator, node: comparator, params: {{line: 2, location: foundation, area: residential,
+     period: day, source: surface_tram, campaign: demo}}}}
+  - {{name: simulator, node: simulator, params: {{vehicle: t2006, track: ballasted, speed_kmh: 30.0,
+     defect_type: pulse, defect_height_mm: 1.0, defect_length_mm: 5.0, defect_id: joint_demo}}}}
 """)
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     alarms_path = out / "alarms.jsonl"
     print(f"railvib demo: recording {rec} (16 s), campaign {out / 'campaign.yaml'}", flush=True)
     with open(alarms_path, "w") as alarms_fh:
-        sub = subprocess.Popen([sys.executable, "-m", "nodes.echo", "/railvib/alarms", "/railvib/passages"],
+        sub = subprocess.Popen([sys.executable, "-m", "nodes.echo", "/railvib/alarms", "/railvib/passages",
+                                "/railvib/forces"],
                                stdout=alarms_fh, cwd=ROOT, env=env)
         up = subprocess.run([sys.executable, "-m", "railvib.cli", "up", str(out / "campaign.yaml"),
                              "--duration", "22"], cwd=ROOT, env=env)
@@ -94,11 +100,25 @@ nodes:
     for e in events:
         if e["topic"] == "/railvib/alarms":
             print(f"  {sev[e['msg']['severity']]:<8} {e['msg']['text']}")
+        elif e["topic"] == "/railvib/forces":
+            m = e["msg"]
+            peaks = ", ".join(f"{w['peak_force'] / 1e3:.0f}" for w in m["wheelsets"])
+            print(f"  FORCES   {m['passage_id']}: {m['vehicle']} at {m['speed'] * 3.6:.0f} km/h over "
+                  f"{m['defect']['type']} {m['defect']['height'] * 1e3:g} mm: wheelset peaks {peaks} kN "
+                  f"(static {m['static_wheel_load'] / 1e3:.1f} kN)")
         else:
             m = e["msg"]
             peaks = ", ".join(f"{s['sensor_id']}/{s['axis']} {s['measured_ppv'] * 1e3:.2f} mm/s" for s in m["sensors"])
             print(f"  PASSAGE  {m['passage_id']}: {peaks}")
-    print("\nrailvib demo: offline analysis of the same recording")
+    bags = sorted((out / "bags" / "demo").iterdir())
+    if bags:
+        print(f"\nrailvib demo: the campaign's bag ({bags[-1]}):")
+        from railvib.bag_cli import main as bag
+        bag(["info", str(bags[-1])])
+        print("\nrailvib demo: the bag analyzed offline (the live comparator's core, no DDS)")
+        from railvib.analyze import main as analyze
+        analyze([str(bags[-1])])
+    print("\nrailvib demo: the recording file analyzed (DIN 4150-2 with one cycle per passage, 12 trams/h)")
     from railvib.analyze import main as analyze
     code = analyze([str(rec), "--cycles", "passage", "--trains-per-hour", "12", "--plot", str(out / "analysis.png")])
     print(f"\nrailvib demo: figures in {out / 'analysis.png'}")

@@ -61,7 +61,7 @@ def analyze_bag(path, settings: EvaluationSettings) -> dict:
     if not sensor_topics:
         raise RecordError(f"{path}: no sensor topics ({SENSOR_PREFIX}<id>) in the bag; it has {sorted(info.topics)}")
     dec = Decoder(info)
-    comp = Comparator(ComparatorSettings(evaluation=settings))
+    comp = Comparator(ComparatorSettings(evaluation=settings), emit_metrics=False)
     alarms, passages = [], []
     import numpy as np
     for topic, type_name, _t, data in iter_raw(path, sensor_topics, info):

@@ -177,8 +177,11 @@ class _SensorState:
 
 
 class Comparator:
-    def __init__(self, settings: ComparatorSettings | None = None, known_sensors=None):
+    def __init__(self, settings: ComparatorSettings | None = None, known_sensors=None, emit_metrics: bool = True):
+        """``emit_metrics=False`` (offline analysis) skips the periodic metrics; alarms and passages
+        do not depend on them."""
         self.s = settings or ComparatorSettings()
+        self.emit_metrics = emit_metrics
         self.known = set(known_sensors) if known_sensors else None
         self.sensors: dict[str, _SensorState] = {}
         self.stats: dict[str, SensorStats] = {}
@@ -235,7 +238,7 @@ class Comparator:
         kb = ss.meter.chunk_kb_fmax if ss.meter.kb_valid else None
         alarms += self._check_limits(ss, c, t_end, absv, pk, kb)
         passages += self._track_passage(ss, c, t_end, pk, kb)
-        if t_end - ss.interval_start >= self.s.metrics_period_s - 0.5 / c.fs_hz:
+        if self.emit_metrics and t_end - ss.interval_start >= self.s.metrics_period_s - 0.5 / c.fs_hz:
             metrics.append(self._metrics(ss, t_end))
         ss.remember(c.samples)
         return alarms, metrics, passages
