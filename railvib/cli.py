@@ -38,6 +38,16 @@ def _node_main(module: str):  # also used for core modules: imported only when c
     return run
 
 
+def _mobility(argv):
+    from railvib.prediction.cli import mobility_main
+    return mobility_main(argv)
+
+
+def _predict(argv):
+    from railvib.prediction.cli import predict_main
+    return predict_main(argv)
+
+
 COMMANDS = {
     "demo": (_node_main("nodes.demo"), "the main job end to end: record → live nodes → alarms → analysis"),
     "analyze": (_node_main("railvib.analyze"), "DIN 4150-3 / DIN 4150-2 / FTA metrics of a CSV, WAV or bag"),
@@ -46,6 +56,8 @@ COMMANDS = {
     "bag": (_node_main("railvib.bag_cli"), "info | recover | export of a recorded bag"),
     "play": (_node_main("nodes.player"), "republish a bag on its original topics (+ /clock)"),
     "simulate": (_node_main("railvib.physics.cli"), "predicted wheel/rail forces of a vehicle over a defect"),
+    "mobility": (_mobility, "transfer mobility M(f) from a drop-weight test record"),
+    "predict": (_predict, "predicted receiver velocity: IDFT(M(f) · DFT(forces))"),
     "announce": (_node_main("nodes.announce"), "announce a passage; the simulator answers with forces"),
     "echo": (_node_main("nodes.echo"), "print messages of railvib topics as JSON lines"),
 }

@@ -69,3 +69,35 @@ def analyze_figure(path, record, report, settings):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def mobility_figure(path, mob):
+    """|M(f)| and coherence of every receiver."""
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for i, n in enumerate(mob.receivers):
+        a1.semilogy(mob.frequency_hz, np.abs(mob.values[i]) * 1e6, lw=0.9, label=n)
+        a2.plot(mob.frequency_hz, mob.coherence[i], lw=0.9, label=n)
+    a2.axhline(mob.coherence_min, color="k", ls=":", lw=1)
+    a1.set(ylabel="|M| [µm/s/N]", title=f"transfer mobility ({mob.hits} hits)", xlim=(0, min(150, mob.fs_hz / 2)))
+    a2.set(xlabel="frequency [Hz]", ylabel="coherence γ² [-]", ylim=(0, 1.05))
+    for a in (a1, a2):
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def prediction_figure(path, t, v, names, report):
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
+    for i, n in enumerate(names):
+        axes[0].plot(t, v[i] * 1e3, lw=0.7, label=n)
+    axes[0].set(xlabel="time [s]", ylabel="predicted velocity [mm/s]", title="predicted velocity at the receivers")
+    axes[0].grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8)
+    din4150_3_chart(axes[1], [(n, r["dominant_frequency_hz"], r["ppv_mm_s"]) for n, r in report["receivers"].items()])
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -62,7 +62,7 @@ def test_hertz_constant_and_linear_stiffness_physics_md():
 
 
 def test_aar_irregularity_is_seeded_and_has_the_class_variance():
-    x = np.arange(0.0, 2000.0, 0.05)
+    x = np.arange(0.0, 2000.0, 0.2)
     a = aar_irregularity(x, 4, np.random.default_rng(1))
     b = aar_irregularity(x, 4, np.random.default_rng(1))
     np.testing.assert_array_equal(a, b)

@@ -114,7 +114,8 @@ def _run(argv) -> int:
         "static_wheel_load_kn": round(float(np.mean(res.static_wheel_load_n)) / 1e3, 3),
         "vehicle": res.vehicle_name, "track": res.track_name, "defect": defect.kind,
         "height_mm": args.height_mm, "length_mm": length_mm, "speed_kmh": args.speed_kmh,
-        "dt_s": res.dt_s, "sample_rate_hz": res.sample_rate_hz, "compute_time_s": round(res.compute_time_s, 3),
+        "dt_s": res.dt_s, "dt_coarse_s": res.dt_coarse_s, "dt_rolling_s": res.dt_rolling_s,
+        "sample_rate_hz": res.sample_rate_hz, "compute_time_s": round(res.compute_time_s, 3),
     }
     if args.json:
         print(json.dumps(summary))

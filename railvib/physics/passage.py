@@ -33,6 +33,11 @@ MAX_SPEED_M_S = 100.0  # 360 km/h: beyond any vehicle this model is meant for
 # throughout (T2006 pulse at 30 km/h: 0.4 % of the peak; measured, worst case seen: ramp
 # at 50 km/h 2 % at one instant of the second impact; peaks within 0.12 % in all cases).
 DEFAULT_COARSE_FACTOR = 16
+# Once the impact's vehicle response has settled (settle_s = 0.3 s after the fine zone:
+# five periods of the 16 Hz bogie modes) and until the next wheelset arrives, the vehicle
+# just rolls on plain track: the step grows by another DEFAULT_ROLLING_FACTOR (2.56 ms:
+# still > 20 steps per period of the bogie modes and of the sleeper-passing ripple).
+DEFAULT_ROLLING_FACTOR = 4
 
 
 @dataclasses.dataclass
@@ -59,6 +64,7 @@ class PassageResult:
     defect: Defect | None = None
     compute_time_s: float = 0.0
     dt_coarse_s: float = 0.0
+    dt_rolling_s: float = 0.0
 
 
 @dataclasses.dataclass
@@ -84,6 +90,8 @@ class _Setup:
     lead_in_m: float
     coarse_factor: int = 1
     post_impact_s: float = 0.03
+    rolling_factor: int = 1
+    settle_s: float = 0.3
 
 
 def default_time_step(vehicle: Vehicle, defect: Defect | None, speed_m_s: float) -> float:
@@ -164,7 +172,7 @@ def _static_equilibrium(vm: VehicleModel, tm: TrackModel, k_h: float, x_rel: np.
 
 def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run_out_s=0.5, duration_s=None,
             irregularity_class=None, rng=None, moving_track=True, margin_m=None, coarse_factor=None,
-            post_impact_s=0.03) -> _Setup:
+            post_impact_s=0.03, rolling_factor=None, settle_s=0.3) -> _Setup:
     """Validate the input and build everything a run needs (see simulate_passage for the
     arguments): the vehicle and track models, the defect tables, the track section and the
     static equilibrium the run starts from."""
@@ -226,8 +234,15 @@ def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run
         coarse_factor = 1 if irregularity_class is not None else DEFAULT_COARSE_FACTOR
     if not (isinstance(coarse_factor, (int, np.integer)) and 1 <= coarse_factor <= 100):
         raise ValueError(f"coarse_factor must be an integer in [1, 100], got {coarse_factor!r}")
+    if rolling_factor is None:
+        rolling_factor = DEFAULT_ROLLING_FACTOR if coarse_factor > 1 else 1
+    if not (isinstance(rolling_factor, (int, np.integer)) and 1 <= rolling_factor <= 16):
+        raise ValueError(f"rolling_factor must be an integer in [1, 16], got {rolling_factor!r}")
+    if not (math.isfinite(post_impact_s) and post_impact_s >= 0 and math.isfinite(settle_s) and settle_s >= 0):
+        raise ValueError("post_impact_s and settle_s must be >= 0")
     return _Setup(veh, vm, trk, tm, k_h, x0, window_x0, bool(moving_track), shift_front_m, F0, u0, q0, defect,
-                  dtab, irr, n_steps, dt, v, lead_in_m, int(coarse_factor), float(post_impact_s))
+                  dtab, irr, n_steps, dt, v, lead_in_m, int(coarse_factor), float(post_impact_s),
+                  int(rolling_factor), float(settle_s))
 
 
 def _table_value(tab, after, x):
@@ -256,7 +271,8 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
                      output_every: int = 1, irregularity_class: int | None = None,
                      rng: np.random.Generator | None = None, moving_track: bool = True,
                      margin_m: float | None = None, coarse_factor: int | None = None,
-                     post_impact_s: float = 0.03) -> PassageResult:
+                     post_impact_s: float = 0.03, rolling_factor: int | None = None,
+                     settle_s: float = 0.3) -> PassageResult:
     """Simulate a vehicle passing a defect at constant speed; return the wheel/rail forces.
 
     vehicle: Vehicle or a name in config/vehicles (``"t2006"``) or a YAML path;
@@ -272,8 +288,10 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
     beyond the outer wheelsets (default the track's ``margin_m``); coarse_factor: the step
     away from the defect is coarse_factor · dt_s (default 16, or 1 with a random
     irregularity), the fine step dt_s being used from just before each wheelset reaches
-    the defect until post_impact_s [s] after it has left it; forces between coarse steps
-    are interpolated linearly onto the fine output grid.
+    the defect until post_impact_s [s] after it has left it; rolling_factor: once the
+    vehicle response has settled (settle_s [s] later) the step grows by this factor more
+    (default 4; 1 without coarse steps); forces between coarse steps are interpolated
+    linearly onto the fine output grid (step_schedule).
 
     Raises ValueError for bad input (speed, step, defect longer than the track),
     ConfigError for bad YAML, solver.ConvergenceError (naming time and wheelset) if the
@@ -284,7 +302,7 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
     s = prepare(vehicle, track, defect, speed_m_s, dt_s, lead_in_s=lead_in_s, run_out_s=run_out_s,
                 duration_s=duration_s, irregularity_class=irregularity_class, rng=rng,
                 moving_track=moving_track, margin_m=margin_m, coarse_factor=coarse_factor,
-                post_impact_s=post_impact_s)
+                post_impact_s=post_impact_s, rolling_factor=rolling_factor, settle_s=settle_s)
     F, out, peak = run_prepared(s, output_every)
     n_out = out.shape[1]
     time_s = (np.arange(n_out + 1) * output_every) * s.dt
@@ -292,9 +310,10 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
     impact = (s.lead_in_m + s.veh.wheelset_offsets_m) / s.speed
     return PassageResult(time_s=time_s, force_n=force, impact_time_s=impact, peak_force_n=peak,
                          static_wheel_load_n=s.F0.copy(), wheelset_names=s.veh.wheelset_names,
-                         sample_rate_hz=1.0 / (s.dt * output_every), dt_s=s.dt, speed_m_s=s.speed,
+                         sample_rate_hz=round(1.0 / (s.dt * output_every), 6), dt_s=s.dt, speed_m_s=s.speed,
                          vehicle_name=s.veh.name, track_name=s.trk.name, defect=s.defect,
-                         compute_time_s=_time.perf_counter() - t_start, dt_coarse_s=s.dt * s.coarse_factor)
+                         compute_time_s=_time.perf_counter() - t_start, dt_coarse_s=s.dt * s.coarse_factor,
+                         dt_rolling_s=s.dt * s.coarse_factor * s.rolling_factor)
 
 
 def step_matrices(s: _Setup, dt: float):
@@ -319,36 +338,52 @@ def step_matrices(s: _Setup, dt: float):
     return Lrow, Lcol, invd, Ainv, np.int64(reach), Ainv_v, np.int64(pair_reach)
 
 
-def step_schedule(s: _Setup) -> np.ndarray:
-    """Number of fine steps in each step: 1 while any wheelset is near the defect (from
-    l0/V + 2 ms before it reaches the defect until l0/V + post_impact_s after it has left
-    it), ``coarse_factor`` elsewhere (end of the run in fine steps)."""
+def step_schedule(s: _Setup) -> tuple[np.ndarray, np.ndarray]:
+    """The step sequence: (number of fine steps in each step, its rate 0/1/2).
+
+    Rate 0, the fine step, while any wheelset is near the defect: from l0/V + 2 ms before it
+    reaches the defect until l0/V + post_impact_s after it has left it; rate 1,
+    ``coarse_factor`` fine steps, for settle_s after that; rate 2, ``coarse_factor ·
+    rolling_factor`` fine steps, elsewhere. A step never straddles a finer zone; the run
+    ends on the fine grid."""
     n_fine = s.n_steps
-    k = s.coarse_factor
-    if k <= 1:
-        return np.ones(n_fine, dtype=np.int64)
-    fine = np.zeros(n_fine + 1, dtype=bool)
+    k1 = s.coarse_factor
+    k2 = s.coarse_factor * s.rolling_factor
+    if k1 <= 1:
+        return np.ones(n_fine, dtype=np.int64), np.zeros(n_fine, dtype=np.int64)
+    level = np.full(n_fine + 1, 2, dtype=np.int64)
     if s.defect.kind != "none":
         r, h = s.veh.wheel_radius_m, s.defect.height_m
         l0 = math.sqrt(h * (2 * r - h)) if h < r else r
+        zones = []
         for off in s.veh.wheelset_offsets_m:
             t_hit = (s.lead_in_m + off) / s.speed
             t0 = t_hit - l0 / s.speed - 2e-3
             t1 = t_hit + (s.defect.extent_m + l0) / s.speed + s.post_impact_s
-            i0 = max(int(math.floor(t0 / s.dt)), 0)
-            i1 = min(int(math.ceil(t1 / s.dt)), n_fine)
-            fine[i0:i1 + 1] = True
-    cum = np.concatenate([[0], np.cumsum(fine)])  # fine-zone samples in [0, i)
-    sub = []
+            zones.append((max(int(math.floor(t0 / s.dt)), 0), min(int(math.ceil(t1 / s.dt)), n_fine),
+                          min(int(math.ceil((t1 + s.settle_s) / s.dt)), n_fine)))
+        for i0, i1, i2 in zones:
+            level[i1:i2 + 1] = np.minimum(level[i1:i2 + 1], 1)
+        for i0, i1, i2 in zones:
+            level[i0:i1 + 1] = 0
+    below1 = np.concatenate([[0], np.cumsum(level < 1)])  # fine-zone samples in [0, i)
+    below2 = np.concatenate([[0], np.cumsum(level < 2)])
+    sub, rate = [], []
     i = 0
     while i < n_fine:
-        if i + k <= n_fine and cum[i + k + 1] - cum[i] == 0:
-            sub.append(k)
-            i += k
+        if k2 > k1 and i + k2 <= n_fine and below2[i + k2 + 1] - below2[i] == 0:
+            sub.append(k2)
+            rate.append(2)
+            i += k2
+        elif i + k1 <= n_fine and below1[i + k1 + 1] - below1[i] == 0:
+            sub.append(k1)
+            rate.append(1)
+            i += k1
         else:
             sub.append(1)
+            rate.append(0)
             i += 1
-    return np.array(sub, dtype=np.int64)
+    return np.array(sub, dtype=np.int64), np.array(rate, dtype=np.int64)
 
 
 def _on_pattern(A, pattern) -> np.ndarray:
@@ -362,8 +397,9 @@ def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_
     """Run the kernel on a prepared setup; returns (final forces [N], forces at every
     output_every-th fine step [N] (n_w, n_out), peak forces [N]). max_sweeps and tol_m
     [m] bound the contact iteration of each step (ConvergenceError beyond)."""
-    rates = [step_matrices(s, s.dt)]
-    rates.append(step_matrices(s, s.dt * s.coarse_factor) if s.coarse_factor > 1 else rates[0])
+    factors = (1, s.coarse_factor, s.coarse_factor * s.rolling_factor)
+    rates = [step_matrices(s, s.dt * k) for k in sorted(set(factors))]
+    rates = [rates[sorted(set(factors)).index(k)] for k in factors]  # rate index 0, 1, 2
     stack = [np.ascontiguousarray(np.stack([r[i] for r in rates])) for i in range(7)]
     Lrow, Lcol, invd, Ainv, reach, Ainv_v, pair_reach = stack
     if not np.allclose(np.diag(np.diag(s.vm.M)), s.vm.M):
@@ -373,8 +409,10 @@ def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_
     Mt = _on_pattern(s.tm.M, pattern)
     Ct = _on_pattern(s.tm.C, pattern)
     Cv = sp.csr_matrix(s.vm.C)
-    # rows of Â⁻¹ cost 4 n_w (2 reach + 1) multiply-adds, a band solve ~3 n_t
-    resolve = np.array([4 * len(s.F0) * (2 * int(rc) + 1) > 3 * s.tm.n_dof for rc in reach], dtype=np.bool_)
+    # rows of Â⁻¹ cost 4 n_w (2 reach + 1) multiply-adds, vectorised; a band solve ~2 hb n_t,
+    # each row waiting on the previous one (measured: ~8 times slower per multiply-add)
+    resolve = np.array([4 * len(s.F0) * (2 * int(rc) + 1) > 8 * 2 * solver.HB_MAX * s.tm.n_dof for rc in reach],
+                       dtype=np.bool_)
     tm, vm = s.tm, s.vm
     u = s.u0.copy()
     v = np.zeros_like(u)
@@ -388,9 +426,9 @@ def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_
     n_elem = tm.n_bays * epb
     dx0, ddx, dvals = s.def_tab
     ix0, idx, ivals = s.irr_tab
-    sub = step_schedule(s)
+    sub, rate = step_schedule(s)
     status, step, wheel = solver.run(
-        s.dt, sub, s.speed, s.x0.astype(float), float(s.window_x0), s.shift, float(s.shift_front_m),
+        s.dt, sub, rate, s.speed, s.x0.astype(float), float(s.window_x0), s.shift, float(s.shift_front_m),
         float(s.trk.sleeper_spacing_m), int(tm.dofs_per_bay),
         Lrow, Lcol, invd, pattern.indptr.astype(np.int64), pattern.indices.astype(np.int64), Mt, Ct,
         Ainv, reach.astype(np.int64), resolve, pair_reach.astype(np.int64), tm.rail_w.astype(np.int64), tm.rail_t.astype(np.int64),

@@ -20,8 +20,8 @@ track's response to the contact forces (a row decays within a few metres at the 
 so only the part above 1e-18 of its peak is added; at the coarse step a second band solve
 is cheaper).
 
-Two step sizes, each with its own factorisation: the fine (converged) step while a wheel
-is at the defect and shortly after, a multiple of it elsewhere (passage.step_schedule);
+Several step sizes, each with its own factorisation: the fine (converged) step while a
+wheel is at the defect and shortly after, multiples of it elsewhere (passage.step_schedule);
 the state carries over unchanged, as the scheme is one-step.
 
 The track section moves with the vehicle: when the leading wheel has advanced one sleeper
@@ -118,15 +118,16 @@ def _interp(x, x0, dx, tab, before, after):
 
 
 @njit(cache=True)
-def _contact_force(a, h, k_h, f_guess):
-    """Root of d − a + h K_H d^{3/2} = 0 (d > 0) or 0 if a <= 0: the contact force [N] of a
-    wheel whose free compression is a [m] behind the step flexibility h [m/N].
-    Safeguarded Newton on the bracket (0, a]; returns (force, converged)."""
+def _contact_force(a, h, k_h, d_guess):
+    """Root of d − a + h K_H d^{3/2} = 0 (d > 0), or d = a <= 0 (loss of contact): the
+    compression d [m] of a wheel whose free compression is a [m] behind the step flexibility
+    h [m/N]. Safeguarded Newton on the bracket (0, a] from d_guess (the last compression);
+    returns (force [N], compression [m], converged)."""
     if a <= 0.0:
-        return 0.0, True
+        return 0.0, a, True
     lo = 0.0
     hi = a
-    d = (f_guess / k_h) ** (2.0 / 3.0) if f_guess > 0.0 else a
+    d = d_guess
     if d >= hi or d <= 0.0:
         d = hi
     for it in range(200):
@@ -140,21 +141,21 @@ def _contact_force(a, h, k_h, f_guess):
         if dn <= lo or dn >= hi:
             dn = 0.5 * (lo + hi)
         if abs(dn - d) <= 1e-16 + 1e-13 * d:
-            return k_h * dn * np.sqrt(dn), True
+            return k_h * dn * np.sqrt(dn), dn, True
         d = dn
-    return k_h * d * np.sqrt(d), False
+    return k_h * d * np.sqrt(d), d, False
 
 
 @njit(cache=True, fastmath={"reassoc", "contract", "nsz"})
-def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, bay_m, dofs_per_bay,
+def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, bay_m, dofs_per_bay,
         Lrow, Lcol, inv_diag, MC_ptr, MC_idx, M_val, C_val, Ainv_t, reach, resolve, pair_reach, rail_w, rail_t, le, n_elem, ei, Ainv_v, m_v, Cv_ptr, Cv_idx, Cv_val, grav_v, contact_dof, k_h,
         def_x0, def_dx, def_tab, def_after, irr_x0, irr_dx, irr_tab,
         u_t, v_t, q_v, p_v, F, out_F, out_every, peak, tol_m, max_sweeps):
     """March the coupled system; returns (status, fine-step index, wheel): status 0 ok,
     1 contact force did not converge, 2 Gauss–Seidel sweeps over the wheels did not.
 
-    Units SI. Step n spans step_sub[n] fine steps of fine_dt [s] (1 = fine rate r = 0,
-    else the coarse rate r = 1); per-rate matrices are stacked on the first axis:
+    Units SI. Step n spans step_sub[n] fine steps of fine_dt [s] and uses the matrices of
+    rate step_rate[n] (0: the fine step); per-rate matrices are stacked on the first axis:
     Lrow/Lcol/inv_diag (Cholesky factor of Â_t), Ainv_t (Â_t⁻¹), reach (DOF distance
     beyond which every entry of Â_t⁻¹ is below 1e-18 of its largest: skipped, exactly),
     resolve (per rate: add the contact forces by a second band solve rather than by rows
@@ -187,6 +188,9 @@ def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_fron
     H = np.empty((nw, nw))
     Fn = np.empty(nw)
     F_old = np.empty(nw)
+    dlt = np.empty(nw)  # contact compressions [m], the Newton starting points
+    for j in range(nw):
+        dlt[j] = (F[j] / k_h) ** (2.0 / 3.0) if F[j] > 0.0 else 0.0
     x0w = window_x0
     for j in range(nw):
         xr = x_wheel0[j] - x0w
@@ -206,7 +210,7 @@ def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_fron
     i_out = 0
     for n in range(step_sub.shape[0]):
         nsub = step_sub[n]
-        r = 0 if nsub == 1 else 1
+        r = step_rate[n]
         dt = nsub * fine_dt
         a2 = 2.0 / dt
         t1 = (i_fine + nsub) * fine_dt
@@ -301,7 +305,8 @@ def run(fine_dt, step_sub, speed, x_wheel0, window_x0, shift_enabled, shift_fron
                 for k in range(nw):
                     if k != j:
                         a -= H[j, k] * Fn[k]
-                fj, ok = _contact_force(a, H[j, j], k_h, Fn[j])
+                fj, dj_new, ok = _contact_force(a, H[j, j], k_h, dlt[j])
+                dlt[j] = dj_new
                 if not ok or not np.isfinite(fj):
                     return 1, i_fine + nsub, j
                 dj = abs(fj - Fn[j]) * H[j, j]

@@ -29,6 +29,7 @@ downwards.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import pathlib
 
 import numpy as np
@@ -83,6 +84,20 @@ def load_track(name_or_path) -> Track:
     """Read and validate a track YAML (a name in config/tracks/ or a path); ConfigError names
     the file and field."""
     path = track_path(name_or_path)
+    try:
+        st = path.stat()
+    except OSError:
+        return _load_track_uncached(path)  # raises the file-not-found ConfigError
+    return _load_track_cached(str(path), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=32)
+def _load_track_cached(path: str, mtime_ns: int, size: int):
+    """Parsed once per file version (the result is immutable); a changed file is re-read."""
+    return _load_track_uncached(pathlib.Path(path))
+
+
+def _load_track_uncached(path: pathlib.Path):
     f = Fields(load_yaml(path), path)
     f.reject_unknown({"name", "description", "rail", "support", "foundation", "elements_per_bay", "margin_m",
                       "absorbing_ends"})

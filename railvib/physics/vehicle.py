@@ -40,6 +40,7 @@ the pitch of the two bodies (an articulation's pitch restraint).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import pathlib
 
 import numpy as np
@@ -132,6 +133,20 @@ def load_vehicle(name_or_path) -> Vehicle:
     unknown body in a suspension, wheelsets not in front-to-rear order, ...).
     """
     path = vehicle_path(name_or_path)
+    try:
+        st = path.stat()
+    except OSError:
+        return _load_vehicle_uncached(path)  # raises the file-not-found ConfigError
+    return _load_vehicle_cached(str(path), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=32)
+def _load_vehicle_cached(path: str, mtime_ns: int, size: int):
+    """Parsed once per file version (the result is immutable); a changed file is re-read."""
+    return _load_vehicle_uncached(pathlib.Path(path))
+
+
+def _load_vehicle_uncached(path: pathlib.Path):
     f = Fields(load_yaml(path), path)
     f.reject_unknown({"name", "description", "wheel_radius_m", "hertz_constant_n_m1p5",
                       "bodies", "wheelsets", "suspensions"})

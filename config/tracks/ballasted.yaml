@@ -1,0 +1,53 @@
+# Ballasted tram track (seed 001 sites 1-6; seed 002 sites 1-2), per rail. The seeds give
+# no track parameters (seed 001: "dynamic characteristics of the track were similar to
+# those of [19]"), so values are typical ones, each with its reasoning.
+name: ballasted
+description: Ballasted tram track on sleepers with a coupled lumped-mass foundation
+rail:
+  profile: Ri60N grooved tram rail (assumed)
+  # EI = 210 GPa x 3.05e-5 m^4 ~ 6.4 MN m^2 (the order of Ri60N and 54E1 rails; the value of
+  # physics.md's worked example); mass 60 kg/m.
+  bending_stiffness_n_m2: 6.4e+6
+  mass_kg_m: 60.0
+support:
+  # 0.70 m: seed 001 models 14 m of track with N = 40 rail elements, N_n = 2 per bay ->
+  # 20 bays of 0.70 m; its 124 DOF = 41 rail nodes x 2 + 21 sleepers + 21 foundation masses.
+  spacing_m: 0.70
+  # Railpad 150 MN/m, 30 kN s/m: a stiff studded pad (physics.md's worked example).
+  pad_stiffness_n_m: 1.5e+8
+  pad_damping_n_s_m: 3.0e+4
+  # Half sleeper: 125 kg (half of a 250 kg concrete monoblock; seeds 001/002 disagree on
+  # concrete vs azobe wood at sites 1-2, see railvib/physics/ERRATA.md, item 1).
+  sleeper_mass_kg: 125.0
+  # Ballast under a half sleeper: 240 MN/m, 58.8 kN s/m, the ballast values commonly quoted
+  # for Zhai & Sun's five-parameter track model (the model seeds 001/002 derive theirs
+  # from); quoted from the secondary literature, not checked against the original paper.
+  ballast_stiffness_n_m: 2.4e+8
+  ballast_damping_n_s_m: 5.88e+4
+foundation:
+  # Coupled lumped-mass foundation (Zhai & Sun; seeds 000-002): the vibrating ballast
+  # mass under a half sleeper 683.8 kg, shear coupling to its neighbours 78.4 MN/m and
+  # 80 kN s/m, subgrade 65 MN/m and 31.15 kN s/m (the values commonly quoted for Zhai &
+  # Sun's model, as above). Resulting resonances (tests/test_physics_track.py): 44 Hz
+  # (foundation), 194 Hz (full track), 366 Hz (rail on pads), pinned-pinned ~1050 Hz.
+  mass_kg: 683.8
+  stiffness_n_m: 6.5e+7
+  damping_n_s_m: 3.115e+4
+  coupling_stiffness_n_m: 7.84e+7
+  coupling_damping_n_s_m: 8.0e+4
+# Two Hermite elements per bay (seed 001: N_n = 2).
+elements_per_bay: 2
+# Track modelled beyond the outer wheelsets, 8 m: the static deflection bowl decays as
+# exp(-beta x), beta ~ 1.2 /m here (< 0.01 % at 8 m), and the waves an impact radiates
+# enter the absorbing ends 5 m away. Checked against a fixed 60 m track
+# (tests/test_physics_track.py): peak forces agree to 1e-6, the force histories to
+# 1 % of the peak (6 m: 1.7 %).
+margin_m: 8.0
+# Absorbing ends inside the margin (a sponge layer, see railvib/physics/track.py): over
+# the last 3 m, viscous damping c = eta(x) m rising quadratically to 2e4 1/s, which
+# attenuates a 1 kHz bending wave (group velocity ~2.9 km/s) by ~7 nepers on its way
+# to the end and back (2 x 2e4 / 3 x 3 m / (2 x 2900 m/s)); tested against a long fixed
+# track.
+absorbing_ends:
+  length_m: 3.0
+  max_damping_rate_1_s: 2.0e+4

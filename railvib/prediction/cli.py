@@ -1,0 +1,113 @@
+"""``railvib mobility DROPTEST.csv`` and ``railvib predict``: the experimental half of the hybrid method.
+
+    railvib mobility DROP.csv --force-column force [--unit mm/s] [--window-s 2] --out M.npz [--plot M.png]
+        DROP.csv: time [s], the impact force [N], and one velocity column per receiver
+        (named <sensor>/<axis> or any name); prints the coherent band of every receiver.
+    railvib predict --forces F.csv --mobility M.npz [--json] [--out V.csv] [--plot V.png]
+        F.csv: the output of railvib simulate --out (time_s, one column per wheelset in N);
+        prints predicted PPV, dominant frequency and KB_Fmax per receiver (DIN 4150-3 line 2
+        foundation limit unless --line/--location say otherwise).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+
+import numpy as np
+
+from railvib.io.tabular import RecordError, _check_time
+
+
+def _read_table(path):
+    import csv
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise RecordError(f"{path}: no such file")
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    header = [h.strip() for h in rows[0]]
+    try:
+        data = np.array([[float(x) for x in r] for r in rows[1:]])
+    except ValueError as exc:
+        raise RecordError(f"{path}: not numeric ({exc})") from None
+    fs = _check_time(path, data[:, 0])
+    return header, data, fs
+
+
+def mobility_main(argv=None) -> int:
+    from railvib.prediction.mobility import estimate_mobility
+    ap = argparse.ArgumentParser(prog="railvib mobility", description="transfer mobility from a drop-weight test")
+    ap.add_argument("record", type=pathlib.Path)
+    ap.add_argument("--force-column", default="force")
+    ap.add_argument("--unit", default="m/s", choices=["m/s", "mm/s"])
+    ap.add_argument("--window-s", type=float, default=2.0)
+    ap.add_argument("--coherence-min", type=float, default=0.9)
+    ap.add_argument("--out", type=pathlib.Path, required=True)
+    ap.add_argument("--plot", type=pathlib.Path)
+    args = ap.parse_args(argv)
+    try:
+        header, data, fs = _read_table(args.record)
+        if args.force_column not in header:
+            raise RecordError(f"{args.record}: no column {args.force_column!r}; columns are {header}")
+        j = header.index(args.force_column)
+        names = [h for i, h in enumerate(header) if i not in (0, j)]
+        vel = data[:, [i for i in range(1, len(header)) if i != j]].T * (1e-3 if args.unit == "mm/s" else 1.0)
+        mob = estimate_mobility(data[:, j], vel, fs, names, window_s=args.window_s, coherence_min=args.coherence_min)
+    except (RecordError, ValueError) as exc:
+        print(f"railvib mobility: {exc}", file=sys.stderr)
+        return 2
+    mob.save(args.out)
+    print(f"{args.out}: {mob.hits} hits, {len(names)} receivers, Δf = {mob.frequency_hz[1]:.3g} Hz")
+    for i, n in enumerate(names):
+        lo, hi = mob.valid_band_hz(i)
+        k = int(np.argmax(np.abs(mob.values[i]) * (mob.coherence[i] >= mob.coherence_min)))
+        print(f"  {n}: coherence >= {mob.coherence_min} from {lo:.1f} to {hi:.1f} Hz; largest |M| "
+              f"{abs(mob.values[i, k]) * 1e6:.3g} µm/s/N at {mob.frequency_hz[k]:.1f} Hz")
+    if args.plot:
+        from railvib.plots import mobility_figure
+        mobility_figure(args.plot, mob)
+    return 0
+
+
+def predict_main(argv=None) -> int:
+    from railvib.evaluation import EvaluationSettings, evaluate
+    from railvib.prediction.mobility import load_mobility
+    from railvib.prediction.predict import predict_velocity
+    from railvib.signal.meter import analyze_record
+    ap = argparse.ArgumentParser(prog="railvib predict", description="predicted velocity at the receivers")
+    ap.add_argument("--forces", type=pathlib.Path, required=True)
+    ap.add_argument("--mobility", type=pathlib.Path, required=True)
+    ap.add_argument("--line", type=int, default=2, choices=[1, 2, 3])
+    ap.add_argument("--location", default="foundation", choices=["foundation", "top_floor", "floor_slab"])
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--out", type=pathlib.Path)
+    ap.add_argument("--plot", type=pathlib.Path)
+    args = ap.parse_args(argv)
+    try:
+        header, data, fs = _read_table(args.forces)
+        mob = load_mobility(args.mobility)
+        v = predict_velocity(mob, data[:, 1:].T, fs)
+        if fs < 200:
+            raise ValueError(f"forces at {fs:g} Hz: expected at least 200 Hz")
+        res = analyze_record(v, fs, mob.receivers)
+        s = EvaluationSettings(line=args.line, location=args.location, cycles="passage")
+        rep = {"receivers": {n: evaluate(res[n], s) for n in mob.receivers}}
+    except (RecordError, ValueError) as exc:
+        print(f"railvib predict: {exc}", file=sys.stderr)
+        return 2
+    if args.out:
+        np.savetxt(args.out, np.column_stack([data[:, 0], v.T]), delimiter=",",
+                   header=",".join(["time_s"] + [f"{n}_m_s" for n in mob.receivers]), comments="", fmt="%.9g")
+    if args.plot:
+        from railvib.plots import prediction_figure
+        prediction_figure(args.plot, data[:, 0], v, mob.receivers, rep)
+    if args.json:
+        print(json.dumps(rep))
+    else:
+        for n, r in rep["receivers"].items():
+            print(f"{n}: predicted PPV {r['ppv_mm_s']:.3f} mm/s at {r['dominant_frequency_hz'] or 0:.1f} Hz "
+                  f"(limit {r['din4150_3']['limit_mm_s']:.2f} mm/s, {r['din4150_3']['verdict']}), "
+                  f"KB_Fmax {r['kb_fmax']:.3f}")
+    return 0

@@ -1,0 +1,66 @@
+"""A measurement site (config/sites/*.yaml): the defect, the receivers, their transfer mobilities.
+
+    site: tram_line_4_joint_12
+    din4150_3_line: 2
+    defect: {id: J12, type: pulse, height_mm: 1.0, length_mm: 5.0}
+    mobility_file: j12_mobility.npz        # from railvib mobility (receivers named <sensor>/<axis>)
+    receivers:
+      - {sensor_id: geo_found, axis: z, location: foundation}
+"""
+from __future__ import annotations
+
+import pathlib
+from dataclasses import dataclass
+
+from railvib.config import ConfigError, Fields, load_yaml
+from railvib.prediction.mobility import Mobility, load_mobility
+
+
+@dataclass(frozen=True)
+class Receiver:
+    sensor_id: str
+    axis: str
+    location: str
+
+    @property
+    def name(self) -> str:
+        return f"{self.sensor_id}/{self.axis}"
+
+
+@dataclass
+class Site:
+    path: str
+    name: str
+    line: int
+    defect: dict
+    mobility: Mobility
+    receivers: tuple
+
+    def mobility_rows(self) -> list[int]:
+        return [self.mobility.receivers.index(r.name) for r in self.receivers]
+
+
+def load_site(path) -> Site:
+    path = pathlib.Path(path)
+    f = Fields(load_yaml(path), path)
+    f.reject_unknown(("site", "description", "din4150_3_line", "defect", "mobility_file", "receivers"))
+    d = f.mapping("defect")
+    d.reject_unknown(("id", "type", "height_mm", "length_mm", "position_m"))
+    defect = {"id": d.string("id", ""), "type": d.string("type"), "height_m": d.number("height_mm", positive=True) * 1e-3,
+              "length_m": d.number("length_mm", 5.0, positive=True) * 1e-3, "position_m": d.number("position_m", 0.0)}
+    mf = pathlib.Path(f.string("mobility_file"))
+    mf = mf if mf.is_absolute() else path.parent / mf
+    try:
+        mob = load_mobility(mf)
+    except ValueError as exc:
+        raise ConfigError(path, "mobility_file", f"a mobility file written by railvib mobility ({exc})") from None
+    receivers = []
+    for r in f.items("receivers"):
+        r.reject_unknown(("sensor_id", "axis", "location"))
+        rec = Receiver(r.string("sensor_id"), r.string("axis"),
+                       r.string("location", "foundation", choices=("foundation", "top_floor", "floor_slab")))
+        if rec.name not in mob.receivers:
+            raise ConfigError(path, r.name("sensor_id"), f"a receiver of {mf.name} ({', '.join(mob.receivers)})",
+                              rec.name, has_got=True)
+        receivers.append(rec)
+    return Site(str(path), f.string("site"), f.integer("din4150_3_line", 2), defect, mob, tuple(receivers))
