@@ -89,7 +89,7 @@ def _env_domain(pid):
 
 
 @pytest.mark.parametrize("body, field, expected", [
-    ("campaign: x\nnodes:\n  - node: teleporter\n", "nodes[0].node", "one of comparator, sensor_driver"),
+    ("campaign: x\nnodes:\n  - node: teleporter\n", "nodes[0].node", "one of comparator, recorder, sensor_driver, simulator"),
     ("campaign: x\nnodes:\n  - node: comparator\n    params: {line: two}\n", "nodes[0].params.line", "an integer"),
     ("campaign: x\nnodes:\n  - node: comparator\n    params: {lines: 2}\n", "nodes[0].params.lines", "unknown field"),
     ("campaign: x\nnodes:\n  - node: sensor_driver\n", "nodes[0].params.sensors_file", "missing"),
