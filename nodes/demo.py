@@ -1,12 +1,14 @@
 """``railvib demo``: the main job end to end on this machine, in about half a minute.
 
-1. writes a demo recording: two geophones (foundation z, top floor x) at 2048 Hz, 16 s, with the
-   six axle impacts of a T2006 tram at 30 km/h over a rail joint (seed 001: 0.98 … 2.99 s after
-   the first axle reaches the joint), each a decaying 12 Hz (foundation) / 18 Hz (top floor) ground
-   response; the foundation peak exceeds the DIN 4150-3 line 2 limit of 5 mm/s;
+1. makes a demo site: the wheel/rail forces of a T2006 tram at 30 km/h over a 1 mm × 5 mm pulse
+   joint (railvib.physics) pass through a modal model of ground and building (below) into a 16 s
+   two-geophone "recording" at 2048 Hz (foundation z, top floor x); a drop-weight test at the joint
+   through the same model gives railvib the data to estimate the transfer mobilities
+   (``railvib mobility``) — the model itself stays hidden from railvib, as a real site would;
 2. starts the campaign graph with ``railvib up``: a ``sensor_driver`` replaying the file at real-time
-   pace over DDS, the ``comparator``, the ``simulator`` (predicted wheel/rail forces for each detected
-   passage: T2006 at 30 km/h over a 1 mm × 5 mm pulse joint) and the ``recorder`` (MCAP bag), while an
+   pace over DDS, the ``comparator``, the ``simulator`` (for each detected passage the predicted
+   wheel/rail forces and, through the measured mobilities, the predicted PPV and KB_Fmax at the
+   receivers: the hybrid method) and the ``recorder`` (MCAP bag), while an
    alarm subscriber records /railvib/alarms, /railvib/passages and /railvib/forces as JSON lines;
 3. shows the bag (``railvib bag info``), analyzes it offline, analyzes the recording file and draws
    the figures.
@@ -26,24 +28,71 @@ import time
 import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-T2006_IMPACTS_S = (0.98, 1.19, 1.89, 2.09, 2.79, 2.99)  # seed 001, 30 km/h
+FS_HZ = 2048.0
+
+# The demo site's ground and building, as modal sums of the velocity mobility (velocity per unit force
+# at the defect): M(s) = Σ a s / (s² + 2ζωs + ω²) [(m/s)/N, a in 1/kg]. The foundation peaks near
+# 21–23 Hz as the sites of seed 001 (fig. 4); the top floor adds an 18 Hz floor mode. This stands in
+# for the real site: it makes both the "measured" records and the drop-weight test, and railvib never
+# sees it — it estimates the mobility from the drop test, as in the field.
+GROUND = {
+    "geo_found/z": [(22.0, 0.12, 7.0e-5), (12.0, 0.2, 2.3e-5)],
+    "geo_top/x": [(18.0, 0.05, 0.9e-5), (22.0, 0.12, 0.6e-5)],
+}
 
 
-def demo_record(path: pathlib.Path, fs_hz=2048.0, duration_s=16.0, t_first_s=5.0, seed=2026):
-    """Write the demo CSV (time, geo_found_z, geo_top_x) in m/s; returns the path."""
-    t = np.arange(int(duration_s * fs_hz)) / fs_hz
+def ground_response(force_n, fs_hz):
+    """Velocity [m/s] at every demo receiver for a force [N] at the defect (time domain, scipy lsim)."""
+    from scipy import signal
+    t = np.arange(force_n.size) / fs_hz
+    out = {}
+    for name, modes in GROUND.items():
+        v = np.zeros_like(t)
+        for f0, zeta, a in modes:
+            w = 2 * np.pi * f0
+            sysd = signal.cont2discrete(([a, 0.0], [1.0, 2 * zeta * w, w * w]), 1.0 / fs_hz, method="bilinear")
+            v += signal.lfilter(np.ravel(sysd[0]), np.ravel(sysd[1]), force_n)
+        out[name] = v
+    return out
+
+
+def drop_test(path: pathlib.Path, rng):
+    """A drop-weight test at the joint: 6 hits of a 50 kg mass from 1 m on an elastomer pad (3 MN/m:
+    a 13 ms half-sine of about 54 kN), 3 s apart; force and receiver velocities with sensor noise."""
+    n = int(20 * FS_HZ)
+    t = np.arange(n) / FS_HZ
+    force = np.zeros(n)
+    m, k, h = 50.0, 3e6, 1.0
+    dur = np.pi * np.sqrt(m / k)
+    for i, t0 in enumerate(np.arange(1.0, 19.0, 3.0)):
+        peak = np.sqrt(2 * 9.81 * h * rng.uniform(0.9, 1.1)) * np.sqrt(k * m)
+        on = (t >= t0) & (t < t0 + dur)
+        force[on] += peak * np.sin(np.pi * (t[on] - t0) / dur)
+    vel = ground_response(force, FS_HZ)
+    cols = [t, force + 30.0 * rng.standard_normal(n)]
+    for name in GROUND:
+        cols.append(vel[name] + 2e-6 * rng.standard_normal(n))
+    np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(["time", "force", *GROUND]),
+               comments="", fmt="%.9g")
+    return path
+
+
+def demo_record(path: pathlib.Path, duration_s=16.0, t_lead_s=4.0, seed=2026):
+    """The "measured" recording: a T2006 at 30 km/h over the 1 mm × 5 mm pulse joint (the physics model),
+    its dynamic wheel/rail force through the demo ground, plus sensor noise. Columns in m/s."""
+    from nodes.simulator import resample_forces
+    from railvib.physics import Defect, simulate_passage
+    res = simulate_passage("t2006", "ballasted", Defect("pulse", 1e-3, 5e-3), 30 / 3.6)
+    f = resample_forces(res.force_n, res.sample_rate_hz, FS_HZ)
+    dyn = (f - res.static_wheel_load_n[:, None]).sum(axis=0)
+    n = int(duration_s * FS_HZ)
+    force = np.zeros(n)
+    i0 = int(t_lead_s * FS_HZ)
+    force[i0:i0 + dyn.size] = dyn[: n - i0]
+    vel = ground_response(force, FS_HZ)
     rng = np.random.default_rng(seed)
-    cols = {}
-    for name, f_hz, amp, zeta in (("geo_found_z", 12.0, 7.0e-3, 0.08), ("geo_top_x", 18.0, 3.0e-3, 0.05)):
-        v = 3e-6 * rng.standard_normal(t.size)
-        w = 2 * np.pi * f_hz
-        for k, ti in enumerate(T2006_IMPACTS_S):
-            tau = t - (t_first_s + ti)
-            on = tau >= 0
-            a = amp * (1.0 if k % 2 == 0 else 0.8)
-            v[on] += a * np.exp(-zeta * w * tau[on]) * np.sin(w * np.sqrt(1 - zeta ** 2) * tau[on])
-        cols[name] = v
-    data = np.column_stack([t, cols["geo_found_z"], cols["geo_top_x"]])
+    t = np.arange(n) / FS_HZ
+    data = np.column_stack([t] + [vel[k] + 3e-6 * rng.standard_normal(n) for k in GROUND])
     np.savetxt(path, data, delimiter=",", header="time,geo_found_z,geo_top_x", comments="", fmt="%.9g")
     return path
 
@@ -54,7 +103,23 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
+    print("railvib demo: simulating the passage (T2006, 30 km/h, 1 mm x 5 mm pulse joint) and the site ...", flush=True)
     rec = demo_record(out / "demo_recording.csv")
+    drop = drop_test(out / "drop_test.csv", np.random.default_rng(7))
+    from railvib.prediction.cli import mobility_main
+    print("railvib demo: transfer mobility from the drop-weight test (railvib mobility):", flush=True)
+    if mobility_main([str(drop), "--force-column", "force", "--out", str(out / "mobility.npz"),
+                      "--plot", str(out / "mobility.png")]):
+        return 1
+    (out / "site.yaml").write_text("""site: demo_joint
+description: demo site - a pulse joint in a ballasted tram track, a dwelling beside it
+din4150_3_line: 2
+defect: {id: joint_demo, type: pulse, height_mm: 1.0, length_mm: 5.0}
+mobility_file: mobility.npz
+receivers:
+  - {sensor_id: geo_found, axis: z, location: foundation}
+  - {sensor_id: geo_top, axis: x, location: top_floor}
+""")
     (out / "sensors.yaml").write_text(f"""device: demo_daq
 chunk_s: 0.05
 backend: {{type: file, path: {rec.name}, pace: realtime, epoch_s: {time.time():.3f}}}
@@ -76,7 +141,7 @@ nodes:
   - {{name: comparator, node: comparator, params: {{line: 2, location: foundation, area: residential,
      period: day, source: surface_tram, campaign: demo}}}}
   - {{name: simulator, node: simulator, params: {{vehicle: t2006, track: ballasted, speed_kmh: 30.0,
-     defect_type: pulse, defect_height_mm: 1.0, defect_length_mm: 5.0, defect_id: joint_demo}}}}
+     site_file: site.yaml}}}}
 """)
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -108,7 +173,9 @@ nodes:
                   f"(static {m['static_wheel_load'] / 1e3:.1f} kN)")
         else:
             m = e["msg"]
-            peaks = ", ".join(f"{s['sensor_id']}/{s['axis']} {s['measured_ppv'] * 1e3:.2f} mm/s" for s in m["sensors"])
+            fmt = lambda x: "-" if x is None else f"{x * 1e3:.2f}"  # noqa: E731
+            peaks = ", ".join(f"{s['sensor_id']}/{s['axis']} PPV measured {fmt(s['measured_ppv'])} / predicted "
+                              f"{fmt(s['predicted_ppv'])} mm/s" for s in m["sensors"])
             print(f"  PASSAGE  {m['passage_id']}: {peaks}")
     bags = sorted((out / "bags" / "demo").iterdir())
     if bags:

@@ -10,7 +10,13 @@ runs in a worker thread, so the node keeps answering while it computes.
 
 Parameters: vehicle ("t2006"), track ("ballasted"), speed_kmh (30.0), defect_type ("pulse"),
 defect_height_mm (1.0), defect_length_mm (5.0), defect_id (""), output_rate_hz (4096.0),
-cache_size (64), use_detected (true: also predict for detected passages).
+cache_size (64), use_detected (true: also predict for detected passages), site_file ("").
+
+With a ``site_file`` (config/sites/*.yaml: the defect, the receivers and their measured transfer
+mobilities) the node completes the hybrid prediction: the predicted velocity at each receiver,
+v = IDFT(M · DFT(F_dyn)), its PPV and KB_Fmax go into a PassageEvent with the same passage id
+(measured values copied from the detected passage), and a predicted exceedance of the DIN 4150-3
+guideline value is published as a VibrationAlarm with source PREDICTED.
 """
 from __future__ import annotations
 
@@ -23,7 +29,7 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from railvib_msgs.msg import ForceHistory, PassageEvent, WheelRailForce
+from railvib_msgs.msg import ForceHistory, PassageEvent, SensorPassageResult, VibrationAlarm, WheelRailForce
 from scipy import signal
 
 from railvib import topics
@@ -54,7 +60,13 @@ class Simulator(Node):
         self.vehicle = load_vehicle(self.p["vehicle"])   # validates the defaults at start
         self.track = load_track(self.p["track"])
         Defect(self.p["defect_type"], self.p["defect_height_mm"] * 1e-3, self.p["defect_length_mm"] * 1e-3)
+        self.site = None
+        if self.p["site_file"]:
+            from railvib.prediction.site import load_site
+            self.site = load_site(self.p["site_file"])
         self.pub = self.create_publisher(WheelRailForce, topics.FORCES, qos.FORCES)
+        self.pub_passage = self.create_publisher(PassageEvent, topics.PASSAGES, qos.PASSAGES)
+        self.pub_alarm = self.create_publisher(VibrationAlarm, topics.ALARMS, qos.ALARMS)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         self.create_subscription(PassageEvent, topics.PASSAGES, self.on_passage, qos.PASSAGES)
         self.create_timer(1.0, self.publish_diagnostics)
@@ -64,6 +76,7 @@ class Simulator(Node):
         self.stats = {"requests": 0, "computed": 0, "cache_hits": 0, "failed": 0, "skipped": 0,
                       "last_compute_s": 0.0, "max_compute_s": 0.0, "last_error": ""}
         self.seen = set()
+        self.incoming = {}
         self.worker = threading.Thread(target=self._work, daemon=True)
         self.worker.start()
 
@@ -79,10 +92,14 @@ class Simulator(Node):
         speed = m.speed if math.isfinite(m.speed) and m.speed > 0 else self.p["speed_kmh"] / 3.6
         if m.defect.type and m.defect.type != "none":
             d = (m.defect.type, m.defect.height, m.defect.length, m.defect.id, m.defect.position)
+        elif self.site is not None:
+            sd = self.site.defect
+            d = (sd["type"], sd["height_m"], sd["length_m"], sd["id"], sd["position_m"])
         else:
             d = (self.p["defect_type"], self.p["defect_height_mm"] * 1e-3, self.p["defect_length_mm"] * 1e-3,
                  self.p["defect_id"], 0.0)
         self.stats["requests"] += 1
+        self.incoming[m.passage_id] = m
         self.jobs.put((m.passage_id, from_stamp(m.start) if m.start.sec or m.start.nanosec else time.time(),
                        vehicle, speed, d))
 
@@ -120,6 +137,8 @@ class Simulator(Node):
             self.get_logger().error(self.stats["last_error"])
             return
         self.pub.publish(self.to_msg(pid, t0, vehicle, speed, d, res))
+        if self.site is not None:
+            self.predict(pid, vehicle, speed, d, res)
         self.get_logger().info(f"passage {pid}: {vehicle} at {speed * 3.6:.1f} km/h over {d[0]} "
                                f"{d[1] * 1e3:g} mm x {d[2] * 1e3:g} mm: peak {res.peak_force_n.max() / 1e3:.1f} kN")
 
@@ -139,6 +158,56 @@ class Simulator(Node):
                                     force=force[i].astype(np.float32))
                        for i, n in enumerate(res.wheelset_names)]
         return m
+
+    def predict(self, pid, vehicle, speed, d, res):
+        """Hybrid prediction at the site's receivers → PassageEvent (+ predicted alarms)."""
+        from railvib.evaluation import EvaluationSettings, ppv_limit_m_s
+        from railvib.prediction.predict import predict_velocity
+        from railvib.signal.meter import analyze_record
+        fs = self.p["output_rate_hz"]
+        force = resample_forces(res.force_n, res.sample_rate_hz, fs)
+        site = self.site
+        rows = site.mobility_rows()
+        mob = site.mobility
+        v = predict_velocity(mob, force, fs, static_n=res.static_wheel_load_n)[rows]
+        names = [r.name for r in site.receivers]
+        metr = analyze_record(v, fs, names)
+        src = self.incoming.pop(pid, None)
+        out = PassageEvent()
+        if src is not None:
+            out.header, out.origin, out.start, out.end = src.header, src.origin, src.start, src.end
+        else:
+            out.header.stamp = out.start = out.end = to_stamp(time.time())
+        out.passage_id, out.vehicle, out.speed = pid, vehicle, float(speed)
+        out.speed_source = src.speed_source if src is not None and math.isfinite(src.speed) else "nominal"
+        out.defect.type, out.defect.height, out.defect.length, out.defect.id = d[0], float(d[1]), float(d[2]), d[3]
+        measured = {(s.sensor_id, s.axis): s for s in (src.sensors if src is not None else [])}
+        t0 = from_stamp(out.start)
+        for r, name in zip(site.receivers, names):
+            mm = measured.get((r.sensor_id, r.axis))
+            out.sensors.append(SensorPassageResult(
+                sensor_id=r.sensor_id, axis=r.axis,
+                measured_ppv=mm.measured_ppv if mm else math.nan, predicted_ppv=metr[name].ppv_m_s,
+                measured_kb_fmax=mm.measured_kb_fmax if mm else math.nan, predicted_kb_fmax=metr[name].kb_fmax))
+            ev = EvaluationSettings(line=site.line, location=r.location)
+            limit = ppv_limit_m_s(metr[name].dominant_frequency_hz, ev)
+            if metr[name].ppv_m_s > limit:
+                a = VibrationAlarm()
+                # the detected passage starts at the first impact: align the force record on it
+                a.header.stamp = to_stamp(t0 + metr[name].peak_time_s - float(res.impact_time_s[0]))
+                a.header.frame_id = r.sensor_id
+                a.severity, a.source = VibrationAlarm.SEVERITY_ALARM, VibrationAlarm.SOURCE_PREDICTED
+                a.standard, a.clause = "DIN 4150-3", ev.din4150_3_class
+                a.sensor_id, a.axis, a.quantity = r.sensor_id, r.axis, "ppv"
+                a.value, a.limit, a.frequency = metr[name].ppv_m_s, limit, metr[name].dominant_frequency_hz
+                a.passage_id = pid
+                a.text = (f"PREDICTED ALARM DIN 4150-3 {ev.din4150_3_class}: {name} PPV {metr[name].ppv_mm_s:.2f} mm/s "
+                          f"at {metr[name].dominant_frequency_hz:.1f} Hz, limit {limit * 1e3:.2f} mm/s "
+                          f"({vehicle} at {speed * 3.6:.0f} km/h over {d[0]} {d[1] * 1e3:g} mm)")
+                self.pub_alarm.publish(a)
+        self.seen.add(pid)
+        self.pub_passage.publish(out)
+        self.get_logger().info("predicted: " + ", ".join(f"{n} PPV {metr[n].ppv_mm_s:.2f} mm/s" for n in names))
 
     def publish_diagnostics(self):
         s = self.stats

@@ -49,6 +49,7 @@ NODE_PARAMETERS = MappingProxyType({
         "output_rate_hz": (float, 4096.0, "sample rate of the published force histories [Hz]"),
         "cache_size": (int, 64, "results kept, by (vehicle, track, speed, defect)"),
         "use_detected": (bool, True, "predict also for passages the comparator detected"),
+        "site_file": (str, "", "config/sites/*.yaml: receivers and mobilities; predicts their velocity too"),
     },
 })
 
