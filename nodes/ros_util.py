@@ -87,7 +87,9 @@ def declare(node, spec: dict) -> dict:
 
 def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None, name: str = "railvib node") -> int:
     """Run one node until SIGINT/SIGTERM; return the process exit code."""
-    rclpy.init(args=args)
+    from rclpy.signals import SignalHandlerOptions
+    # our own SIGINT/SIGTERM handling: the loop ends, close() still logs and flushes, then shutdown
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     stop = {"flag": False}
@@ -96,6 +98,7 @@ def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None, name: str =
         stop["flag"] = True
 
     signal.signal(signal.SIGTERM, _term)
+    signal.signal(signal.SIGINT, _term)
     try:
         node = make_node()
     except ValueError as exc:  # configuration errors (ConfigError too): one line, exit code 2

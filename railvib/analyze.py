@@ -80,8 +80,6 @@ def analyze_bag(path, settings: EvaluationSettings) -> dict:
         for g, v in ss.meter.pvs_m_s.items():
             pvs[sid] = v * 1e3
         for axis in ss.axes:
-            if not ss.meter.kb_valid:
-                continue
             channels[f"{sid}/{axis}"] = evaluate(res[axis], ss.evaluation)
     from dataclasses import asdict
     return {"input": str(path), "sample_rate_hz": fs, "duration_s": info.duration_s,
@@ -123,8 +121,8 @@ def print_table(report, out=sys.stdout):
     s = report["settings"]
     print(f"{report['input']}: {len(report['channels'])} channels, {report['duration_s']:.2f} s at "
           f"{report['sample_rate_hz'] or 0:g} Hz", file=out)
-    print(f"DIN 4150-3 {report['channels'] and next(iter(report['channels'].values()))['din4150_3']['class']}; "
-          f"DIN 4150-2 {s['area']}, {s['period']}, {s['source']}", file=out)
+    classes = sorted({c["din4150_3"]["class"] for c in report["channels"].values()})
+    print(f"DIN 4150-3 {' / '.join(classes) or '-'}; DIN 4150-2 {s['area']}, {s['period']}, {s['source']}", file=out)
     hdr = (f"{'channel':<14}{'PPV mm/s':>10}{'f Hz':>8}{'limit':>8}{'util':>7}  {'4150-3':<9}"
            f"{'KB_Fmax':>9}{'KB_FTm':>8}{'KB_FTr':>8}  {'4150-2':<13}{'VdB':>6}")
     print(hdr, file=out)
@@ -132,7 +130,7 @@ def print_table(report, out=sys.stdout):
     for name, c in report["channels"].items():
         d3, d2 = c["din4150_3"], c["din4150_2"]
         print(f"{name:<14}{c['ppv_mm_s']:>10.3f}{fmt(c['dominant_frequency_hz'], 1):>8}{d3['limit_mm_s']:>8.2f}"
-              f"{d3['utilisation']:>7.2f}  {d3['verdict']:<9}{c['kb_fmax']:>9.3f}{fmt(c['kb_ftm'], 3):>8}"
+              f"{d3['utilisation']:>7.2f}  {d3['verdict']:<9}{fmt(c['kb_fmax'], 3):>9}{fmt(c['kb_ftm'], 3):>8}"
               f"{fmt(d2['kb_ftr'], 3):>8}  {d2['verdict'] + ('*' if d2['investigate'] else ''):<13}"
               f"{fmt(c['vdb_max'], 1):>6}", file=out)
     sev = {0: "INFO", 1: "WARNING", 2: "ALARM", 3: "CLEAR"}

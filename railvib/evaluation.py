@@ -64,6 +64,13 @@ def evaluate(result: ChannelResult, s: EvaluationSettings, v_m_s=None, fs_hz=Non
         method = "unknown (lowest guideline value used)"
     v3 = din4150_3.assess(result.ppv_mm_s, freq if math.isfinite(freq) else 1.0, s.line, s.location, s.duration)
 
+    if not math.isfinite(result.kb_fmax):  # no KB chain (sample rate below 200 Hz)
+        lim = din4150_2.limits(s.area, s.period, s.source)
+        return {**_din4150_3_part(result, s, freq, method, v3),
+                "din4150_2": {"class": s.din4150_2_class, "a_u": lim.a_u, "a_o": lim.a_o,
+                              "a_o_is_criterion": lim.a_o_is_criterion, "a_r": lim.a_r, "kb_ftr": None,
+                              "exposure_s": None, "verdict": "not evaluated",
+                              "reason": "sample rate below the 200 Hz DIN 45669-1 needs", "investigate": False}}
     if s.cycles == "passage":
         maxima = [result.kb_fmax]
         cycles_per_train = 1
@@ -98,6 +105,14 @@ def evaluate(result: ChannelResult, s: EvaluationSettings, v_m_s=None, fs_hz=Non
     }
 
 
+def _din4150_3_part(result, s, freq, method, v3) -> dict:
+    return {"ppv_mm_s": result.ppv_mm_s, "peak_time_s": result.peak_time_s, "kb_fmax": None,
+            "kb_fmax_time_s": None, "kb_ftm": None, "cycles": 0, "dominant_frequency_hz": _num(freq),
+            "frequency_method": method, "vdb_max": _num(result.vdb_max),
+            "din4150_3": {"class": s.din4150_3_class, "limit_mm_s": v3.limit_mm_s, "utilisation": v3.utilisation,
+                          "verdict": v3.verdict}}
+
+
 def _num(x):
     """JSON-safe float: NaN → None."""
     x = float(x)
@@ -113,7 +128,10 @@ def worst(report_channels: dict) -> dict:
     if not report_channels:
         return {}
     u = max(report_channels, key=lambda c: report_channels[c]["din4150_3"]["utilisation"])
-    k = max(report_channels, key=lambda c: report_channels[c]["kb_fmax"])
+    kb = {c: r["kb_fmax"] for c, r in report_channels.items() if r["kb_fmax"] is not None}
+    if not kb:
+        return {"din4150_3_channel": u, "din4150_3_verdict": report_channels[u]["din4150_3"]["verdict"]}
+    k = max(kb, key=kb.get)
     return {"din4150_3_channel": u, "din4150_3_verdict": report_channels[u]["din4150_3"]["verdict"],
             "din4150_2_channel": k, "din4150_2_verdict": report_channels[k]["din4150_2"]["verdict"]}
 

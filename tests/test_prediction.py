@@ -73,3 +73,29 @@ def test_too_few_hits_is_an_error():
     t, force = gaussian_pulses(fs, 5.0, [1.0, 3.5], [2e4, 2e4])
     with pytest.raises(ValueError, match="at least 3"):
         estimate_mobility(force, time_response(force, fs)[None, :], fs)
+
+
+def test_site_and_defects_files_validate_and_resolve(tmp_path):
+    from railvib.config import ConfigError
+    from railvib.prediction.site import load_site
+    fm = np.arange(0, 200.5, 0.5)
+    Mobility(fm, analytic_mobility(np.maximum(fm, 1e-9))[None, :], np.ones((1, fm.size)), ["geo/z"], 5,
+             1024.0).save(tmp_path / "m.npz")
+    (tmp_path / "defects.yaml").write_text("defects:\n  - {id: J12, type: pulse, height_mm: 1.0, length_mm: 5.0, position_m: 12.5}\n")
+    site = tmp_path / "site.yaml"
+    site.write_text("site: s\ndefect: {file: defects.yaml, id: J12}\nmobility_file: m.npz\n"
+                    "receivers:\n  - {sensor_id: geo, axis: z, location: foundation}\n")
+    s = load_site(site)
+    assert s.defect == {"id": "J12", "type": "pulse", "height_m": 1e-3, "length_m": 5e-3, "position_m": 12.5}
+    assert s.mobility_rows() == [0]
+    site.write_text("site: s\ndefect: {file: defects.yaml, id: J99}\nmobility_file: m.npz\nreceivers: []\n")
+    with pytest.raises(ConfigError, match=r"field 'defect.id'.*J12"):
+        load_site(site)
+    site.write_text("site: s\ndefect: {type: pulse, height_mm: 1}\nmobility_file: m.npz\n"
+                    "receivers:\n  - {sensor_id: other, axis: z}\n")
+    with pytest.raises(ConfigError, match=r"'receivers\[0\].sensor_id'.*geo/z"):
+        load_site(site)
+    (tmp_path / "defects.yaml").write_text("defects:\n  - {id: J12, type: wobble, height_mm: 1.0}\n")
+    site.write_text("site: s\ndefect: {file: defects.yaml, id: J12}\nmobility_file: m.npz\nreceivers: []\n")
+    with pytest.raises(ConfigError, match=r"defects.yaml: field 'defects\[0\].type'"):
+        load_site(site)

@@ -80,14 +80,18 @@ class ChannelCalibrator:
         self.cal, self.fs_hz = cal, fs_hz
         self._k = cal.scale()
         self._sos = cal.sos(fs_hz)
-        self._zi = np.zeros((self._sos.shape[0], 2))
+        self._zi = None
 
     def reset(self):
-        self._zi[:] = 0.0
+        self._zi = None
 
     def __call__(self, raw) -> np.ndarray:
         x = np.asarray(raw, dtype=np.float64) * self._k
-        if self._sos.shape[0]:
+        if self._sos.shape[0] and x.size:
+            if self._zi is None:
+                # start in the steady state of the first block's mean: an offset (a tilted accelerometer,
+                # a DC-coupled geophone) gives no start-up transient that would read as a PPV
+                self._zi = signal.sosfilt_zi(self._sos) * float(np.mean(x))
             x, self._zi = signal.sosfilt(self._sos, x, zi=self._zi)
         return x
 

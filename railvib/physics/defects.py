@@ -134,3 +134,27 @@ def aar_irregularity(x_m, track_class: int, rng: np.random.Generator, *,
     phase = rng.uniform(0, 2 * np.pi, n_waves)
     x = np.asarray(x_m, dtype=float)
     return (amp[None, :] * np.cos(np.multiply.outer(x, om) + phase[None, :])).sum(axis=-1)
+
+
+def load_defects(path) -> dict:
+    """The defects file of a line (config/defects/*.yaml) → {id: (Defect, position_m)}, validated."""
+    import pathlib
+
+    from railvib.config import ConfigError, Fields, load_yaml
+    path = pathlib.Path(path)
+    top = Fields(load_yaml(path), path)
+    top.reject_unknown(("defects", "description"))
+    out = {}
+    for d in top.items("defects"):
+        d.reject_unknown(("id", "type", "height_mm", "length_mm", "position_m"))
+        did = d.string("id")
+        if did in out:
+            raise ConfigError(path, d.name("id"), "an id used once", did, has_got=True)
+        kind = d.string("type", choices=[k for k in DEFECT_TYPES if k != "none"])
+        try:
+            defect = Defect(kind, d.number("height_mm", positive=True) * 1e-3,
+                            d.number("length_mm", 5.0, positive=True) * 1e-3)
+        except ValueError as exc:
+            raise ConfigError(path, d.name("type"), str(exc)) from None
+        out[did] = (defect, d.number("position_m", 0.0))
+    return out

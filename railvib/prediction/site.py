@@ -2,7 +2,7 @@
 
     site: tram_line_4_joint_12
     din4150_3_line: 2
-    defect: {id: J12, type: pulse, height_mm: 1.0, length_mm: 5.0}
+    defect: {id: J12, type: pulse, height_mm: 1.0, length_mm: 5.0}   # or {file: ../defects/line4.yaml, id: J12}
     mobility_file: j12_mobility.npz        # from railvib mobility (receivers named <sensor>/<axis>)
     receivers:
       - {sensor_id: geo_found, axis: z, location: foundation}
@@ -45,9 +45,21 @@ def load_site(path) -> Site:
     f = Fields(load_yaml(path), path)
     f.reject_unknown(("site", "description", "din4150_3_line", "defect", "mobility_file", "receivers"))
     d = f.mapping("defect")
-    d.reject_unknown(("id", "type", "height_mm", "length_mm", "position_m"))
-    defect = {"id": d.string("id", ""), "type": d.string("type"), "height_m": d.number("height_mm", positive=True) * 1e-3,
-              "length_m": d.number("length_mm", 5.0, positive=True) * 1e-3, "position_m": d.number("position_m", 0.0)}
+    if d.has("file"):  # a defect of the line's defects file: {file: ../defects/x.yaml, id: J12}
+        d.reject_unknown(("file", "id"))
+        from railvib.physics.defects import load_defects
+        df = pathlib.Path(d.string("file"))
+        table = load_defects(df if df.is_absolute() else path.parent / df)
+        did = d.string("id")
+        if did not in table:
+            raise ConfigError(path, d.name("id"), f"an id of {df} ({', '.join(table)})", did, has_got=True)
+        dd, pos = table[did]
+        defect = {"id": did, "type": dd.kind, "height_m": dd.height_m, "length_m": dd.length_m, "position_m": pos}
+    else:
+        d.reject_unknown(("id", "type", "height_mm", "length_mm", "position_m"))
+        defect = {"id": d.string("id", ""), "type": d.string("type"),
+                  "height_m": d.number("height_mm", positive=True) * 1e-3,
+                  "length_m": d.number("length_mm", 5.0, positive=True) * 1e-3, "position_m": d.number("position_m", 0.0)}
     mf = pathlib.Path(f.string("mobility_file"))
     mf = mf if mf.is_absolute() else path.parent / mf
     try:
