@@ -64,15 +64,23 @@ def analyze_bag(path, settings: EvaluationSettings) -> dict:
     comp = Comparator(ComparatorSettings(evaluation=settings), emit_metrics=False)
     alarms, passages = [], []
     import numpy as np
+
+    def flush(batch):
+        a, _m, p = comp.process_many(batch)  # same as chunk by chunk; batches bound the memory
+        alarms.extend(a)
+        passages.extend(p)
+        batch.clear()
+    batch = []
     for topic, type_name, _t, data in iter_raw(path, sensor_topics, info):
         m = dec.decode(type_name, data)
         n = int(m.samples_per_axis)
         samples = np.asarray(m.samples, dtype=np.float64).reshape(len(m.axes), n)
-        chunk = ChunkIn(m.sensor_id, m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, float(m.sample_rate),
-                        list(m.axes), samples, int(m.sequence), int(m.flags), int(m.gap_samples), m.header.frame_id)
-        a, _m, p = comp.process(chunk)
-        alarms += a
-        passages += p
+        batch.append(ChunkIn(m.sensor_id, m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, float(m.sample_rate),
+                             list(m.axes), samples, int(m.sequence), int(m.flags), int(m.gap_samples),
+                             m.header.frame_id))
+        if len(batch) >= 4000:
+            flush(batch)
+    flush(batch)
     channels, fs, pvs = {}, None, {}
     for sid, ss in comp.sensors.items():
         res = ss.meter.results()

@@ -141,3 +141,41 @@ def test_episode_hysteresis_literal():
         ev += e.update(k, k + 1, val, 1.0, 10.0)
     assert [x.severity for x in ev] == [WARNING, ALARM, CLEAR]
     assert ev[-1].t_s == 6 and ev[-1].value == 1.2
+
+
+def test_offline_block_processing_equals_chunk_by_chunk():
+    """process_many with emit_metrics=False (the offline path) gives exactly the alarms and passages
+    of feeding the same interleaved multi-sensor stream chunk by chunk, gaps and NaN chunks included."""
+    rng = np.random.default_rng(4150)
+    fs, n = 1024.0, 51
+    streams = {}
+    for k, (sid, at, amp, f) in enumerate([("a", 6.0, 8e-3, 8.0), ("b", 7.5, 3e-3, 20.0), ("c", 20.0, 9e-3, 12.0)]):
+        t, v = burst(fs, 30.0, amp, f_hz=f, at_s=at, seed=k)
+        streams[sid] = np.vstack([v, 0.5 * v + 1e-5 * rng.standard_normal(v.size), 1e-5 * rng.standard_normal(v.size)])
+    chunks = []
+    for i in range(0, int(30 * fs) - n, n):
+        for sid, v in streams.items():
+            seq = i // n
+            if sid == "b" and seq == 200:
+                continue                      # a lost chunk
+            samples = v[:, i:i + n].copy()
+            if sid == "c" and seq == 300:
+                samples[1, 7] = np.nan        # a NaN chunk
+            chunks.append(ChunkIn(sid, 50.0 + i / fs, fs, ["x", "y", "z"], samples, seq))
+    live = Comparator(emit_metrics=False)
+    one = [live.process(c) for c in chunks]
+    a1 = [a for x in one for a in x[0]]
+    p1 = [p for x in one for p in x[2]]
+    batch = Comparator(emit_metrics=False)
+    a2, _, p2 = batch.process_many(chunks)
+    assert len(a1) > 5 and len(p1) == 2
+    assert [(a.severity, a.sensor_id, a.axis, a.t_s, a.value, a.passage_id) for a in a1] == \
+        [(a.severity, a.sensor_id, a.axis, a.t_s, a.value, a.passage_id) for a in a2]
+    assert [(p.passage_id, p.t_start_s, p.t_end_s, p.sensors) for p in p1] == \
+        [(p.passage_id, p.t_start_s, p.t_end_s, p.sensors) for p in p2]
+    for sid in streams:
+        r1, r2 = live.sensors[sid].meter.results(), batch.sensors[sid].meter.results()
+        for ax in "xyz":
+            assert (r1[ax].ppv_m_s, r1[ax].kb_fmax, r1[ax].vdb_max) == (r2[ax].ppv_m_s, r2[ax].kb_fmax, r2[ax].vdb_max)
+    assert live.stats["b"].lost_chunks == batch.stats["b"].lost_chunks == 1
+    assert live.stats["c"].invalid_chunks == batch.stats["c"].invalid_chunks == 1

@@ -188,16 +188,51 @@ class Comparator:
         self.unknown: dict[str, int] = {}
         self._passage = None          # (id, t_start)
         self._passage_count = 0
+        self._active: set[str] = set()  # sensors active in the open passage
+        self._ended: dict = {}          # sensor → (end, ppv, kb) of its last activity
         ev = self.s.evaluation
         self.lim2 = din4150_2.limits(ev.area, ev.period, ev.source)  # for metrics (same for every sensor)
 
     # ------------------------------------------------------------------------------------------
     def process(self, c: ChunkIn):
         """Feed one chunk; returns (alarms, metrics, passages) produced by it."""
-        alarms, metrics, passages = [], [], []
+        return self.process_many([c])
+
+    def process_many(self, chunks):
+        """Feed chunks in the order they arrived (any sensors, interleaved); returns what
+        ``process`` would have returned for each, concatenated in that order.
+
+        Offline (``emit_metrics=False``) consecutive clean chunks of a sensor are fed to its meter
+        as one block; the per-chunk judgement (episodes, activity) uses each chunk's own maxima, and
+        the passages, which join all sensors, are decided afterwards in the original chunk order —
+        so the result is the same as chunk by chunk, only faster.
+        """
+        per_chunk = [None] * len(chunks)      # (alarms, passage transition) of each chunk
+        metrics = []
+        by_sensor: dict[str, list[int]] = {}
+        for i, c in enumerate(chunks):
+            by_sensor.setdefault(c.sensor_id, []).append(i)
+        for idxs in by_sensor.values():
+            self._sensor_chunks(chunks, idxs, per_chunk, metrics)
+        alarms, passages = [], []
+        for item in per_chunk:
+            if item is None:
+                continue
+            a_list, trans = item
+            pid = self._passage[0] if self._passage else ""
+            for a in a_list:
+                a.passage_id = pid
+            alarms += a_list
+            if trans is not None:
+                passages += self._apply_transition(*trans)
+        return alarms, metrics, passages
+
+    # ------------------------------------------------------------------------------------------
+    def _prepare(self, c: ChunkIn):
+        """Bookkeeping of the first chunk of a run: state, stats, gaps; None if the chunk is not judged."""
         if self.known is not None and c.sensor_id not in self.known:
             self.unknown[c.sensor_id] = self.unknown.get(c.sensor_id, 0) + 1
-            return alarms, metrics, passages
+            return None
         st = self.stats.setdefault(c.sensor_id, SensorStats())
         ss = self.sensors.get(c.sensor_id)
         if ss is not None and (abs(c.fs_hz - ss.fs_hz) > 1e-6 * ss.fs_hz or list(c.axes) != ss.axes):
@@ -211,12 +246,8 @@ class Comparator:
             if not ss.meter.kb_valid:
                 st.notes.append(f"sample rate {c.fs_hz:g} Hz is below 200 Hz: DIN 45669-1 / DIN 4150-2 "
                                 "(KB_F) not evaluated; PPV and VdB only")
-        if st.last_sequence >= 0 and c.sequence > st.last_sequence + 1:
-            st.lost_chunks += c.sequence - st.last_sequence - 1
-        st.last_sequence = max(st.last_sequence, c.sequence)
-        st.chunks += 1
+        self._account(st, c)
         n = c.samples.shape[1]
-        st.samples += n
         # gaps: lost chunks, or samples missing on the device, leave the meter a hole to skip
         missing = int(round((c.t0_s - ss.t_next) * c.fs_hz))
         if missing > 0:
@@ -230,27 +261,64 @@ class Comparator:
             st.invalid_chunks += 1
             ss.meter.skip(n)
             ss.forget()
-            return alarms, metrics, passages
-        ss.meter.feed(c.samples, check=False)
-        t_end = c.t0_s + n / c.fs_hz
-        absv = np.abs(c.samples)
-        pk = absv.max(axis=1)
-        kb = ss.meter.chunk_kb_fmax if ss.meter.kb_valid else None
-        alarms += self._check_limits(ss, c, t_end, absv, pk, kb)
-        passages += self._track_passage(ss, c, t_end, pk, kb)
-        if self.emit_metrics and t_end - ss.interval_start >= self.s.metrics_period_s - 0.5 / c.fs_hz:
-            metrics.append(self._metrics(ss, t_end))
-        ss.remember(c.samples)
-        return alarms, metrics, passages
+            return None
+        return ss
+
+    @staticmethod
+    def _account(st: SensorStats, c: ChunkIn):
+        if st.last_sequence >= 0 and c.sequence > st.last_sequence + 1:
+            st.lost_chunks += c.sequence - st.last_sequence - 1
+        st.last_sequence = max(st.last_sequence, c.sequence)
+        st.chunks += 1
+        st.samples += c.samples.shape[1]
+
+    def _continues(self, ss: _SensorState, d: ChunkIn, n: int) -> bool:
+        """Whether chunk d extends the current clean run of its sensor (same clock, no gap, valid)."""
+        return (d.samples.shape[1] == n and d.fs_hz == ss.fs_hz and not d.flags & (FLAG_INVALID | FLAG_GAP)
+                and abs(d.t0_s - ss.t_next) * d.fs_hz < 0.5 and list(d.axes) == ss.axes
+                and (self.known is None or d.sensor_id in self.known) and np.isfinite(d.samples).all())
+
+    def _sensor_chunks(self, chunks, idxs, per_chunk, metrics):
+        k = 0
+        while k < len(idxs):
+            c = chunks[idxs[k]]
+            ss = self._prepare(c)
+            if ss is None:
+                k += 1
+                continue
+            n = c.samples.shape[1]
+            run = [idxs[k]]
+            if not self.emit_metrics:  # offline: gather the clean run that follows
+                st = self.stats[c.sensor_id]
+                while k + len(run) < len(idxs) and self._continues(ss, chunks[idxs[k + len(run)]], n):
+                    d = chunks[idxs[k + len(run)]]
+                    self._account(st, d)
+                    ss.t_next = d.t0_s + n / d.fs_hz
+                    run.append(idxs[k + len(run)])
+            block = c.samples if len(run) == 1 else np.concatenate([chunks[i].samples for i in run], axis=1)
+            ss.meter.feed(block, check=False, segment=n)
+            peaks = ss.meter.segment_peak
+            kbs = ss.meter.segment_kb_fmax if ss.meter.kb_valid else None
+            for j, i in enumerate(run):
+                d = chunks[i]
+                t_end = d.t0_s + n / d.fs_hz
+                pk, kb = peaks[j], (kbs[j] if kbs is not None else None)
+                alarms = self._check_limits(ss, d, t_end, pk, kb)
+                per_chunk[i] = (alarms, self._sensor_passage(ss, d, t_end, pk, kb))
+                if self.emit_metrics and t_end - ss.interval_start >= self.s.metrics_period_s - 0.5 / d.fs_hz:
+                    metrics.append(self._metrics(ss, t_end))
+                ss.remember(d.samples)
+            k += len(run)
 
     # ------------------------------------------------------------------------------------------
-    def _check_limits(self, ss: _SensorState, c: ChunkIn, t_end, absv, pk, kb) -> list[AlarmOut]:
+    def _check_limits(self, ss: _SensorState, c: ChunkIn, t_end, pk, kb) -> list[AlarmOut]:
+        """Episodes of one chunk; the passage id is filled in by process_many."""
         ev = ss.evaluation
         out = []
-        pid = self._passage[0] if self._passage else ""
         gate3 = self.s.warning_fraction * ss.min_ppv_limit
         if pk.max() > gate3 or any(e.level for e in ss.ep3.values()):
             hist = ss.history()
+            absv = np.abs(c.samples)
             for i, axis in enumerate(ss.axes):
                 if not (pk[i] > gate3 or ss.ep3[axis].level):
                     continue
@@ -262,14 +330,62 @@ class Comparator:
                 def first_above(thr, row=i):
                     return c.t0_s + int(np.argmax(absv[row] > thr)) / c.fs_hz
                 for e in ss.ep3[axis].update(c.t0_s, t_end, float(pk[i]), limit, f, first_above):
-                    out.append(self._alarm(e, "DIN 4150-3", ev.din4150_3_class, ss, axis, "ppv", pid))
+                    out.append(self._alarm(e, "DIN 4150-3", ev.din4150_3_class, ss, axis, "ppv", ""))
         if kb is not None and (kb.max() > self.s.warning_fraction * ss.kb_warn
                                or any(e.level for e in ss.ep2.values())):
             for i, axis in enumerate(ss.axes):
                 for e in ss.ep2[axis].update(c.t0_s, t_end, float(kb[i]), ss.lim2_value, math.nan):
-                    out.append(self._alarm(e, "DIN 4150-2", ev.din4150_2_class, ss, axis, "kb_f", pid,
+                    out.append(self._alarm(e, "DIN 4150-2", ev.din4150_2_class, ss, axis, "kb_f", "",
                                            ss.lim2_name))
         return out
+
+    def _sensor_passage(self, ss: _SensorState, c: ChunkIn, t_end, pk, kb):
+        """A sensor's own activity: ('on', sensor, t0) / ('off', sensor, end, ppv, kb) / None."""
+        kb_max = float(kb.max()) if kb is not None else 0.0
+        pk_max = float(pk.max())
+        loud = kb_max > self.s.onset_kb or pk_max > self.s.onset_ppv_m_s
+        calm = kb_max <= 0.5 * self.s.onset_kb and pk_max <= 0.5 * self.s.onset_ppv_m_s
+        trans = None
+        if loud and not ss.active:
+            ss.active, ss.quiet_since = True, None
+            ss.passage_ppv = np.zeros(len(ss.axes))
+            ss.passage_kb = np.zeros(len(ss.axes))
+            trans = ("on", ss.sensor_id, c.t0_s)
+        if ss.active:
+            ss.passage_ppv = np.maximum(ss.passage_ppv, pk)
+            ss.passage_kb = np.fmax(ss.passage_kb, kb) if kb is not None else np.full(len(ss.axes), np.nan)
+            if calm:
+                ss.quiet_since = ss.quiet_since if ss.quiet_since is not None else c.t0_s
+                if t_end - ss.quiet_since >= self.s.passage_hold_s:
+                    ss.active = False
+                    trans = ("off", ss.sensor_id, ss.quiet_since, ss.passage_ppv.copy(), ss.passage_kb.copy())
+            else:
+                ss.quiet_since = None
+        return trans
+
+    def _apply_transition(self, kind, sensor_id, t, *peaks) -> list[PassageOut]:
+        """The passages of all sensors together: open at the first sensor that becomes active, end
+        when every active sensor has become quiet."""
+        if kind == "on":
+            self._active.add(sensor_id)
+            if self._passage is None:
+                self._passage_count += 1
+                self._passage = (f"{self.s.campaign}-{t:.3f}-{self._passage_count:04d}", t)
+            return []
+        self._active.discard(sensor_id)
+        self._ended[sensor_id] = (t, *peaks)
+        if self._passage is None or self._active:
+            return []
+        pid, t0 = self._passage
+        rows, t1 = [], t0
+        for sid, x in self.sensors.items():
+            end = self._ended.get(sid)
+            if end is not None and end[0] >= t0:
+                t1 = max(t1, end[0])
+                rows += [(sid, a, float(end[1][i]), float(end[2][i])) for i, a in enumerate(x.axes)]
+        self._ended.clear()
+        self._passage = None
+        return [PassageOut(pid, t0, t1, rows)]
 
     def _alarm(self, e, standard, clause, ss, axis, quantity, pid, limit_name="") -> AlarmOut:
         sev = {0: "INFO", 1: "WARNING", 2: "ALARM", 3: "CLEAR"}[e.severity]

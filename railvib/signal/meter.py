@@ -111,7 +111,9 @@ class VibrationMeter:
         self._kbmax2 = np.zeros(n)                     # KB_Fmax²
         self.kb_fmax_index = np.full(n, -1, dtype=np.int64)
         self._ikbmax2 = np.zeros(n)                    # KB_Fmax² of the current interval
-        self._ckbmax2 = np.zeros(n)                    # KB_Fmax² of the last chunk
+        self._seg_len = 1                              # per-segment maxima of the last feed
+        self._seg_kb2 = np.zeros((0, n))
+        self._seg_abs = np.zeros((0, n))
         self._cycle_len = int(round(din4150_2.CYCLE_S * self.fs_hz))
         self._cycle_max2 = np.zeros(n)
         self._cycle_valid = True
@@ -142,10 +144,13 @@ class VibrationMeter:
         self._hp_zi = np.zeros((n, self._hp_sos.shape[0], 2))
 
     # ------------------------------------------------------------------------------------------
-    def feed(self, v_m_s, check: bool = True) -> None:
+    def feed(self, v_m_s, check: bool = True, segment: int = 0) -> None:
         """Add the next samples, shape [n_channels, n] (or [n] for one channel) [m/s].
 
         ``check=False`` skips the NaN/Inf test for callers that have made it already.
+        ``segment``: with n a multiple of it, :attr:`segment_kb_fmax` and :attr:`segment_peak` give
+        the KB_Fmax and max |v| of every ``segment`` samples (one per chunk, when chunks are fed in
+        a block); 0 means one segment, the whole feed.
         """
         v = np.asarray(v_m_s, dtype=np.float64)
         if v.ndim == 1:
@@ -162,12 +167,17 @@ class VibrationMeter:
         for k, g in enumerate(self._groups):  # peak vector sum (unfiltered velocity, as the PPV)
             self._pvs2[k] = max(self._pvs2[k], float(np.max(np.sum(v[g] ** 2, axis=0))))
         vt = np.ascontiguousarray(v.T)  # [n, n_channels]: the kernel walks samples, channels inner
-        self._ckbmax2 = np.zeros(len(self.channels))
+        seg_len = segment or n
+        if n % seg_len:
+            raise ValueError(f"{n} samples are not a whole number of segments of {seg_len}")
+        self._seg_len = seg_len
+        self._seg_kb2 = np.zeros((n // seg_len, len(self.channels)))
+        self._seg_abs = np.zeros((n // seg_len, len(self.channels)))
         pos = 0
         while pos < n:  # split at the 30 s cycle boundaries
             in_cycle = self._cycle_len - (self.n_seen % self._cycle_len)
             seg = min(in_cycle, n - pos)
-            self._run(vt[pos:pos + seg])
+            self._run(vt[pos:pos + seg], pos)
             pos += seg
             if seg == in_cycle:
                 if self._cycle_valid:
@@ -175,9 +185,10 @@ class VibrationMeter:
                 self._cycle_max2 = np.zeros_like(self._cycle_max2)
                 self._cycle_valid = True
 
-    def _run(self, v):
+    def _run(self, v, offset=0):
         _meter_kernel(v, self.n_seen, self._has_prev, self.sos, self._zi, self._a, self._kbf2,
-                      self._kbmax2, self.kb_fmax_index, self._cycle_max2, self._ikbmax2, self._ckbmax2,
+                      self._kbmax2, self.kb_fmax_index, self._cycle_max2, self._ikbmax2,
+                      offset, self._seg_len, self._seg_kb2, self._seg_abs,
                       self._hp_sos, self._hp_zi, self._prev_v, self._last_cross,
                       self._trk_peak, self._trk_index, self._trk_before, self._trk_after,
                       self._ring, self._ring_state, self.vms2_max)
@@ -210,8 +221,18 @@ class VibrationMeter:
 
     @property
     def chunk_kb_fmax(self) -> np.ndarray:
-        """KB_Fmax of the last fed chunk, per channel [-] (NaN without the KB chain)."""
-        return np.sqrt(self._ckbmax2) if self.kb_valid else np.full(len(self.channels), _NAN)
+        """KB_Fmax of the last feed, per channel [-] (NaN without the KB chain)."""
+        return self.segment_kb_fmax.max(axis=0)
+
+    @property
+    def segment_kb_fmax(self) -> np.ndarray:
+        """KB_Fmax of every segment of the last feed [n_segments, n_channels] (NaN without KB)."""
+        return np.sqrt(self._seg_kb2) if self.kb_valid else np.full(self._seg_kb2.shape, _NAN)
+
+    @property
+    def segment_peak(self) -> np.ndarray:
+        """max |v| of every segment of the last feed [n_segments, n_channels] [m/s] (before any high-pass)."""
+        return self._seg_abs
 
     @property
     def kb_f_now(self) -> np.ndarray:
@@ -313,7 +334,8 @@ def spectrum_dominant_frequency(v_m_s, fs_hz: float, f_min_hz: float = 1.0, f_ma
 
 
 @njit(cache=True, nogil=True)
-def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2, ikbmax2, ckbmax2,
+def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2, ikbmax2,
+                  seg_off, seg_len, seg_kb2, seg_abs,
                   hp_sos, hp_zi, prev_v, last_cross, t_peak, t_index, t_before, t_after,
                   ring, ring_state, vms2_max):  # pragma: no cover - compiled
     """One pass over a chunk [n, n_channels] inside one 30 s cycle; updates every state in place.
@@ -332,8 +354,11 @@ def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2,
     hp = has_prev
     for i in range(n):
         g = start + i
+        sg = (seg_off + i) // seg_len
         for c in range(nch):
             x = v[i, c]
+            if abs(x) > seg_abs[sg, c]:
+                seg_abs[sg, c] = abs(x)
             # --- DIN 45669-1 chain on mm/s, then KB_F² (DIN 4150-2)
             y = x * 1e3
             for k in range(nsec):
@@ -350,8 +375,8 @@ def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2,
                 cyc2[c] = s2
             if s2 > ikbmax2[c]:
                 ikbmax2[c] = s2
-            if s2 > ckbmax2[c]:
-                ckbmax2[c] = s2
+            if s2 > seg_kb2[sg, c]:
+                seg_kb2[sg, c] = s2
             # --- optional high-pass for PPV
             for k in range(nhp):
                 out = hp_sos[k, 0] * x + hp_zi[c, k, 0]
