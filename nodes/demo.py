@@ -136,7 +136,7 @@ sensors:
     (out / "campaign.yaml").write_text(f"""campaign: demo
 description: railvib demo - replay of a synthetic T2006 passage over a joint
 nodes:
-  - {{name: recorder, node: recorder, params: {{campaign: demo, bags_dir: {out / "bags"}}}}}
+  - {{name: recorder, node: recorder, params: {{campaign: demo, bags_dir: {out}}}}}
   - {{name: daq1, node: sensor_driver, params: {{sensors_file: sensors.yaml}}}}
   - {{name: comparator, node: comparator, params: {{line: 2, location: foundation, area: residential,
      period: day, source: surface_tram, campaign: demo}}}}
@@ -160,15 +160,14 @@ nodes:
         print(f"railvib demo: railvib up failed with exit code {up.returncode}", file=sys.stderr)
         return up.returncode
     events = [json.loads(x) for x in alarms_path.read_text().splitlines() if x.strip()]
-    sev = {0: "INFO", 1: "WARNING", 2: "ALARM", 3: "CLEAR"}
     print(f"\nrailvib demo: {len(events)} messages received by the alarm subscriber ({alarms_path}):")
     for e in events:
         if e["topic"] == "/railvib/alarms":
-            print(f"  {sev[e['msg']['severity']]:<8} {e['msg']['text']}")
+            print(f"  {e['msg']['text']}")
         elif e["topic"] == "/railvib/forces":
             m = e["msg"]
             peaks = ", ".join(f"{w['peak_force'] / 1e3:.0f}" for w in m["wheelsets"])
-            print(f"  FORCES   {m['passage_id']}: {m['vehicle']} at {m['speed'] * 3.6:.0f} km/h over "
+            print(f"  FORCES {m['passage_id']}: {m['vehicle']} at {m['speed'] * 3.6:.0f} km/h over "
                   f"{m['defect']['type']} {m['defect']['height'] * 1e3:g} mm: wheelset peaks {peaks} kN "
                   f"(static {m['static_wheel_load'] / 1e3:.1f} kN)")
         else:
@@ -176,8 +175,9 @@ nodes:
             fmt = lambda x: "-" if x is None else f"{x * 1e3:.2f}"  # noqa: E731
             peaks = ", ".join(f"{s['sensor_id']}/{s['axis']} PPV measured {fmt(s['measured_ppv'])} / predicted "
                               f"{fmt(s['predicted_ppv'])} mm/s" for s in m["sensors"])
-            print(f"  PASSAGE  {m['passage_id']}: {peaks}")
-    bags = sorted((out / "bags" / "demo").iterdir())
+            what = "predicted and measured" if any(x["predicted_ppv"] is not None for x in m["sensors"]) else "measured"
+            print(f"  PASSAGE ({what}) {m['passage_id']}: {peaks}")
+    bags = sorted((out / "demo").iterdir())
     if bags:
         print(f"\nrailvib demo: the campaign's bag ({bags[-1]}):")
         from railvib.bag_cli import main as bag

@@ -85,14 +85,15 @@ class SensorDriver(Node):
                 level, msg = WARN, (f"{h.gaps} gaps ({h.gap_samples} samples), {h.clipped_chunks} clipped, "
                                     f"{h.invalid_chunks} invalid chunks, {h.rate_changes} rate changes")
             sts.append(status(f"railvib sensor {h.sensor_id}", level, msg, hardware_id=self.cfg.device,
-                              rate_hz=h.rate_hz, chunks=h.chunks, gaps=h.gaps, gap_samples=h.gap_samples,
+                              sample_rate_hz=h.sample_rate_hz, throughput_hz=h.throughput_hz, chunks=h.chunks, gaps=h.gaps, gap_samples=h.gap_samples,
                               clipped_chunks=h.clipped_chunks, invalid_chunks=h.invalid_chunks,
                               silent_s=h.silent_s, rate_changes=h.rate_changes,
                               late_samples_dropped=h.late_samples_dropped))
         c = self.acq.backend.counters
         level = WARN if (c.malformed or c.unknown_channel or self.acq.unknown_channels) else OK
-        sts.append(status(f"railvib device {self.cfg.device}", level,
-                          c.last_error or "ok", hardware_id=self.cfg.device, backend=self.cfg.backend["type"],
+        msg = c.last_error or (f"data of channels not in the sensors file ignored: {sorted(self.acq.unknown_channels)}"
+                               if self.acq.unknown_channels else "ok")
+        sts.append(status(f"railvib device {self.cfg.device}", level, msg, hardware_id=self.cfg.device, backend=self.cfg.backend["type"],
                           packets=c.packets, malformed=c.malformed,
                           unknown_channel=c.unknown_channel + sum(self.acq.unknown_channels.values()),
                           **{k: v for k, v in c.notes.items()}))

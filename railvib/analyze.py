@@ -14,7 +14,9 @@ from railvib.standards import din45669_1
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="railvib analyze", description=__doc__.split("\n")[0])
-    ap.add_argument("input", type=pathlib.Path, help="CSV (time,<channels>...), multichannel WAV, or a bag directory")
+    ap.add_argument("input", type=pathlib.Path,
+                    help="CSV (time,<channels>...), multichannel WAV, a bag directory, or a sensors file "
+                         "(config/sensors/*.yaml) with a file backend (CSV/WAV/NPZ, calibrated as the driver does)")
     ap.add_argument("--unit", default="m/s", choices=["m/s", "mm/s"], help="unit of the CSV columns")
     ap.add_argument("--scale", type=float, help="WAV: m/s per full scale")
     ap.add_argument("--line", type=int, default=2, choices=[1, 2, 3], help="DIN 4150-3 building line")
@@ -30,6 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--trains-per-hour", type=float, help="passages per hour the record stands for (KB_FTr)")
     ap.add_argument("--frequency-method", default="zero_crossings", choices=["zero_crossings", "spectrum"])
     ap.add_argument("--ppv-highpass-hz", type=float, help="high-pass the velocity before PPV [Hz]")
+    ap.add_argument("--allow-low-rate", action="store_true",
+                    help="below 200 Hz report PPV, frequency and VdB with KB_F 'not evaluated' instead of refusing")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--plot", type=pathlib.Path, help="write velocity, KB_F, spectrum and DIN 4150-3 chart (PNG)")
     return ap
@@ -47,71 +51,134 @@ def triaxial_groups(names) -> list[tuple]:
     return [tuple(d[a] for a in "xyz") for d in by_prefix.values() if set(d) == {"x", "y", "z"}]
 
 
+def analyze_chunks(chunks, settings: EvaluationSettings, source: str, problems=()) -> dict:
+    """The live comparator's core over sensor chunks (ChunkIn, in arrival order), without DDS."""
+    from dataclasses import asdict
+    from railvib.monitoring.comparator import Comparator, ComparatorSettings
+    comp = Comparator(ComparatorSettings(evaluation=settings), emit_metrics=False)
+    alarms, passages = [], []
+    batch = []
+
+    def flush():
+        a, _m, p = comp.process_many(batch)  # the same as chunk by chunk; batches bound the memory
+        alarms.extend(a)
+        passages.extend(p)
+        batch.clear()
+    for c in chunks:
+        batch.append(c)
+        if len(batch) >= 4000:
+            flush()
+    flush()
+    if not comp.sensors:
+        raise RecordError(f"{source}: no sensor chunks to analyze")
+    channels, pvs, fs, dur = {}, {}, None, 0.0
+    for sid, ss in comp.sensors.items():
+        res = ss.meter.results()
+        fs = ss.fs_hz
+        for v in ss.meter.pvs_m_s.values():
+            pvs[sid] = v * 1e3
+        for axis in ss.axes:
+            channels[f"{sid}/{axis}"] = evaluate(res[axis], ss.evaluation)
+            dur = max(dur, res[axis].duration_s)
+    alarms.sort(key=lambda a: a.t_s)
+    return {"input": source, "sample_rate_hz": fs, "duration_s": dur,
+            "settings": settings_dict(settings), "channels": channels, "worst": worst(channels),
+            "peak_vector_sum_mm_s": pvs, "alarms": [asdict(a) for a in alarms],
+            "passages": [asdict(p) for p in passages],
+            "sensor_stats": {k: asdict(v) for k, v in comp.stats.items()},
+            "warnings": [n for st in comp.stats.values() for n in st.notes] + list(problems)}
+
+
 def analyze_bag(path, settings: EvaluationSettings) -> dict:
     """The live comparator's core run over a bag's sensor chunks, without DDS.
 
     Chunks are fed in the bag's order (the order the recorder received them), so the alarms,
     passages and metrics are those a live comparator with the same settings produced.
     """
+    import numpy as np
     from railvib.io.bags import Decoder, bag_info, iter_raw
-    from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSettings
+    from railvib.monitoring.comparator import ChunkIn
     from railvib.topics import SENSOR_PREFIX, SENSOR_TYPE
     info = bag_info(path)
     sensor_topics = [t for t, v in info.topics.items() if t.startswith(SENSOR_PREFIX) and v.type == SENSOR_TYPE]
     if not sensor_topics:
         raise RecordError(f"{path}: no sensor topics ({SENSOR_PREFIX}<id>) in the bag; it has {sorted(info.topics)}")
     dec = Decoder(info)
-    comp = Comparator(ComparatorSettings(evaluation=settings), emit_metrics=False)
-    alarms, passages = [], []
-    import numpy as np
 
-    def flush(batch):
-        a, _m, p = comp.process_many(batch)  # same as chunk by chunk; batches bound the memory
-        alarms.extend(a)
-        passages.extend(p)
-        batch.clear()
-    batch = []
-    for topic, type_name, _t, data in iter_raw(path, sensor_topics, info):
-        m = dec.decode(type_name, data)
-        n = int(m.samples_per_axis)
-        samples = np.asarray(m.samples, dtype=np.float64).reshape(len(m.axes), n)
-        batch.append(ChunkIn(m.sensor_id, m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, float(m.sample_rate),
-                             list(m.axes), samples, int(m.sequence), int(m.flags), int(m.gap_samples),
-                             m.header.frame_id))
-        if len(batch) >= 4000:
-            flush(batch)
-    flush(batch)
-    channels, fs, pvs = {}, None, {}
-    for sid, ss in comp.sensors.items():
-        res = ss.meter.results()
-        fs = ss.fs_hz
-        for g, v in ss.meter.pvs_m_s.items():
-            pvs[sid] = v * 1e3
-        for axis in ss.axes:
-            channels[f"{sid}/{axis}"] = evaluate(res[axis], ss.evaluation)
-    from dataclasses import asdict
-    return {"input": str(path), "sample_rate_hz": fs, "duration_s": info.duration_s,
-            "settings": settings_dict(settings), "channels": channels, "worst": worst(channels),
-            "peak_vector_sum_mm_s": pvs, "alarms": [asdict(a) for a in alarms], "passages": [asdict(p) for p in passages],
-            "sensor_stats": {k: asdict(v) for k, v in comp.stats.items()},
-            "warnings": [n for st in comp.stats.values() for n in st.notes] + info.problems}
+    def chunks():
+        for _topic, type_name, _t, data in iter_raw(path, sensor_topics, info):
+            m = dec.decode(type_name, data)
+            n = int(m.samples_per_axis)
+            yield ChunkIn(m.sensor_id, m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, float(m.sample_rate),
+                          list(m.axes), np.asarray(m.samples, dtype=np.float64).reshape(len(m.axes), n),
+                          int(m.sequence), int(m.flags), int(m.gap_samples), m.header.frame_id)
+    return analyze_chunks(chunks(), settings, str(path), info.problems)
+
+
+def analyze_device_file(path, settings: EvaluationSettings) -> dict:
+    """A sensors file with a ``file`` backend (config/sensors/*.yaml): its recording is read and
+    calibrated exactly as the sensor_driver would (e.g. a smartphone's acceleration integrated to
+    velocity), then analyzed like a bag."""
+    from railvib.acquisition.config import load_device_config
+    from railvib.acquisition.driver import Acquisition
+    from railvib.monitoring.comparator import ChunkIn
+    cfg = load_device_config(path)
+    if cfg.backend["type"] != "file":
+        raise RecordError(f"{path}: backend {cfg.backend['type']!r}; only a 'file' backend can be analyzed offline")
+    acq = Acquisition(cfg)
+    acq.backend.pace = "fast"
+    acq.start()
+    out = []
+    while not acq.backend.finished:
+        for c in acq.step(0.0):
+            s = acq.sensors[c.sensor_id]
+            out.append(ChunkIn(c.sensor_id, c.t0_s, c.fs_hz, [a.axis for a in s.axes], c.samples, c.sequence,
+                               c.flags, c.gap_samples, s.location))
+    n = acq.backend.counters.notes
+    notes = [f"{path}: the file backend resampled {n['median_step_s']:.6g} s median steps "
+             f"({n['min_step_s']:.6g}..{n['max_step_s']:.6g} s, {n['gaps']} gaps) onto {n['resampled_to_hz']:.6g} Hz "
+             f"(clock offset up to {n['max_clock_offset_samples']:.3g} samples)"] if n else []
+    if acq.unknown_channels:
+        notes.append(f"{path}: channels not in the sensors file, ignored: {sorted(acq.unknown_channels)}")
+    return analyze_chunks(out, settings, str(path), notes)
+
+
+def _refuse_low_rate(report, args):
+    low = [n for n, c in report["channels"].items() if c["din4150_2"]["verdict"] == "not evaluated"]
+    if low and not args.allow_low_rate:
+        raise RecordError(f"{args.input}: channel {low[0]!r}: sample rate {report['sample_rate_hz']:.6g} Hz is below the "
+                          "200 Hz DIN 45669-1 needs, KB_F cannot be evaluated; --allow-low-rate gives PPV, frequency "
+                          "and VdB only")
+    return report
 
 
 def run(args) -> dict:
     settings = EvaluationSettings(line=args.line, location=args.location, duration=args.duration, area=args.area,
                                   period=args.period, source=args.source, cycles=args.cycles,
                                   trains_per_hour=args.trains_per_hour, frequency_method=args.frequency_method)
-    if args.input.is_dir():
-        return analyze_bag(args.input, settings)
+    if args.input.is_dir() or args.input.suffix.lower() in (".yaml", ".yml"):
+        ignored = [o for o, v in (("--plot", args.plot), ("--ppv-highpass-hz", args.ppv_highpass_hz),
+                                  ("--scale", args.scale)) if v]
+        if ignored:
+            raise RecordError(f"{args.input}: {', '.join(ignored)} apply to CSV and WAV records, not to bags or "
+                              "sensors files")
+        if args.input.is_dir():
+            return _refuse_low_rate(analyze_bag(args.input, settings), args)
+        return _refuse_low_rate(analyze_device_file(args.input, settings), args)
     record = read_record(args.input, args.unit, args.scale)
     groups = triaxial_groups(record.channels)
     results = analyze_record(record.v_m_s, record.fs_hz, record.channels, record.t0_s, args.ppv_highpass_hz,
-                             vector_groups=groups)
+                             vector_groups=groups, allow_low_rate=True)
     pvs = results.pop("_pvs", {})
     channels = {name: evaluate(results[name], settings, record.v_m_s[i], record.fs_hz)
                 for i, name in enumerate(record.channels)}
     warnings = []
-    dev = din45669_1.max_deviation(record.fs_hz, din45669_1.F_O_HZ)
+    if record.fs_hz < din45669_1.MIN_SAMPLE_RATE_HZ:
+        warnings.append(f"{args.input}: sample rate {record.fs_hz:.6g} Hz is below the 200 Hz DIN 45669-1 needs: "
+                        "KB_F (DIN 4150-2) not evaluated; PPV, dominant frequency and VdB only")
+        dev = 0.0
+    else:
+        dev = din45669_1.max_deviation(record.fs_hz, din45669_1.F_O_HZ)
     if dev > 0.01:
         warnings.append(f"sample rate {record.fs_hz:g} Hz: the digital KB weighting deviates from DIN 45669-1 "
                         f"by up to {dev * 100:.1f} % below 80 Hz (use >= 1 kHz for 1 % accuracy)")
@@ -119,10 +186,20 @@ def run(args) -> dict:
               "settings": settings_dict(settings), "channels": channels, "worst": worst(channels),
               "peak_vector_sum_mm_s": {g.replace("+", ","): v * 1e3 for g, v in pvs.items()},
               "warnings": warnings}
+    _refuse_low_rate(report, args)
     if args.plot:
         from railvib.plots import analyze_figure
         analyze_figure(args.plot, record, report, settings)
+        print(f"railvib analyze: figures written to {args.plot}", file=sys.stderr)
     return report
+
+
+def _when(t_s: float) -> str:
+    """A sample-clock time for people: UTC for epoch stamps, seconds for record time."""
+    if t_s > 1e9:
+        import datetime
+        return datetime.datetime.fromtimestamp(t_s, datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S.%f")[:-3]
+    return f"t = {t_s:9.3f} s"
 
 
 def print_table(report, out=sys.stdout):
@@ -131,21 +208,20 @@ def print_table(report, out=sys.stdout):
           f"{report['sample_rate_hz'] or 0:g} Hz", file=out)
     classes = sorted({c["din4150_3"]["class"] for c in report["channels"].values()})
     print(f"DIN 4150-3 {' / '.join(classes) or '-'}; DIN 4150-2 {s['area']}, {s['period']}, {s['source']}", file=out)
-    hdr = (f"{'channel':<14}{'PPV mm/s':>10}{'f Hz':>8}{'limit':>8}{'util':>7}  {'4150-3':<9}"
+    hdr = (f"{'channel':<14}{'PPV mm/s':>10}{'f Hz':>8}{'limit mm/s':>11}{'util':>6}  {'4150-3':<9}"
            f"{'KB_Fmax':>9}{'KB_FTm':>8}{'KB_FTr':>8}  {'4150-2':<13}{'VdB':>6}")
     print(hdr, file=out)
     fmt = lambda x, p: "-" if x is None else f"{x:.{p}f}"  # noqa: E731
     for name, c in report["channels"].items():
         d3, d2 = c["din4150_3"], c["din4150_2"]
-        print(f"{name:<14}{c['ppv_mm_s']:>10.3f}{fmt(c['dominant_frequency_hz'], 1):>8}{d3['limit_mm_s']:>8.2f}"
-              f"{d3['utilisation']:>7.2f}  {d3['verdict']:<9}{fmt(c['kb_fmax'], 3):>9}{fmt(c['kb_ftm'], 3):>8}"
+        print(f"{name:<14}{c['ppv_mm_s']:>10.3f}{fmt(c['dominant_frequency_hz'], 1):>8}{d3['limit_mm_s']:>11.2f}"
+              f"{d3['utilisation']:>6.2f}  {d3['verdict']:<9}{fmt(c['kb_fmax'], 3):>9}{fmt(c['kb_ftm'], 3):>8}"
               f"{fmt(d2['kb_ftr'], 3):>8}  {d2['verdict'] + ('*' if d2['investigate'] else ''):<13}"
               f"{fmt(c['vdb_max'], 1):>6}", file=out)
-    sev = {0: "INFO", 1: "WARNING", 2: "ALARM", 3: "CLEAR"}
     for a in report.get("alarms", []):
-        print(f"{sev[a['severity']]:<8} t = {a['t_s']:.3f} s  {a['text']}", file=out)
+        print(f"{_when(a['t_s'])}  {a['text']}", file=out)
     for p in report.get("passages", []):
-        print(f"PASSAGE  {p['passage_id']}: {p['t_start_s']:.3f} .. {p['t_end_s']:.3f} s", file=out)
+        print(f"{_when(p['t_start_s'])}  PASSAGE {p['passage_id']}, {p['t_end_s'] - p['t_start_s']:.2f} s", file=out)
     for g, v in report.get("peak_vector_sum_mm_s", {}).items():
         print(f"peak vector sum {g}: {v:.3f} mm/s", file=out)
     for w in report["warnings"]:

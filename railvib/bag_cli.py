@@ -79,8 +79,17 @@ def _flatten(d, prefix=""):
     return out
 
 
-def export(bag, out_dir, topics=None, formats=("csv", "jsonl")) -> list[pathlib.Path]:
+FORMATS = ("csv", "jsonl")
+
+
+def export(bag, out_dir, topics=None, formats=FORMATS) -> list[pathlib.Path]:
     info = bag_info(bag)
+    bad = [f for f in formats if f not in FORMATS]
+    if bad:
+        raise BagError(f"--format {','.join(bad)}: expected csv, jsonl or both (csv,jsonl)")
+    missing = [t for t in (topics or []) if t not in info.topics]
+    if missing:
+        raise BagError(f"{bag}: topics not in the bag: {missing}; it has {sorted(info.topics)}")
     dec = Decoder(info)
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

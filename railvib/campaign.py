@@ -87,5 +87,36 @@ def load_campaign(path) -> Campaign:
                 params[key] = val
             elif default is None:
                 raise ConfigError(path, p.name(key), f"this parameter ({_doc}; missing)")
+        _check_node(path, p, kind, params)
         nodes.append(NodeSpec(nname, kind, NODE_MODULES[kind], n.boolean("restart", True), params))
     return Campaign(str(path), name, tuple(nodes))
+
+
+def _check_node(path, p: Fields, kind: str, params: dict) -> None:
+    """What a node would refuse at start, found before anything starts: the sensors file, the
+    vehicle, track, speed and site of the simulator, the DIN classes of the comparator."""
+    if kind == "sensor_driver":
+        from railvib.acquisition.config import load_device_config
+        load_device_config(params["sensors_file"])  # ConfigError names that file and its field
+    elif kind == "simulator":
+        from railvib.physics import load_track, load_vehicle
+        for key, loader in (("vehicle", load_vehicle), ("track", load_track)):
+            if key in params:
+                try:
+                    loader(params[key])
+                except ConfigError:
+                    raise
+                except (ValueError, OSError) as exc:
+                    raise ConfigError(path, p.name(key), str(exc)) from None
+        if "speed_kmh" in params and not (0 < params["speed_kmh"] <= 360):
+            raise ConfigError(path, p.name("speed_kmh"), "a speed in (0, 360] km/h", params["speed_kmh"], has_got=True)
+        if params.get("site_file"):
+            from railvib.prediction.site import load_site
+            load_site(params["site_file"])
+    elif kind == "comparator":
+        from railvib.evaluation import EvaluationSettings
+        try:
+            EvaluationSettings(**{k: params[k] for k in ("line", "location", "duration", "area", "period", "source")
+                                  if k in params})
+        except ValueError as exc:
+            raise ConfigError(path, p.prefix, str(exc)) from None

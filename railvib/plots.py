@@ -26,9 +26,12 @@ def din4150_3_chart(ax, points, location="foundation", duration="short_term"):
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlim(1, 100)
-    from matplotlib.ticker import ScalarFormatter
+    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+    ax.yaxis.set_major_locator(FixedLocator([1, 2, 3, 5, 8, 10, 15, 20, 30, 40, 50, 100]))
+    ax.xaxis.set_major_locator(FixedLocator([1, 2, 5, 10, 20, 50, 100]))
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_formatter(ScalarFormatter())
+        axis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("dominant frequency [Hz]")
     ax.set_ylabel("PPV [mm/s]")
     ax.set_title(f"DIN 4150-3, {location.replace('_', ' ')}, {duration.replace('_', '-')}")

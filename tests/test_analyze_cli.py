@@ -18,7 +18,7 @@ def write_csv(path, t, cols, header=None, fmt="%.9g"):
 
 
 def burst(fs, f=20.0, amp=6e-3, dur=20.0, at=10.0):
-    t = np.arange(int(dur * fs)) / fs
+    t = np.arange(int(round(dur * fs))) / fs
     return t, amp * np.exp(-((t - at) / 0.6) ** 2) * np.sin(2 * np.pi * f * t)
 
 
@@ -115,7 +115,7 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
     write_csv(short, np.arange(50) / 1000.0, [np.zeros(50)], ["time", "z"])
     slow = tmp_path / "slow.csv"
     write_csv(slow, np.arange(5000) / 100.0, [np.zeros(5000)], ["time", "z"])
-    for path, pattern in ((short, "shorter than the KB_F time constant"), (slow, "at least 200 Hz"),
+    for path, pattern in ((short, "shorter than the KB_F time constant"), (slow, "below the 200 Hz DIN 45669-1 needs"),
                           (tmp_path / "none.csv", "no such file"), (tmp_path / "x.txt", "no such file")):
         assert analyze_main([str(path), "--json"]) == 2
         err = capsys.readouterr().err
@@ -124,3 +124,33 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
     wavfile.write(wav, 1000, np.zeros(3000, np.int16))
     assert analyze_main([str(wav)]) == 2
     assert "--scale" in capsys.readouterr().err
+
+
+def test_low_rate_record_with_allow_low_rate_gives_ppv_but_no_kb(tmp_path, capsys):
+    fs = 100.0
+    t, v = burst(fs, f=5.0, amp=2e-3, dur=20.0)
+    path = tmp_path / "phone.csv"
+    write_csv(path, t, [v], ["time", "z"])
+    assert analyze_main([str(path), "--json", "--allow-low-rate"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    c = rep["channels"]["z"]
+    assert c["ppv_mm_s"] == pytest.approx(np.max(np.abs(v)) * 1e3, rel=1e-6)  # CSV printed to 9 digits
+    assert c["kb_fmax"] is None and c["din4150_2"]["verdict"] == "not evaluated"
+    assert any("below the 200 Hz" in w for w in rep["warnings"])
+
+
+def test_sensors_file_with_a_file_backend_is_analyzed_through_its_calibration(tmp_path, capsys):
+    """An NPZ of acceleration (m/s²) analyzed via its sensors file: integrated like the driver does."""
+    fs = 1024.0
+    t = np.arange(int(12 * fs)) / fs
+    f0, v0 = 10.0, 3e-3                               # a 10 Hz burst of 3 mm/s velocity
+    env = np.exp(-((t - 6) / 1.0) ** 2)
+    acc = v0 * 2 * np.pi * f0 * env * np.cos(2 * np.pi * f0 * t)   # d/dt of v0 env sin (env varies slowly)
+    np.savez(tmp_path / "acc.npz", time=t, az=acc)
+    (tmp_path / "s.yaml").write_text("device: d\nbackend: {type: file, path: acc.npz}\nsensors:\n  - id: acc1\n"
+                                     "    kind: accelerometer\n    axes: [{axis: z, channel: az, calibration: "
+                                     "{input: acceleration, unit: m/s^2, integration_highpass_hz: 0.5}}]\n")
+    assert analyze_main([str(tmp_path / "s.yaml"), "--json"]) == 0
+    c = json.loads(capsys.readouterr().out)["channels"]["acc1/z"]
+    assert c["ppv_mm_s"] == pytest.approx(3.0, rel=0.03)
+    assert c["dominant_frequency_hz"] == pytest.approx(10.0, rel=0.03)

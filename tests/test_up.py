@@ -112,3 +112,22 @@ def test_missing_campaign_file(tmp_path):
     out = subprocess.run([sys.executable, "-m", "railvib.cli", "up", str(tmp_path / "nope.yaml")],
                          capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 2 and "nope.yaml" in out.stderr and "not found" in out.stderr
+
+
+def test_campaign_checks_the_files_and_values_its_nodes_would_refuse(tmp_path):
+    sens = tmp_path / "s.yaml"
+    sens.write_text("device: d\nbackend: {type: udp, port: 9}\nsensors:\n  - id: g\n    kind: geophone\n"
+                    "    axes: [{axis: z, channel: EHZ, calibration: {input: velocty}}]\n")
+    c = tmp_path / "c.yaml"
+    c.write_text(f"campaign: x\nnodes:\n  - {{node: sensor_driver, params: {{sensors_file: {sens}}}}}\n")
+    with pytest.raises(ConfigError, match=r"s.yaml: field 'sensors\[0\].axes\[0\].calibration.input'"):
+        load_campaign(c)
+    c.write_text("campaign: x\nnodes:\n  - {node: simulator, params: {speed_kmh: -5}}\n")
+    with pytest.raises(ConfigError, match=r"'nodes\[0\].params.speed_kmh': expected a speed"):
+        load_campaign(c)
+    c.write_text("campaign: x\nnodes:\n  - {node: simulator, params: {vehicle: no_such_tram}}\n")
+    with pytest.raises(ConfigError, match="no_such_tram"):
+        load_campaign(c)
+    c.write_text("campaign: x\nnodes:\n  - {node: comparator, params: {location: roof}}\n")
+    with pytest.raises(ConfigError, match=r"'nodes\[0\].params'.*roof"):
+        load_campaign(c)

@@ -14,7 +14,8 @@ from railvib.acquisition.config import DeviceConfig, make_backend
 @dataclass
 class SensorHealth:
     sensor_id: str
-    rate_hz: float
+    sample_rate_hz: float      # the sensor's sample clock
+    throughput_hz: float       # samples per second of wall time since the start (replays: the pace)
     chunks: int
     gaps: int
     gap_samples: int
@@ -72,7 +73,7 @@ class Acquisition:
         for sid, ch in self.chunkers.items():
             st = ch.stats
             elapsed = max(now - self._t_start, 1e-9)
-            out.append(SensorHealth(sid, st.samples / elapsed if ch.fs_hz else 0.0, st.chunks, st.gaps,
+            out.append(SensorHealth(sid, ch.fs_hz or 0.0, st.samples / elapsed, st.chunks, st.gaps,
                                     st.gap_samples, st.clipped_chunks, st.invalid_chunks,
                                     now - self._last_data[sid], st.rate_changes, st.late_samples_dropped))
         return out

@@ -293,14 +293,16 @@ BATCH_BLOCK = 1 << 13
 
 
 def analyze_record(v_m_s, fs_hz: float, channels=None, t0_s: float = 0.0,
-                   ppv_highpass_hz: float | None = None, vector_groups=()) -> dict[str, ChannelResult]:
+                   ppv_highpass_hz: float | None = None, vector_groups=(),
+                   allow_low_rate: bool = False) -> dict[str, ChannelResult]:
     """Batch metrics of a whole record ``v_m_s`` [n_channels, n] (or [n]) in m/s.
 
     With ``vector_groups`` the peak vector sums are in ``results["_pvs"]`` ({group: m/s}).
     """
     v = np.atleast_2d(np.asarray(v_m_s))
     names = channels or [f"ch{i}" for i in range(v.shape[0])]
-    meter = VibrationMeter(fs_hz, names, t0_s, ppv_highpass_hz, vector_groups=vector_groups)
+    meter = VibrationMeter(fs_hz, names, t0_s, ppv_highpass_hz, vector_groups=vector_groups,
+                           allow_low_rate=allow_low_rate)
     for i in range(0, v.shape[1], BATCH_BLOCK):
         meter.feed(v[:, i:i + BATCH_BLOCK])
     res = meter.results()

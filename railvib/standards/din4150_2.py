@@ -67,7 +67,7 @@ def limits(area: Area | str, period: str, source: Source | str = Source.SURFACE_
         raise ValueError(f"period {period!r}: expected 'day' or 'night'")
     a_u, a_o, a_r = TABLE_1[(area, period)]
     if source is Source.SURFACE_TRAM:
-        a_u, a_r = a_u * SURFACE_TRAM_FACTOR, a_r * SURFACE_TRAM_FACTOR
+        a_u, a_r = round(a_u * SURFACE_TRAM_FACTOR, 12), round(a_r * SURFACE_TRAM_FACTOR, 12)
     return Limits(a_u, a_o, a_r, a_o_is_criterion=source is Source.GENERAL)
 
 

@@ -14,5 +14,7 @@ CRITERIA_VDB = MappingProxyType({1: (65.0, 65.0), 2: (72.0, 80.0), 3: (75.0, 83.
 
 
 def vdb(v_rms_m_s):
-    """Velocity level [VdB] of an r.m.s. velocity [m/s]."""
-    return 20.0 * np.log10(np.asarray(v_rms_m_s, dtype=float) / V_REF_M_S)
+    """Velocity level [VdB] of an r.m.s. velocity [m/s]; NaN for zero (no level)."""
+    v = np.asarray(v_rms_m_s, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(v > 0, 20.0 * np.log10(np.where(v > 0, v, 1.0) / V_REF_M_S), np.nan)
