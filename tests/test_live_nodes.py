@@ -207,15 +207,20 @@ def test_example_alarm_subscriber_prints_schema_valid_json(ros_env, tmp_path):
     that validate against msgs_json/."""
     import jsonschema
     from tests.conftest import ROOT
-    pub = start(["tests/helpers/publish_examples.py", str(tmp_path / "sent.json"), "7"], ros_env)
+    pub = start(["tests/helpers/publish_examples.py", str(tmp_path / "sent.json"), "7", "30"], ros_env)
     # publish_examples waits for a subscriber on every topic: give it one on each, then let it publish
     others = echo(ros_env, "/railvib/sensors/geo_1", "/railvib/forces", "/railvib/metrics", "/railvib/passages",
                   "/diagnostics", "/clock", "/railvib/alarms", timeout=20, count=7)
     others.communicate(timeout=60)
-    sub = start(["examples/alarm_subscriber.py"], ros_env)
-    time.sleep(4.0)
-    out, err = stop(sub)
+    out_file = tmp_path / "alarms.jsonl"
+    with open(out_file, "w") as fh:
+        sub = start(["examples/alarm_subscriber.py"], ros_env, stdout=fh)
+    t_end = time.monotonic() + 20
+    while time.monotonic() < t_end and not out_file.read_text().strip():
+        time.sleep(0.2)   # the publisher keeps its transient-local history for 30 s
+    _, err = stop(sub)
     stop(pub)
+    out = out_file.read_text()
     schema = json.loads((ROOT / "msgs_json" / "railvib_msgs.VibrationAlarm.schema.json").read_text())
     lines = [json.loads(x) for x in out.splitlines()]
     assert lines, err

@@ -1,6 +1,6 @@
 """Publish one random message of every published railvib type; write their JSON form first.
 
-    python tests/helpers/publish_examples.py OUT.json SEED
+    python tests/helpers/publish_examples.py OUT.json SEED [LINGER_S]
 
 Waits until each topic has a subscriber, publishes, then lingers so that the
 reliable transport delivers.
@@ -25,7 +25,7 @@ TOPIC_OF = {t: topic for topic, t in topics.TOPIC_TYPES.items()}
 TOPIC_OF[topics.SENSOR_TYPE] = topics.sensor_topic("geo_1")
 
 
-def main(out_path, seed):
+def main(out_path, seed, linger_s=3.0):
     rng = random.Random(seed)
     rclpy.init()
     node = rclpy.create_node("publish_examples")
@@ -43,7 +43,7 @@ def main(out_path, seed):
         rclpy.spin_once(node, timeout_sec=0.05)
     for topic, pub in pubs.items():
         pub.publish(msgs[topic])
-    t_end = time.monotonic() + 3
+    t_end = time.monotonic() + linger_s
     while time.monotonic() < t_end:
         rclpy.spin_once(node, timeout_sec=0.05)
     node.destroy_node()
@@ -51,4 +51,4 @@ def main(out_path, seed):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], int(sys.argv[2]))
+    main(sys.argv[1], int(sys.argv[2]), float(sys.argv[3]) if len(sys.argv) > 3 else 3.0)
