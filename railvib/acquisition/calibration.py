@@ -82,9 +82,6 @@ class ChannelCalibrator:
         self._sos = cal.sos(fs_hz)
         self._zi = None
 
-    def reset(self):
-        self._zi = None
-
     def __call__(self, raw) -> np.ndarray:
         x = np.asarray(raw, dtype=np.float64) * self._k
         if self._sos.shape[0] and x.size:

@@ -106,11 +106,14 @@ def _run(argv) -> int:
                 w.writerow([f"{t:.6f}"] + [f"{f:.2f}" for f in res.force_n[:, i]])
     if args.plot:
         _plot(res, args.plot)
+        print(f"railvib simulate: figure written to {args.plot}", file=sys.stderr)
     summary = {
         "wheelsets": [{"name": n, "impact_time_s": round(float(t), 4), "peak_force_kn": round(float(p) / 1e3, 3),
-                       "static_load_kn": round(float(s) / 1e3, 3)}
-                      for n, t, p, s in zip(res.wheelset_names, res.impact_time_s, res.peak_force_n,
-                                            res.static_wheel_load_n)],
+                       "static_load_kn": round(float(s) / 1e3, 3),
+                       # time the wheel was off the rail (F = 0) after the impact [s]
+                       "contact_loss_s": round(float(np.sum(f <= 0.0) / res.sample_rate_hz), 5)}
+                      for n, t, p, s, f in zip(res.wheelset_names, res.impact_time_s, res.peak_force_n,
+                                               res.static_wheel_load_n, res.force_n)],
         "static_wheel_load_kn": round(float(np.mean(res.static_wheel_load_n)) / 1e3, 3),
         "vehicle": res.vehicle_name, "track": res.track_name, "defect": defect.kind,
         "height_mm": args.height_mm, "length_mm": length_mm, "speed_kmh": args.speed_kmh,
@@ -124,8 +127,9 @@ def _run(argv) -> int:
               f"{length_mm:g} mm) on {res.track_name} track; static wheel load "
               f"{summary['static_wheel_load_kn']:.1f} kN")
         for w in summary["wheelsets"]:
+            loss = f", off the rail for {w['contact_loss_s'] * 1e3:.1f} ms" if w["contact_loss_s"] > 0 else ""
             print(f"  {w['name']:>6}  reaches the defect at {w['impact_time_s']:.3f} s  "
-                  f"peak {w['peak_force_kn']:.1f} kN")
+                  f"peak {w['peak_force_kn']:.1f} kN (static {w['static_load_kn']:.1f} kN){loss}")
     return 0
 
 

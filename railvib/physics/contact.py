@@ -2,8 +2,6 @@
 no tension) otherwise (seed 000 eq. 3, seed 002 eq. 1)."""
 from __future__ import annotations
 
-import numpy as np
-
 
 def hertz_constant_zhai(radius_m: float) -> float:
     """Hertz constant K_H [N/m^1.5] of a wheel of radius radius_m [m] on a rail, from Zhai's
@@ -13,12 +11,6 @@ def hertz_constant_zhai(radius_m: float) -> float:
         raise ValueError(f"wheel radius must be > 0 m, got {radius_m!r}")
     g = 3.86 * radius_m ** (-0.115) * 1e-8
     return float(g ** -1.5)
-
-
-def hertz_force(delta_m, k_h: float) -> np.ndarray:
-    """Contact force [N] for compressions delta_m [m] (compression positive)."""
-    d = np.maximum(np.asarray(delta_m, dtype=float), 0.0)
-    return k_h * d ** 1.5
 
 
 def linearised_stiffness(load_n: float, k_h: float) -> float:
