@@ -53,6 +53,7 @@ class ComparatorNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         self.subs = {}
         self.last_rx = {}
+        self.lag_s = {}
         self.proc_s = []
         self.received = 0
         self.create_timer(1.0, self.discover)
@@ -93,7 +94,10 @@ class ComparatorNode(Node):
             self.get_logger().warn(f"chunk {m.sensor_id}#{m.sequence}: {samples.size} samples for "
                                    f"{len(m.axes)} axes x {n}: dropped")
             return
-        chunk = ChunkIn(m.sensor_id, from_stamp(m.header.stamp), m.sample_rate, list(m.axes),
+        t0 = from_stamp(m.header.stamp)
+        if m.sample_rate > 0:  # how far behind the sample clock the node runs (epoch-stamped live data)
+            self.lag_s[m.sensor_id] = time.time() - (t0 + n / m.sample_rate)
+        chunk = ChunkIn(m.sensor_id, t0, m.sample_rate, list(m.axes),
                         samples.reshape(len(m.axes), n), m.sequence, m.flags, m.gap_samples, m.header.frame_id)
         alarms, metrics, passages = self.core.process(chunk)
         for a in alarms:
@@ -156,7 +160,8 @@ class ComparatorNode(Node):
             sts.append(status(f"railvib comparator: sensor {sid}", level, msg, hardware_id=sid,
                               chunks=st.chunks, lost_chunks=st.lost_chunks, invalid_chunks=st.invalid_chunks,
                               gap_chunks=st.gap_chunks, rate_changes=st.rate_changes, sample_rate_hz=st.fs_hz,
-                              kb_evaluated=st.kb_valid, silent_s=silent))
+                              kb_evaluated=st.kb_valid, silent_s=silent,
+                              lag_behind_sample_clock_s=self.lag_s.get(sid, float("nan"))))
         for sid in self.core.known or ():
             if sid not in self.core.stats and now - self._t0 > self.silence_timeout_s:
                 sts.append(status(f"railvib comparator: sensor {sid}", ERROR, "expected sensor never seen",
