@@ -285,3 +285,19 @@ def test_bag_writer_splits_by_size_and_by_duration(tmp_path):
     assert len(list((tmp_path / "by_time").glob("*.mcap"))) == 6
     info = bag_info(tmp_path / "by_time")
     assert info.message_count == 30 and info.duration_s == pytest.approx(29.0)
+
+
+def test_play_start_offset_and_topic_filter(ros_env, tmp_path):
+    bag = tmp_path / "ext"
+    _rosbags_bag(bag, "mcap")       # 40 chunks, 50 ms apart (log time)
+    sub = start(["-m", "nodes.echo", "/railvib/sensors/ext1", "--count", "20", "--timeout", "40"], ros_env)
+    time.sleep(2.0)
+    play = subprocess.run([sys.executable, "-m", "railvib.cli", "play", str(bag), "--fast", "--start-offset", "1.0",
+                           "--topics", "/railvib/sensors/ext1"], env=ros_env, cwd=ROOT, capture_output=True,
+                          text=True, timeout=60)
+    assert play.returncode == 0 and "20 messages published" in play.stderr, play.stderr
+    out, _ = sub.communicate(timeout=60)
+    assert [json.loads(x)["msg"]["sequence"] for x in out.splitlines()] == list(range(20, 40))
+    bad = subprocess.run([sys.executable, "-m", "railvib.cli", "play", str(bag), "--topics", "/nope"], env=ros_env,
+                         cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "not in the bag" in bad.stderr
