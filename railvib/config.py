@@ -136,3 +136,38 @@ class Fields:
             if key not in allowed:
                 raise ConfigError(self.path, self.name(key), "one of the known fields " + ", ".join(sorted(allowed)) +
                                   " (unknown field)")
+
+
+#: the repository's config/ folder (sites, sensors, vehicles, tracks, defects, campaigns)
+CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "config"
+
+
+def config_path(folder: str, name_or_path) -> pathlib.Path:
+    """``("vehicles", "t2006")`` → ``config/vehicles/t2006.yaml``; a path is returned unchanged."""
+    p = pathlib.Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.is_file():
+        return p
+    return CONFIG_DIR / folder / f"{name_or_path}.yaml"
+
+
+def available(folder: str) -> list[str]:
+    """Names of the YAML files in ``config/<folder>/``."""
+    return sorted(p.stem for p in (CONFIG_DIR / folder).glob("*.yaml"))
+
+
+def cached_by_file(load):
+    """Wrap ``load(path)`` so that each version of a file (path, mtime, size) is parsed once;
+    the loaded object must be immutable. A missing file goes to ``load`` (its ConfigError)."""
+    import functools
+
+    @functools.lru_cache(maxsize=32)
+    def _cached(path: str, mtime_ns: int, size: int):
+        return load(pathlib.Path(path))
+
+    def wrapper(path: pathlib.Path):
+        try:
+            st = path.stat()
+        except OSError:
+            return load(path)
+        return _cached(str(path), st.st_mtime_ns, st.st_size)
+    return wrapper

@@ -54,7 +54,7 @@ def test_bad_input_is_one_line_and_exit_code_2(args, message, capsys):
 
 
 def test_bad_vehicle_yaml_names_file_and_field(tmp_path, capsys):
-    from railvib.physics.vehicle import CONFIG_DIR
+    from railvib.config import CONFIG_DIR
     data = yaml.safe_load((CONFIG_DIR / "vehicles" / "t2006.yaml").read_text())
     data["bodies"][0]["mass_kg"] = -5.0
     p = tmp_path / "bad.yaml"

@@ -29,15 +29,13 @@ downwards.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import pathlib
 
 import numpy as np
 import scipy.sparse as sp
 
-from railvib.config import ConfigError, Fields, load_yaml
+from railvib.config import ConfigError, Fields, available, cached_by_file, config_path, load_yaml
 
-CONFIG_DIR = pathlib.Path(__file__).resolve().parents[2] / "config"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,31 +68,18 @@ class Track:
 
 
 def track_path(name_or_path) -> pathlib.Path:
-    p = pathlib.Path(name_or_path)
-    if p.suffix in (".yaml", ".yml") or p.is_file():
-        return p
-    return CONFIG_DIR / "tracks" / f"{name_or_path}.yaml"
+    """``name`` → ``config/tracks/name.yaml``; a path is returned unchanged."""
+    return config_path("tracks", name_or_path)
 
 
 def available_tracks() -> list[str]:
-    return sorted(p.stem for p in (CONFIG_DIR / "tracks").glob("*.yaml"))
+    return available("tracks")
 
 
 def load_track(name_or_path) -> Track:
     """Read and validate a track YAML (a name in config/tracks/ or a path); ConfigError names
     the file and field."""
-    path = track_path(name_or_path)
-    try:
-        st = path.stat()
-    except OSError:
-        return _load_track_uncached(path)  # raises the file-not-found ConfigError
-    return _load_track_cached(str(path), st.st_mtime_ns, st.st_size)
-
-
-@functools.lru_cache(maxsize=32)
-def _load_track_cached(path: str, mtime_ns: int, size: int):
-    """Parsed once per file version (the result is immutable); a changed file is re-read."""
-    return _load_track_uncached(pathlib.Path(path))
+    return _load_track_cached(track_path(name_or_path))
 
 
 def _load_track_uncached(path: pathlib.Path):
@@ -287,3 +272,6 @@ def receptance(model: TrackModel, freqs_hz, x_m: float) -> np.ndarray:
         u = spla.spsolve(A, f.astype(complex))
         out.append(N @ u[dofs] + flex)
     return np.array(out)
+
+
+_load_track_cached = cached_by_file(_load_track_uncached)  # each version of a file parsed once

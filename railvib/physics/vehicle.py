@@ -40,15 +40,13 @@ the pitch of the two bodies (an articulation's pitch restraint).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import pathlib
 
 import numpy as np
 
-from railvib.config import ConfigError, Fields, load_yaml
+from railvib.config import ConfigError, Fields, available, cached_by_file, config_path, load_yaml
 
 G_M_S2 = 9.80665  # standard gravity [m/s²]
-CONFIG_DIR = pathlib.Path(__file__).resolve().parents[2] / "config"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,15 +113,12 @@ class Vehicle:
 
 
 def vehicle_path(name_or_path) -> pathlib.Path:
-    """``t2006`` → ``config/vehicles/t2006.yaml``; a path is returned unchanged."""
-    p = pathlib.Path(name_or_path)
-    if p.suffix in (".yaml", ".yml") or p.is_file():
-        return p
-    return CONFIG_DIR / "vehicles" / f"{name_or_path}.yaml"
+    """``name`` → ``config/vehicles/name.yaml``; a path is returned unchanged."""
+    return config_path("vehicles", name_or_path)
 
 
 def available_vehicles() -> list[str]:
-    return sorted(p.stem for p in (CONFIG_DIR / "vehicles").glob("*.yaml"))
+    return available("vehicles")
 
 
 def load_vehicle(name_or_path) -> Vehicle:
@@ -132,18 +127,7 @@ def load_vehicle(name_or_path) -> Vehicle:
     Raises ConfigError naming the file and the field (missing mass, negative stiffness,
     unknown body in a suspension, wheelsets not in front-to-rear order, ...).
     """
-    path = vehicle_path(name_or_path)
-    try:
-        st = path.stat()
-    except OSError:
-        return _load_vehicle_uncached(path)  # raises the file-not-found ConfigError
-    return _load_vehicle_cached(str(path), st.st_mtime_ns, st.st_size)
-
-
-@functools.lru_cache(maxsize=32)
-def _load_vehicle_cached(path: str, mtime_ns: int, size: int):
-    """Parsed once per file version (the result is immutable); a changed file is re-read."""
-    return _load_vehicle_uncached(pathlib.Path(path))
+    return _load_vehicle_cached(vehicle_path(name_or_path))
 
 
 def _load_vehicle_uncached(path: pathlib.Path):
@@ -297,3 +281,6 @@ def eigenfrequencies_on_rigid_track(veh: Vehicle, contact_stiffness_n_m: float) 
     import scipy.linalg
     w2, vec = scipy.linalg.eigh(K, m.M)
     return np.sqrt(np.maximum(w2, 0.0)) / (2 * np.pi), vec
+
+
+_load_vehicle_cached = cached_by_file(_load_vehicle_uncached)  # each version of a file parsed once
