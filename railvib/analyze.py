@@ -51,11 +51,11 @@ def triaxial_groups(names) -> list[tuple]:
     return [tuple(d[a] for a in "xyz") for d in by_prefix.values() if set(d) == {"x", "y", "z"}]
 
 
-def analyze_chunks(chunks, settings: EvaluationSettings, source: str, problems=()) -> dict:
+def analyze_chunks(chunks, settings: EvaluationSettings, source: str, problems=(), campaign: str = "railvib") -> dict:
     """The live comparator's core over sensor chunks (ChunkIn, in arrival order), without DDS."""
     from dataclasses import asdict
     from railvib.monitoring.comparator import Comparator, ComparatorSettings
-    comp = Comparator(ComparatorSettings(evaluation=settings), emit_metrics=False)
+    comp = Comparator(ComparatorSettings(evaluation=settings, campaign=campaign), emit_metrics=False)
     alarms, passages = [], []
     batch = []
 
@@ -112,7 +112,8 @@ def analyze_bag(path, settings: EvaluationSettings) -> dict:
             yield ChunkIn(m.sensor_id, m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, float(m.sample_rate),
                           list(m.axes), np.asarray(m.samples, dtype=np.float64).reshape(len(m.axes), n),
                           int(m.sequence), int(m.flags), int(m.gap_samples), m.header.frame_id)
-    return analyze_chunks(chunks(), settings, str(path), info.problems)
+    # the campaign names the passages, as the live comparator of that campaign did
+    return analyze_chunks(chunks(), settings, str(path), info.problems, info.custom_data.get("campaign", "railvib"))
 
 
 def analyze_device_file(path, settings: EvaluationSettings) -> dict:

@@ -28,3 +28,12 @@ def test_railvib_demo_end_to_end(ros_env, tmp_path):
     assert len(forces) == 1 and len(forces[0]["wheelsets"]) == 6
     assert (tmp_path / "demo" / "analysis.png").stat().st_size > 50_000
     assert "100.000 %" in out.stdout   # bag completeness of both sensors
+    # the bag analyzed offline finds the same passage (same id: the bag names its campaign) and peaks
+    from railvib.analyze import analyze_bag
+    from railvib.evaluation import EvaluationSettings
+    bag = next((tmp_path / "demo" / "demo").iterdir())
+    offline = analyze_bag(bag, EvaluationSettings())
+    assert [p["passage_id"] for p in offline["passages"]] == [passages[0]["passage_id"]]
+    live_rows = {(s["sensor_id"], s["axis"]): s["measured_ppv"] for s in passages[0]["sensors"]}
+    for sid, axis, ppv, _kb in offline["passages"][0]["sensors"]:
+        assert ppv == pytest.approx(live_rows[(sid, axis)], rel=1e-9)

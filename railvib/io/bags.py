@@ -48,6 +48,7 @@ class BagInfo:
     completeness: dict
     problems: list
     metadata_present: bool
+    custom_data: dict = field(default_factory=dict)   # metadata.yaml custom_data (campaign, ...)
 
     @property
     def duration_s(self) -> float:
@@ -178,7 +179,7 @@ def bag_info(path) -> BagInfo:
                                 f"the files hold {topics[name].count}")
     size = sum(f.stat().st_size for f in files)
     return BagInfo(str(bag), "mcap", [f.name for f in files], topics, start or 0, end or 0, size,
-                   completeness, problems, meta is not None)
+                   completeness, problems, meta is not None, dict((meta or {}).get("custom_data") or {}))
 
 
 def _summary(path: pathlib.Path):
