@@ -1,27 +1,27 @@
 """QoS of every railvib topic (the table in the README mirrors this file)."""
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+
+def _reliable(depth: int, transient_local: bool) -> QoSProfile:
+    """Reliable, keep-last ``depth``; transient local keeps that history for late subscribers."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE)
+
+
 #: Sensor chunks: reliable and deep (1000 chunks = 50 s at 50 ms), transient local, so that a
 #: recorder that discovers a sensor topic a moment after its first chunk still gets every chunk.
-SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+SENSOR = _reliable(1000, transient_local=True)
 #: What the comparator subscribes with: the same, but volatile — a restarted comparator starts
 #: from the live stream instead of re-judging (and re-alarming) the last 50 s.
-SENSOR_LIVE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+SENSOR_LIVE = _reliable(1000, transient_local=False)
 #: Alarms: reliable + transient-local, the last 100 kept for subscribers that join late.
-ALARMS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+ALARMS = _reliable(100, transient_local=True)
 #: Passages and predicted forces: reliable + transient-local, last 50 kept.
-PASSAGES = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+PASSAGES = _reliable(50, transient_local=True)
 FORCES = PASSAGES
 #: Metrics (1 Hz): reliable, volatile.
-METRICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
-                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+METRICS = _reliable(50, transient_local=False)
 #: /diagnostics as ROS 2 diagnostic tools publish it: reliable, volatile.
-DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+DIAGNOSTICS = _reliable(100, transient_local=False)
 #: /clock for use_sim_time subscribers.
-CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                   reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+CLOCK = _reliable(10, transient_local=False)

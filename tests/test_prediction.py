@@ -99,3 +99,27 @@ def test_site_and_defects_files_validate_and_resolve(tmp_path):
     site.write_text("site: s\ndefect: {file: defects.yaml, id: J12}\nmobility_file: m.npz\nreceivers: []\n")
     with pytest.raises(ConfigError, match=r"defects.yaml: field 'defects\[0\].type'"):
         load_site(site)
+
+
+def test_mobility_and_predict_command_lines(tmp_path, capsys):
+    """railvib mobility on a drop-test CSV, then railvib predict on railvib simulate's forces CSV."""
+    import json
+    from railvib.physics.cli import main as simulate_main
+    from railvib.prediction.cli import mobility_main, predict_main
+    fs = 2048.0
+    rng = np.random.default_rng(3)
+    t, force = gaussian_pulses(fs, 16.0, [1.0, 4.0, 7.0, 10.0, 13.0], rng.uniform(2e4, 3e4, 5))
+    v = time_response(force, fs)
+    np.savetxt(tmp_path / "drop.csv", np.column_stack([t, force, v]), delimiter=",", header="time,force,geo/z",
+               comments="", fmt="%.10g")
+    assert mobility_main([str(tmp_path / "drop.csv"), "--out", str(tmp_path / "m.npz")]) == 0
+    assert simulate_main(["--vehicle", "t2006", "--speed-kmh", "30", "--defect", "pulse", "--height-mm", "1",
+                          "--length-mm", "5", "--sample-rate-hz", "2048", "--out", str(tmp_path / "f.csv")]) == 0
+    capsys.readouterr()
+    assert predict_main(["--forces", str(tmp_path / "f.csv"), "--mobility", str(tmp_path / "m.npz"), "--json",
+                         "--out", str(tmp_path / "v.csv")]) == 0
+    rep = json.loads(capsys.readouterr().out)["receivers"]["geo/z"]
+    data = np.loadtxt(tmp_path / "f.csv", delimiter=",", skiprows=1)
+    v_ref = time_response((data[:, 1:] - data[0, 1:]).sum(axis=1), 2048.0)   # the SDOF in the time domain
+    assert rep["ppv_mm_s"] == pytest.approx(np.max(np.abs(v_ref)) * 1e3, rel=0.05)
+    assert predict_main(["--forces", str(tmp_path / "nope.csv"), "--mobility", str(tmp_path / "m.npz")]) == 2

@@ -69,11 +69,12 @@ def read_csv(path, unit: str = "m/s") -> Record:
         col = "time" if j == 0 else f"channel {header[j]!r}"
         raise RecordError(f"{path}: line {i + 2}, {col}: {rows[i + 1][j].strip()!r} is not a finite number")
     t = data[:, 0]
-    fs = _check_time(path, t)
+    fs = regular_sample_rate(path, t)
     return Record(names, data[:, 1:].T * UNITS_TO_M_S[unit], fs, float(t[0]), str(path))
 
 
-def _check_time(path, t) -> float:
+def regular_sample_rate(path, t) -> float:
+    """Sample rate [Hz] of a time column [s]; RecordError naming the line if it is not regular."""
     if t.size < 2:
         raise RecordError(f"{path}: {t.size} data rows; expected at least 2")
     dt = np.diff(t)

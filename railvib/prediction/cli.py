@@ -17,23 +17,13 @@ import sys
 
 import numpy as np
 
-from railvib.io.tabular import RecordError, _check_time
+from railvib.io.tabular import RecordError, read_csv
 
 
 def _read_table(path):
-    import csv
-    path = pathlib.Path(path)
-    if not path.is_file():
-        raise RecordError(f"{path}: no such file")
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
-    header = [h.strip() for h in rows[0]]
-    try:
-        data = np.array([[float(x) for x in r] for r in rows[1:]])
-    except ValueError as exc:
-        raise RecordError(f"{path}: not numeric ({exc})") from None
-    fs = _check_time(path, data[:, 0])
-    return header, data, fs
+    """(column names without time, values [n_columns, n], fs) of a CSV with a time column, unscaled."""
+    rec = read_csv(path)
+    return rec.channels, rec.v_m_s, rec.fs_hz, rec.t0_s
 
 
 def mobility_main(argv=None) -> int:
@@ -48,13 +38,14 @@ def mobility_main(argv=None) -> int:
     ap.add_argument("--plot", type=pathlib.Path)
     args = ap.parse_args(argv)
     try:
-        header, data, fs = _read_table(args.record)
-        if args.force_column not in header:
-            raise RecordError(f"{args.record}: no column {args.force_column!r}; columns are {header}")
-        j = header.index(args.force_column)
-        names = [h for i, h in enumerate(header) if i not in (0, j)]
-        vel = data[:, [i for i in range(1, len(header)) if i != j]].T * (1e-3 if args.unit == "mm/s" else 1.0)
-        mob = estimate_mobility(data[:, j], vel, fs, names, window_s=args.window_s, coherence_min=args.coherence_min)
+        names, data, fs, _t0 = _read_table(args.record)
+        if args.force_column not in names:
+            raise RecordError(f"{args.record}: no column {args.force_column!r}; columns are {names}")
+        j = names.index(args.force_column)
+        receivers = [n for i, n in enumerate(names) if i != j]
+        vel = data[[i for i in range(len(names)) if i != j]] * (1e-3 if args.unit == "mm/s" else 1.0)
+        mob = estimate_mobility(data[j], vel, fs, receivers, window_s=args.window_s, coherence_min=args.coherence_min)
+        names = receivers
     except (RecordError, ValueError) as exc:
         print(f"railvib mobility: {exc}", file=sys.stderr)
         return 2
@@ -86,9 +77,9 @@ def predict_main(argv=None) -> int:
     ap.add_argument("--plot", type=pathlib.Path)
     args = ap.parse_args(argv)
     try:
-        header, data, fs = _read_table(args.forces)
+        _names, forces, fs, t0 = _read_table(args.forces)
         mob = load_mobility(args.mobility)
-        v = predict_velocity(mob, data[:, 1:].T, fs)
+        v = predict_velocity(mob, forces, fs)
         if fs < 200:
             raise ValueError(f"forces at {fs:g} Hz: expected at least 200 Hz")
         res = analyze_record(v, fs, mob.receivers)
@@ -98,11 +89,12 @@ def predict_main(argv=None) -> int:
         print(f"railvib predict: {exc}", file=sys.stderr)
         return 2
     if args.out:
-        np.savetxt(args.out, np.column_stack([data[:, 0], v.T]), delimiter=",",
+        t = t0 + np.arange(v.shape[1]) / fs
+        np.savetxt(args.out, np.column_stack([t, v.T]), delimiter=",",
                    header=",".join(["time_s"] + [f"{n}_m_s" for n in mob.receivers]), comments="", fmt="%.9g")
     if args.plot:
         from railvib.plots import prediction_figure
-        prediction_figure(args.plot, data[:, 0], v, mob.receivers, rep)
+        prediction_figure(args.plot, t0 + np.arange(v.shape[1]) / fs, v, mob.receivers, rep)
     if args.json:
         print(json.dumps(rep))
     else:
