@@ -65,6 +65,18 @@ class PassageResult:
     compute_time_s: float = 0.0
     dt_coarse_s: float = 0.0
     dt_rolling_s: float = 0.0
+    # How many wheel/rail contacts each row of force_n stands for: 2 for the symmetric
+    # half-vehicle model (the defect on both rails; each row is the force of one wheel on one
+    # rail, and the same force acts on the other rail), 1 where each row is one contact.
+    contacts_per_row: int = 2
+
+    def total_dynamic_force_n(self, static_n=None) -> np.ndarray:
+        """Σ over every wheel/rail contact (both rails) of F − F_static [N], shape (n_samples,):
+        the force a drop-weight mobility (force on one rail head, response at the receiver)
+        multiplies, taking the two rails' mobilities as equal (seed 002 §2: one point
+        mobility at the defect). static_n [N] per row (default static_wheel_load_n)."""
+        static = self.static_wheel_load_n if static_n is None else np.asarray(static_n, dtype=float)
+        return self.contacts_per_row * (self.force_n - static.reshape(-1, 1)).sum(axis=0)
 
 
 @dataclasses.dataclass
