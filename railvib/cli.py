@@ -58,6 +58,7 @@ COMMANDS = {
     "simulate": (_node_main("railvib.physics.cli"), "predicted wheel/rail forces of a vehicle over a defect"),
     "mobility": (_mobility, "transfer mobility M(f) from a drop-weight test record"),
     "predict": (_predict, "predicted receiver velocity: IDFT(M(f) · DFT(forces))"),
+    "study": (_node_main("railvib.prediction.study"), "PPV/VdB/KB_Fmax over speeds × defect sizes × receivers"),
     "announce": (_node_main("nodes.announce"), "announce a passage; the simulator answers with forces"),
     "echo": (_node_main("nodes.echo"), "print messages of railvib topics as JSON lines"),
 }

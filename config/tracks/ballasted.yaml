@@ -30,9 +30,19 @@ foundation:
   # 80 kN s/m, subgrade 65 MN/m and 31.15 kN s/m (the values commonly quoted for Zhai &
   # Sun's model, as above). Resulting resonances (tests/test_physics_track.py): 44 Hz
   # (foundation), 194 Hz (full track), 366 Hz (rail on pads), pinned-pinned ~1050 Hz.
+  #
+  # Damping: radiation into the soil, not Zhai & Sun's 31.15 kN s/m. With that value the
+  # foundation mode rings at 44 Hz (damping ratio 0.07) and dominates the wheel force after
+  # every impact (issue 9), whereas a footing on soil radiates: Lysmer's analog (Richart, Hall &
+  # Woods 1970, "Vibrations of Soils and Foundations", seed 000 ref. [20]) gives a dashpot
+  # c = rho c_La A, c_La = 3.4 c_s / (pi (1 - nu)), for the soil area under a half sleeper
+  # A = 0.70 m x 1.25 m: with the soil of the seed-like site (c_s = 160 m/s, rho = 1800 kg/m3,
+  # nu = 1/3; railvib/prediction/synthetic_site.py) c = 1800 x 259.7 x 0.875 = 4.1e5 N s/m
+  # (damping ratio ~0.9: the 44 Hz mode is overdamped, as measured track receptances show no
+  # sharp foundation peak). docs/validation.md shows both values.
   mass_kg: 683.8
   stiffness_n_m: 6.5e+7
-  damping_n_s_m: 3.115e+4
+  damping_n_s_m: 4.1e+5
   coupling_stiffness_n_m: 7.84e+7
   coupling_damping_n_s_m: 8.0e+4
 # Two Hermite elements per bay (seed 001: N_n = 2).

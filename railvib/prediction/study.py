@@ -1,0 +1,311 @@
+"""Parametric studies of the hybrid prediction: speeds × defect sizes × receivers.
+
+Seed 001 table 1 (PPV per speed per site, step-up joint 1 mm, 20–80 km/h) and fig. 8 (PPV and
+VdB against the defect size at 50 km/h) are studies of this kind. The forces of one passage do
+not depend on the receiver, so each (speed, height) is simulated once and convolved with every
+receiver's mobility; the simulations run in parallel processes.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import math
+import os
+import sys
+
+import numpy as np
+
+from railvib.prediction.mobility import Mobility
+
+#: the rate the predicted velocity is evaluated at (DIN 45669-1 chain: fs ≥ 1 kHz within 1 %)
+STUDY_RATE_HZ = 2048.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One simulated passage: vehicle, track, defect type, height [m], length [m], speed [m/s]."""
+    vehicle: str
+    track: str
+    defect_type: str
+    height_m: float
+    length_m: float
+    speed_m_s: float
+
+
+def parse_grid(text: str, option: str) -> list[float]:
+    """'20:80:10' (start:stop:step, stop included) or '0.5,1,2' → values; error names the option."""
+    try:
+        if ":" in text:
+            a, b, s = (float(x) for x in text.split(":"))
+            if not (s > 0 and b >= a):
+                raise ValueError
+            n = int(math.floor((b - a) / s + 1e-9)) + 1
+            vals = [a + i * s for i in range(n)]
+        else:
+            vals = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"{option}: expected start:stop:step with step > 0 or a comma list, got {text!r}") from None
+    if not vals or not all(math.isfinite(v) and v > 0 for v in vals):
+        raise ValueError(f"{option}: no positive grid points in {text!r}")
+    return vals
+
+
+def simulate_case(case: Case):
+    """Run one passage (in a worker process); returns (case, time_s, total dynamic force [N], fs)."""
+    from railvib.physics import Defect, simulate_passage
+    res = simulate_passage(case.vehicle, case.track, Defect(case.defect_type, case.height_m, case.length_m),
+                           case.speed_m_s)
+    return case, res
+
+
+def receiver_metrics(mob: Mobility, res, receivers=None) -> dict:
+    """Predicted velocity metrics of one passage at every receiver of ``mob``:
+    {receiver: {ppv_mm_s, vdb, kb_fmax, dominant_frequency_hz}} and the velocities."""
+    from railvib.signal.meter import analyze_record
+    t, v, fs = _predict(res, mob)
+    names = list(mob.receivers)
+    rows = analyze_record(v, fs, channels=names)
+    out = {}
+    for i, name in enumerate(names):
+        if receivers and name not in receivers:
+            continue
+        r = rows[name]
+        out[name] = {"ppv_mm_s": r.ppv_mm_s, "vdb": r.vdb_max, "kb_fmax": r.kb_fmax,
+                     "dominant_frequency_hz": r.dominant_frequency_hz}
+    return out, t, v
+
+
+def _predict(res, mob):
+    """(time [s], velocity [n_receivers, n] [m/s], rate [Hz]) of a passage at every receiver."""
+    from railvib.prediction.predict import predict_velocity
+    dyn = res.total_dynamic_force_n()
+    v = predict_velocity(mob, dyn[None, :], res.sample_rate_hz, static_n=np.zeros(1))
+    return res.time_s, v, res.sample_rate_hz
+
+
+def _progress(done: int, total: int, stream=sys.stderr):
+    if stream is None:
+        return
+    width = 30
+    k = int(width * done / max(total, 1))
+    stream.write(f"\rstudy [{'#' * k}{'.' * (width - k)}] {done}/{total} passages")
+    if done == total:
+        stream.write("\n")
+    stream.flush()
+
+
+def run_study(cases: list[Case], mob: Mobility, workers: int | None = None, progress=sys.stderr) -> list[dict]:
+    """Simulate every case (in ``workers`` processes, default one per core) and evaluate it at
+    every receiver; rows {speed_kmh, height_mm, defect_type, receiver, ppv_mm_s, vdb, kb_fmax,
+    dominant_frequency_hz}, sorted by defect type, height, speed and receiver."""
+    if not cases:
+        raise ValueError("the study grid has no points")
+    workers = workers or os.cpu_count() or 1
+    rows = []
+    done = 0
+    _progress(0, len(cases), progress)
+
+    def collect(case, res):
+        metrics, _, _ = receiver_metrics(mob, res)
+        for name, m in metrics.items():
+            rows.append({"defect_type": case.defect_type, "speed_kmh": round(case.speed_m_s * 3.6, 6),
+                         "height_mm": round(case.height_m * 1e3, 6), "receiver": name, **m})
+
+    if workers == 1 or len(cases) == 1:
+        for c in cases:
+            collect(*simulate_case(c))
+            done += 1
+            _progress(done, len(cases), progress)
+    else:
+        with cf.ProcessPoolExecutor(max_workers=workers) as ex:
+            futures = [ex.submit(simulate_case, c) for c in cases]
+            for fut in cf.as_completed(futures):
+                collect(*fut.result())
+                done += 1
+                _progress(done, len(cases), progress)
+    order = {n: i for i, n in enumerate(mob.receivers)}
+    rows.sort(key=lambda r: (r["defect_type"], r["height_mm"], r["speed_kmh"], order[r["receiver"]]))
+    return rows
+
+
+def pivot(rows: list[dict], key: str = "ppv_mm_s", defect_type=None, height_mm=None):
+    """Table 1 layout: {receiver: {speed_kmh: value}} for one defect type and height."""
+    out: dict = {}
+    for r in rows:
+        if (defect_type is None or r["defect_type"] == defect_type) and (height_mm is None or r["height_mm"] == height_mm):
+            out.setdefault(r["receiver"], {})[r["speed_kmh"]] = r[key]
+    return out
+
+
+def check_band(mob: Mobility, needed=(10.0, 80.0)) -> list[str]:
+    """Warnings for receivers whose trusted band misses ``needed`` [Hz]."""
+    warns = []
+    for i, name in enumerate(mob.receivers):
+        lo, hi = mob.valid_band_hz(i)
+        if not (np.isfinite(lo) and lo <= needed[0] and hi >= needed[1]):
+            warns.append(f"receiver {name}: mobility trusted only in {lo:g}–{hi:g} Hz, the study needs "
+                         f"{needed[0]:g}–{needed[1]:g} Hz (the vehicle modes and the impacts)")
+    return warns
+
+
+DEFAULT_SITE = "seed001_like"
+
+
+def _parser():
+    import argparse
+    from railvib.physics.defects import DEFECT_TYPES
+    ap = argparse.ArgumentParser(
+        prog="railvib study",
+        description="PPV, VdB and KB_Fmax of the hybrid prediction over a grid of speeds and defect sizes, at every "
+                    "receiver of a site (seed 001 table 1 and fig. 8). Each (speed, height) is simulated once, in "
+                    "parallel processes, and convolved with every receiver's mobility.")
+    ap.add_argument("--vehicle", default="t2006", help="vehicle in config/vehicles or a YAML path (default t2006)")
+    ap.add_argument("--track", default="ballasted", help="track in config/tracks or a YAML path (default ballasted)")
+    ap.add_argument("--defect", default="step_up", choices=[d for d in DEFECT_TYPES if d != "none"],
+                    help="defect type (default step_up, as seed 001 table 1)")
+    ap.add_argument("--speeds", default="20:80:10", help="speeds [km/h]: start:stop:step (stop included) or a comma "
+                    "list (default 20:80:10)")
+    ap.add_argument("--heights", default="1", help="defect heights [mm], comma list or start:stop:step (default 1)")
+    ap.add_argument("--length-mm", type=float, default=5.0, help="defect length [mm] for ramp/pulse types (default 5)")
+    src = ap.add_mutually_exclusive_group()
+    src.add_argument("--site", default=None, help="site YAML (config/sites/NAME.yaml or a path); default "
+                     f"{DEFAULT_SITE} (synthetic, seed-001-like)")
+    src.add_argument("--mobility", default=None, help="a mobility file from railvib mobility (.npz) instead of a site")
+    ap.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    ap.add_argument("--json", action="store_true", help='print {"rows": [...]} as one JSON object')
+    ap.add_argument("--out", default=None, help="folder for study.csv, table.csv and study.png")
+    return ap
+
+
+def _load_mobility(args):
+    import pathlib
+    from railvib.config import ConfigError, config_path
+    from railvib.prediction.mobility import load_mobility
+    from railvib.prediction.site import load_site
+    if args.mobility:
+        return load_mobility(args.mobility), f"mobility {args.mobility}"
+    site = args.site or DEFAULT_SITE
+    path = config_path("sites", site)
+    if not pathlib.Path(path).is_file():
+        raise ConfigError(path, "site", "an existing site file", site, has_got=True)
+    s = load_site(path)
+    return s.mobility, f"site {s.name} ({path})"
+
+
+def write_outputs(rows: list[dict], out_dir, title: str = "") -> list:
+    """study.csv (all rows), table.csv (seed 001 table 1 layout, PPV [mm/s] receiver × speed per
+    height) and study.png (PPV against speed per receiver; PPV and VdB against height)."""
+    import csv
+    import pathlib
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    keys = ["defect_type", "height_mm", "speed_kmh", "receiver", "ppv_mm_s", "vdb", "kb_fmax", "dominant_frequency_hz"]
+    with open(out / "study.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k]) for k in keys})
+    speeds = sorted({r["speed_kmh"] for r in rows})
+    heights = sorted({r["height_mm"] for r in rows})
+    receivers = list(dict.fromkeys(r["receiver"] for r in rows))
+    with open(out / "table.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["height_mm", "receiver"] + [f"ppv_mm_s_at_{s:g}_kmh" for s in speeds])
+        for h in heights:
+            tab = pivot(rows, "ppv_mm_s", height_mm=h)
+            for name in receivers:
+                w.writerow([f"{h:g}", name] + [f"{tab[name].get(s, float('nan')):.4g}" for s in speeds])
+    from railvib.plots import _plt
+    plt = _plt()
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.5))
+    for name in receivers:
+        for h in heights:
+            tab = pivot(rows, "ppv_mm_s", height_mm=h)[name]
+            ax[0].plot(speeds, [tab[s] for s in speeds], "o-", label=f"{name}, {h:g} mm")
+    ax[0].set_xlabel("speed [km/h]")
+    ax[0].set_ylabel("PPV [mm/s]")
+    ax[0].set_yscale("log")
+    ax[0].set_title("PPV against speed (seed 001 table 1)")
+    ax[0].legend(fontsize=7)
+    for name in receivers:
+        for s in speeds[:: max(1, len(speeds) // 3)]:
+            ppv = [next(r["ppv_mm_s"] for r in rows if r["receiver"] == name and r["height_mm"] == h and r["speed_kmh"] == s)
+                   for h in heights]
+            vdb = [next(r["vdb"] for r in rows if r["receiver"] == name and r["height_mm"] == h and r["speed_kmh"] == s)
+                   for h in heights]
+            ax[1].plot(heights, ppv, "o-", label=f"{name}, {s:g} km/h")
+            ax[2].plot(heights, vdb, "o-", label=f"{name}, {s:g} km/h")
+    ax[1].set_xlabel("defect height [mm]")
+    ax[1].set_ylabel("PPV [mm/s]")
+    ax[1].set_title("PPV against defect size (seed 001 fig. 8)")
+    ax[2].set_xlabel("defect height [mm]")
+    ax[2].set_ylabel("VdB [dB re 1 µin/s]")
+    ax[2].set_title("VdB against defect size")
+    ax[2].legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "study.png", dpi=110)
+    plt.close(fig)
+    return [out / "study.csv", out / "table.csv", out / "study.png"]
+
+
+def main(argv=None) -> int:
+    import json
+    import time
+    from railvib.config import ConfigError, load_yaml  # noqa: F401
+    ap = _parser()
+    args = ap.parse_args(argv)
+    try:
+        speeds = parse_grid(args.speeds, "--speeds")
+        heights = parse_grid(args.heights, "--heights")
+        if not (math.isfinite(args.length_mm) and args.length_mm > 0):
+            raise ValueError(f"--length-mm must be > 0, got {args.length_mm!r}")
+        if args.workers is not None and args.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        from railvib.physics import Defect, load_vehicle
+        from railvib.physics.passage import MAX_SPEED_M_S
+        from railvib.physics.track import load_track
+        load_vehicle(args.vehicle)
+        load_track(args.track)
+        for s in speeds:
+            if s / 3.6 > MAX_SPEED_M_S:
+                raise ValueError(f"--speeds: {s:g} km/h is above the model's {MAX_SPEED_M_S * 3.6:g} km/h")
+        for h in heights:
+            Defect(args.defect, h * 1e-3, args.length_mm * 1e-3)  # validates the height
+        mob, source = _load_mobility(args)
+    except (ValueError, ConfigError) as exc:
+        print(f"railvib study: {exc}", file=sys.stderr)
+        return 2
+    for w in check_band(mob):
+        print(f"railvib study: warning: {w}", file=sys.stderr)
+    cases = [Case(args.vehicle, args.track, args.defect, h * 1e-3, args.length_mm * 1e-3, s / 3.6)
+             for h in heights for s in speeds]
+    t0 = time.perf_counter()
+    rows = run_study(cases, mob, workers=args.workers, progress=sys.stderr)
+    elapsed = time.perf_counter() - t0
+    title = (f"{args.vehicle} on {args.track} track, {args.defect}, {source}: {len(cases)} passages in "
+             f"{elapsed:.1f} s")
+    if args.out:
+        for p in write_outputs(rows, args.out, title):
+            print(f"wrote {p}", file=sys.stderr)
+    if args.json:
+        keep = ("speed_kmh", "height_mm", "receiver", "ppv_mm_s", "vdb", "kb_fmax", "dominant_frequency_hz")
+        print(json.dumps({"rows": [{k: (None if isinstance(r[k], float) and not math.isfinite(r[k]) else r[k])
+                                    for k in keep} for r in rows],
+                          "defect_type": args.defect, "vehicle": args.vehicle, "track": args.track,
+                          "source": source, "elapsed_s": round(elapsed, 3)}))
+    else:
+        print(title)
+        receivers = list(dict.fromkeys(r["receiver"] for r in rows))
+        width = max(len(n) for n in receivers)
+        for h in heights:
+            tab = pivot(rows, "ppv_mm_s", height_mm=round(h, 6))
+            print(f"\nPPV [mm/s], {args.defect} {h:g} mm")
+            print(" " * width + "  " + "".join(f"{s:>8g}" for s in speeds) + "  km/h")
+            for n in receivers:
+                print(n.ljust(width) + "  " + "".join(f"{tab[n][round(s, 6)]:8.3f}" for s in speeds))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
