@@ -84,13 +84,17 @@ def _predict(res, mob):
 
 
 def _progress(done: int, total: int, stream=sys.stderr):
+    """A bar on a terminal; a line at every tenth of the work elsewhere (logs, CI)."""
     if stream is None:
         return
-    width = 30
-    k = int(width * done / max(total, 1))
-    stream.write(f"\rstudy [{'#' * k}{'.' * (width - k)}] {done}/{total} passages")
-    if done == total:
-        stream.write("\n")
+    if getattr(stream, "isatty", lambda: False)():
+        width = 30
+        k = int(width * done / max(total, 1))
+        stream.write(f"\rstudy [{'#' * k}{'.' * (width - k)}] {done}/{total} passages")
+        if done == total:
+            stream.write("\n")
+    elif done == total or (done * 10) // max(total, 1) > ((done - 1) * 10) // max(total, 1):
+        stream.write(f"study: {done}/{total} passages\n")
     stream.flush()
 
 
@@ -218,23 +222,25 @@ def write_outputs(rows: list[dict], out_dir, title: str = "") -> list:
     from railvib.plots import _plt
     plt = _plt()
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.5))
-    for name in receivers:
-        for h in heights:
+    styles = ["o-", "s--", "^:", "d-.", "v-"]
+    for i, name in enumerate(receivers):
+        for j, h in enumerate(heights):
             tab = pivot(rows, "ppv_mm_s", height_mm=h)[name]
-            ax[0].plot(speeds, [tab[s] for s in speeds], "o-", label=f"{name}, {h:g} mm")
+            ax[0].plot(speeds, [tab[s] for s in speeds], styles[j % len(styles)], color=f"C{i}",
+                       label=f"{name}, {h:g} mm")
     ax[0].set_xlabel("speed [km/h]")
     ax[0].set_ylabel("PPV [mm/s]")
     ax[0].set_yscale("log")
     ax[0].set_title("PPV against speed (seed 001 table 1)")
     ax[0].legend(fontsize=7)
-    for name in receivers:
-        for s in speeds[:: max(1, len(speeds) // 3)]:
+    for i, name in enumerate(receivers):
+        for j, s in enumerate(speeds[:: max(1, len(speeds) // 3)]):
             ppv = [next(r["ppv_mm_s"] for r in rows if r["receiver"] == name and r["height_mm"] == h and r["speed_kmh"] == s)
                    for h in heights]
             vdb = [next(r["vdb"] for r in rows if r["receiver"] == name and r["height_mm"] == h and r["speed_kmh"] == s)
                    for h in heights]
-            ax[1].plot(heights, ppv, "o-", label=f"{name}, {s:g} km/h")
-            ax[2].plot(heights, vdb, "o-", label=f"{name}, {s:g} km/h")
+            ax[1].plot(heights, ppv, styles[j % len(styles)], color=f"C{i}", label=f"{name}, {s:g} km/h")
+            ax[2].plot(heights, vdb, styles[j % len(styles)], color=f"C{i}", label=f"{name}, {s:g} km/h")
     ax[1].set_xlabel("defect height [mm]")
     ax[1].set_ylabel("PPV [mm/s]")
     ax[1].set_title("PPV against defect size (seed 001 fig. 8)")
