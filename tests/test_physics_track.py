@@ -1,12 +1,19 @@
 """Track model against closed forms (physics.md: beam on a two-layer elastic foundation),
 and the moving track section against a fixed long track."""
 import dataclasses
+import pathlib
 
 import numpy as np
 import pytest
+import scipy.linalg
+import yaml
 
-from railvib.physics import Defect, simulate_passage
-from railvib.physics.track import Track, build, load_track, receptance
+from railvib.config import ConfigError
+from railvib.physics import Defect, simulate_passage, solver
+from railvib.physics.passage import lower_band
+from railvib.physics.track import Track, build, half_bandwidth, load_track, receptance
+
+TRACKS = pathlib.Path(__file__).resolve().parents[1] / "config" / "tracks"
 
 # physics.md's worked example (checked there: peaks near 80 Hz and 350 Hz, 9.05 µm/kN)
 EXAMPLE = Track(name="physics.md example", rail_bending_stiffness_n_m2=6.4e6, rail_mass_kg_m=60.0,
@@ -44,14 +51,16 @@ def fe_receptance(track, f):
     return 0.5 * (receptance(model, f, mid) + receptance(model, f, mid + track.sleeper_spacing_m / 2))
 
 
-def test_static_receptance_is_winkler_deflection_of_physics_md():
-    a = fe_receptance(EXAMPLE, [0.5])[0]
+@pytest.mark.parametrize("n_e", [1, 2, 3, 4])
+def test_static_receptance_is_winkler_deflection_of_physics_md(n_e):
+    a = fe_receptance(dataclasses.replace(EXAMPLE, elements_per_bay=n_e), [0.5])[0]
     assert abs(a) * 1e9 == pytest.approx(9.05, rel=0.02)  # µm/kN, physics.md
 
 
-def test_receptance_peaks_match_two_layer_closed_form():
+@pytest.mark.parametrize("n_e", [2, 4])
+def test_receptance_peaks_match_two_layer_closed_form(n_e):
     f = np.arange(20.0, 700.0, 2.0)
-    fe = fe_receptance(EXAMPLE, f)
+    fe = fe_receptance(dataclasses.replace(EXAMPLE, elements_per_bay=n_e), f)
     cf = closed_form_receptance(f, 6.4e6, 60.0, 0.6, 150e6, 30e3, 150.0, 60e6, 60e3)
     p_cf = peaks(f, cf)
     p_fe = peaks(f, fe)
@@ -95,3 +104,59 @@ def test_moving_track_section_matches_a_fixed_long_track():
     fixed = simulate_passage("t2006", "ballasted", d, 30 / 3.6, moving_track=False, margin_m=20.0, **kw)
     np.testing.assert_allclose(moving.peak_force_n, fixed.peak_force_n, rtol=1e-3)
     assert np.abs(moving.force_n - fixed.force_n).max() < 0.015 * fixed.peak_force_n.max()
+
+
+@pytest.mark.parametrize("n_e", [1, 2, 3, 4])
+@pytest.mark.parametrize("with_foundation", [True, False])
+def test_kernel_band_solve_is_exact_for_every_supported_mesh(n_e, with_foundation):
+    """The kernel's band Cholesky solve (padded to HB_MAX) against LAPACK's (scipy
+    solveh_banded) on the effective matrix of the 40 µs step; the assembled half-bandwidth
+    is the one half_bandwidth() states, within HB_MAX."""
+    trk = load_track("ballasted")
+    trk = dataclasses.replace(trk, elements_per_bay=n_e, foundation=trk.foundation if with_foundation else None)
+    tm = build(trk, 30)
+    dt = 4e-5
+    ab = lower_band(tm.K + (2 / dt) * tm.C + (4 / dt**2) * tm.M)
+    assert ab.shape[0] - 1 == half_bandwidth(n_e, with_foundation) <= solver.HB_MAX
+    b = np.random.default_rng(n_e).standard_normal(tm.n_dof)
+    xp = np.zeros(tm.n_dof + 2 * solver.HB_MAX)
+    solver.band_solve_padded(*solver.band_factor_rows(ab), b, xp)
+    ref = scipy.linalg.solveh_banded(ab, b, lower=True)
+    np.testing.assert_allclose(xp[solver.HB_MAX:-solver.HB_MAX], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    assert not xp[:solver.HB_MAX].any() and not xp[-solver.HB_MAX:].any()
+
+
+def _track_file(tmp_path, **changes):
+    data = yaml.safe_load((TRACKS / "ballasted.yaml").read_text())
+    data.update(changes)
+    p = tmp_path / "mesh.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+@pytest.mark.parametrize("value", [5, 0, "two", 2.5])
+def test_elements_per_bay_outside_the_kernel_names_file_and_field(tmp_path, value):
+    p = _track_file(tmp_path, elements_per_bay=value)
+    with pytest.raises(ConfigError) as exc:
+        load_track(p)
+    assert exc.value.path == str(p) and exc.value.field == "elements_per_bay"
+    assert str(p) in str(exc.value) and "elements_per_bay" in str(exc.value)
+
+
+@pytest.mark.parametrize("n_e", [1, 3, 4])
+def test_elements_per_bay_1_to_4_load(tmp_path, n_e):
+    assert load_track(_track_file(tmp_path, elements_per_bay=n_e)).elements_per_bay == n_e
+
+
+def test_a_mesh_wider_than_the_kernel_band_names_file_and_field(tmp_path, monkeypatch):
+    """A mesh the kernel cannot solve (half-bandwidth 2·3 + 2 = 8 with a foundation, against a
+    kernel built for 6) is refused when the file is read, not deep inside a run."""
+    monkeypatch.setattr(solver, "HB_MAX", 6)
+    p = _track_file(tmp_path, elements_per_bay=3)
+    with pytest.raises(ConfigError, match=r"mesh\.yaml: field 'elements_per_bay'.*HB_MAX = 6"):
+        load_track(p)
+
+
+def test_track_built_in_code_with_an_unsupported_mesh_is_refused():
+    with pytest.raises(ValueError, match="elements_per_bay"):
+        build(dataclasses.replace(EXAMPLE, elements_per_bay=5), 10)

@@ -111,7 +111,10 @@ def default_time_step(vehicle: Vehicle, defect: Defect | None, speed_m_s: float)
     of the resilient T2006 tyres) and at least 30 steps across the wheel's climb onto the
     defect, l0 / V with l0 = sqrt(h (2R − h)) (physics.md: accuracy, not stability, sets
     the step). tests/test_physics_passage.py halves it: the peak changes by 0.15 %
-    (T2006, pulse, 30 km/h), where 80 µs → 40 µs changes it by 1.8 %."""
+    (T2006, pulse, 30 km/h), where 80 µs → 40 µs changes it by 1.8 %. docs/convergence.md
+    (step-up and pulse at 20–80 km/h, with the default coarse steps and 2 elements per bay):
+    within 0.5 % of the peak force and 0.2 % of the PPV of 4 elements per bay at a quarter of
+    the step, fine throughout."""
     dt = 4e-5
     if defect is not None and defect.kind != "none":
         h = defect.height_m
@@ -421,9 +424,11 @@ def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_
     Mt = _on_pattern(s.tm.M, pattern)
     Ct = _on_pattern(s.tm.C, pattern)
     Cv = sp.csr_matrix(s.vm.C)
-    # rows of Â⁻¹ cost 4 n_w (2 reach + 1) multiply-adds, vectorised; a band solve ~2 hb n_t,
-    # each row waiting on the previous one (measured: ~8 times slower per multiply-add)
-    resolve = np.array([4 * len(s.F0) * (2 * int(rc) + 1) > 8 * 2 * solver.HB_MAX * s.tm.n_dof for rc in reach],
+    # rows of Â⁻¹ cost 4 n_w (2 reach + 1) multiply-adds; a band solve 2 HB_MAX n_t (zero
+    # padding included), each row waiting on the previous one, but about twice as fast per
+    # multiply-add (measured, T2006 on the ballasted track with 2 and 4 elements per bay: the
+    # second solve pays from 1.2 times the band solve's count on, not at 0.33)
+    resolve = np.array([4 * len(s.F0) * (2 * int(rc) + 1) > solver.HB_MAX * s.tm.n_dof for rc in reach],
                        dtype=np.bool_)
     tm, vm = s.tm, s.vm
     u = s.u0.copy()

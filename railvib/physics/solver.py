@@ -41,57 +41,77 @@ class ConvergenceError(RuntimeError):
 
 def band_factor_rows(ab_lower: np.ndarray):
     """Cholesky factor of a symmetric positive definite band matrix given in LAPACK lower
-    storage ab[i - j, j] = A[i, j], rearranged for the kernel's solves:
-    (Lrow, Lcol, inv_diag) with Lrow[i, k] = L[i, i - k], Lcol[i, k] = L[i + k, i]
-    (zero outside the matrix), except that column k = 1 is divided by L[i, i]."""
+    storage ab[i - j, j] = A[i, j] (half-bandwidth up to HB_MAX), rearranged for the kernel's
+    solves: (Lrow, Lcol, inv_diag), each row divided by its diagonal entry,
+    Lrow[i, k] = L[i, i - k] / L[i, i], Lcol[i, k] = L[i + k, i] / L[i, i] for k = 1..HB_MAX
+    (zero outside the matrix and beyond the band), inv_diag[i] = 1 / L[i, i]."""
     import scipy.linalg
     c = scipy.linalg.cholesky_banded(ab_lower, lower=True)  # c[i - j, j] = L[i, j]
     hb1, n = c.shape
     if hb1 > HB_MAX + 1:
         raise ValueError(f"half-bandwidth {hb1 - 1} above the kernel's HB_MAX = {HB_MAX}")
+    inv_diag = 1.0 / c[0]
     Lrow = np.zeros((n, HB_MAX + 1))
     Lcol = np.zeros((n, HB_MAX + 1))
-    for k in range(hb1):
-        Lrow[k:, k] = c[k, :n - k]
-        Lcol[:n - k, k] = c[k, :n - k]
-    inv_diag = 1.0 / c[0]
-    Lrow[:, 1] *= inv_diag  # pre-divided: see band_solve_padded
-    Lcol[:, 1] *= inv_diag
+    for k in range(1, hb1):
+        Lrow[k:, k] = c[k, :n - k] * inv_diag[k:]
+        Lcol[:n - k, k] = c[k, :n - k] * inv_diag[:n - k]
     return Lrow, Lcol, inv_diag
 
 
-HB_MAX = 6  # half-bandwidth of the kernel's band solve (the track's is 6 with a CLM foundation)
+# Half-bandwidth of the kernel's band solve. The track's is 2 n_e + 2 with a CLM foundation
+# (n_e elements per bay: the foundation masses of neighbouring bays are one bay of DOFs
+# apart), 5 for one element per bay, 4 without a foundation (track.half_bandwidth); 10 covers
+# up to 4 elements per bay. A narrower band is padded with zeros: the extra multiply-adds are
+# off the solve's critical path, so they cost little (2 el/bay: 1.6 µs per solve against
+# 2.0 µs for the previous 6-wide kernel, which divided only column 1).
+HB_MAX = 10
 
 
 @njit(cache=True, fastmath={"contract"})
 def band_solve_padded(Lrow, Lcol, inv_diag, b, xp):
     """Solve L Lᵀ x = b; x is returned in xp[HB_MAX : HB_MAX + n] (xp zero-padded by HB_MAX
-    on each side); Lrow, Lcol of width HB_MAX + 1 from band_factor_rows.
+    on each side); Lrow, Lcol (width HB_MAX + 1), inv_diag from band_factor_rows.
 
-    Column 1 of Lrow and Lcol is pre-divided by the diagonal, so that each row waits on the
-    previous unknown through one multiply-add only; the other terms of the row do not depend
-    on it and are summed first. The last HB_MAX unknowns are carried in registers."""
+    With the rows divided by the diagonal, each unknown is x_i = b_i / L_ii − Σ_k L'_ik x_(i∓k):
+    the older terms are summed first and the two newest last, so that each row waits on the
+    previous unknown through one multiply-add only. The last HB_MAX unknowns are carried in
+    registers."""
     n = b.shape[0]
-    x1 = x2 = x3 = x4 = x5 = x6 = 0.0
+    x1 = x2 = x3 = x4 = x5 = x6 = x7 = x8 = x9 = x10 = 0.0
     for i in range(n):
-        acc = Lrow[i, 2] * x2 + Lrow[i, 3] * x3 + Lrow[i, 4] * x4 + Lrow[i, 5] * x5 + Lrow[i, 6] * x6
+        s = b[i] * inv_diag[i] - (Lrow[i, 10] * x10 + Lrow[i, 9] * x9 + Lrow[i, 8] * x8 + Lrow[i, 7] * x7
+                                  + Lrow[i, 6] * x6 + Lrow[i, 5] * x5 + Lrow[i, 4] * x4 + Lrow[i, 3] * x3)
+        s -= Lrow[i, 2] * x2
+        xn = s - Lrow[i, 1] * x1
+        x10 = x9
+        x9 = x8
+        x8 = x7
+        x7 = x6
         x6 = x5
         x5 = x4
         x4 = x3
         x3 = x2
         x2 = x1
-        x1 = (b[i] - acc) * inv_diag[i] - Lrow[i, 1] * x1
-        xp[HB_MAX + i] = x1
-    x1 = x2 = x3 = x4 = x5 = x6 = 0.0
+        x1 = xn
+        xp[HB_MAX + i] = xn
+    x1 = x2 = x3 = x4 = x5 = x6 = x7 = x8 = x9 = x10 = 0.0
     for i in range(n - 1, -1, -1):
-        acc = Lcol[i, 2] * x2 + Lcol[i, 3] * x3 + Lcol[i, 4] * x4 + Lcol[i, 5] * x5 + Lcol[i, 6] * x6
+        s = xp[HB_MAX + i] * inv_diag[i] - (Lcol[i, 10] * x10 + Lcol[i, 9] * x9 + Lcol[i, 8] * x8 + Lcol[i, 7] * x7
+                                            + Lcol[i, 6] * x6 + Lcol[i, 5] * x5 + Lcol[i, 4] * x4 + Lcol[i, 3] * x3)
+        s -= Lcol[i, 2] * x2
+        xn = s - Lcol[i, 1] * x1
+        x10 = x9
+        x9 = x8
+        x8 = x7
+        x7 = x6
         x6 = x5
         x5 = x4
         x4 = x3
         x3 = x2
         x2 = x1
-        x1 = (xp[HB_MAX + i] - acc) * inv_diag[i] - Lcol[i, 1] * x1
-        xp[HB_MAX + i] = x1
+        x1 = xn
+        xp[HB_MAX + i] = xn
 
 
 @njit(cache=True)

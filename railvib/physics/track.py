@@ -4,7 +4,9 @@ Per rail (the vehicle model is the half vehicle over one rail, see vehicle.py):
 
 * the rail: Euler–Bernoulli beam, bending stiffness ``EI`` [N·m²], mass per length
   ``m_r`` [kg/m], Hermite cubic elements (consistent mass), ``elements_per_bay`` per
-  sleeper bay (seed 001: N_n = 2);
+  sleeper bay, 1 to 4 (seed 001: N_n = 2, the default; docs/convergence.md: 2 is within
+  0.5 % of the peak force and 0.2 % of the PPV of 4 at a quarter of the step, 1 is 3–6 %
+  high in the peak);
 * a support every ``sleeper_spacing_m``: railpad spring-damper (k_p, c_p) to the sleeper
   mass m_s (half sleeper, or the slab share under one fastening), ballast spring-damper
   (k_b, c_b) to a foundation mass m_f;
@@ -38,6 +40,10 @@ from railvib.config import ConfigError, Fields, available, cached_by_file, confi
 
 
 
+# Rail elements per sleeper bay when the track file does not say (docs/convergence.md).
+DEFAULT_ELEMENTS_PER_BAY = 2
+
+
 @dataclasses.dataclass(frozen=True)
 class Foundation:
     mass_kg: float
@@ -60,7 +66,7 @@ class Track:
     ballast_stiffness_n_m: float
     ballast_damping_n_s_m: float
     foundation: Foundation | None = None
-    elements_per_bay: int = 2
+    elements_per_bay: int = DEFAULT_ELEMENTS_PER_BAY
     margin_m: float = 6.0
     absorbing_length_m: float = 3.0
     absorbing_rate_1_s: float = 2.0e4
@@ -122,10 +128,36 @@ def _load_track_uncached(path: pathlib.Path):
         source=str(path))
 
 
+MAX_ELEMENTS_PER_BAY = 4  # the kernel's band solve (solver.HB_MAX = 10) covers up to 4 with a CLM foundation
+
+
+def half_bandwidth(elements_per_bay: int, has_foundation: bool) -> int:
+    """Half-bandwidth of the track matrices in build's DOF order: without a foundation 4 (an
+    element from a support node's deflection to the next node's rotation, across the
+    sleeper); with one, max(5, 2 n_e + 2) (the shear coupling of neighbouring foundation
+    masses spans one bay of DOFs, 2 n_e + 2; for n_e = 1 the element spans 5)."""
+    if not has_foundation:
+        return 4
+    return max(5, 2 * elements_per_bay + 2)
+
+
+def check_elements_per_bay(n, has_foundation: bool) -> str | None:
+    """None if the kernel supports n elements per bay on this track, else what it expects."""
+    from railvib.physics.solver import HB_MAX
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_ELEMENTS_PER_BAY:
+        return f"an integer from 1 to {MAX_ELEMENTS_PER_BAY} (the kernel's mesh limit)"
+    hb = half_bandwidth(int(n), has_foundation)
+    if hb > HB_MAX:
+        return (f"a mesh whose half-bandwidth ({hb} with {n} elements per bay) is within the kernel's "
+                f"HB_MAX = {HB_MAX}")
+    return None
+
+
 def _elements_per_bay(f: Fields) -> int:
-    n = f.integer("elements_per_bay", 2, minimum=1)
-    if n > 2:  # the kernel's band solve is written for a half-bandwidth up to 6
-        raise ConfigError(f.path, f.name("elements_per_bay"), "1 or 2", n, has_got=True)
+    n = f.integer("elements_per_bay", DEFAULT_ELEMENTS_PER_BAY, minimum=1)
+    problem = check_elements_per_bay(n, f.has("foundation"))
+    if problem:
+        raise ConfigError(f.path, f.name("elements_per_bay"), problem, n, has_got=True)
     return n
 
 
@@ -185,6 +217,9 @@ def contact_flexibility(xi: float, le: float, ei: float) -> float:
 def build(track: Track, n_bays: int) -> TrackModel:
     """Assemble M, C, K of a section of n_bays bays (n_bays + 1 supports), free ends."""
     ne = track.elements_per_bay
+    problem = check_elements_per_bay(ne, track.foundation is not None)
+    if problem:
+        raise ValueError(f"{track.source}: elements_per_bay: expected {problem}, got {ne!r}")
     le = track.sleeper_spacing_m / ne
     n_nodes = n_bays * ne + 1
     has_f = track.foundation is not None
