@@ -1,0 +1,72 @@
+"""Defect inversion (railvib.prediction.inversion).
+
+These tests check the ALGORITHM (recovering a known height from data of the same forward model,
+with noise; the interval's coverage and shrinkage; the edges) — not the physics: the
+forward model and the "measurement" are the same model here. The validation on passages of the
+simulated world, whose ground is not the predictor's, is in tests/test_loop_world.py.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from railvib.config import CONFIG_DIR
+from railvib.prediction.inversion import ForwardModel, Observation, invert_height
+from railvib.prediction.site import load_site
+
+HEIGHTS = tuple(np.geomspace(2e-4, 4e-3, 5))
+
+
+@pytest.fixture(scope="module")
+def model():
+    mob = load_site(CONFIG_DIR / "sites" / "seed001_like.yaml").mobility
+    return ForwardModel(mob, heights_m=HEIGHTS)
+
+
+def _observations(model, h, speeds_kmh, sigma, seed):
+    rng = np.random.default_rng(seed)
+    out = []
+    for v in speeds_kmh:
+        p = model.ppv("t2006", "step_up", v / 3.6, h)
+        out.append(Observation(v / 3.6, "t2006", {r: x * math.exp(rng.normal(0, sigma))
+                                                  for r, x in zip(model.mob.receivers, p)}))
+    return out
+
+
+def test_noise_free_height_is_recovered_exactly(model):
+    obs = _observations(model, 1.3e-3, (30, 40), 0.0, 0)
+    est = invert_height(obs, model.mob, "step_up", model)
+    assert est.height_m == pytest.approx(1.3e-3, rel=0.01)
+    assert est.rms_residual_db < 0.1
+
+
+def test_interval_contains_the_truth_and_shrinks_with_more_passages(model):
+    """Log-normal measurement scatter of 20 %: the 95 % interval of 2 passages is wider than
+    that of 6, both contain the truth, and the narrowest is held at the model-uncertainty floor."""
+    speeds = (25, 30, 35, 40, 45, 50)
+    few = invert_height(_observations(model, 1.3e-3, speeds[:2], 0.2, 3), model.mob, "step_up", model)
+    many = invert_height(_observations(model, 1.3e-3, speeds, 0.2, 3), model.mob, "step_up", model)
+    for est in (few, many):
+        assert est.low_m <= 1.3e-3 <= est.high_m
+        assert not (est.open_low or est.open_high)
+    assert many.high_m / many.low_m < few.high_m / few.low_m
+    assert many.high_m / many.low_m >= math.exp(2 * 1.96 * 0.10) * 0.999  # the systematic floor
+
+
+def test_one_passage_gives_an_open_interval(model):
+    est = invert_height(_observations(model, 1e-3, (30,), 0.0, 0), model.mob, "step_up", model)
+    assert est.open_high and est.as_dict()["height_mm_high"] is None
+
+
+def test_a_fit_on_the_edge_of_the_searched_heights_is_open(model):
+    """A defect far above the searched range (PPVs ×10 of the largest grid height's)."""
+    obs = _observations(model, HEIGHTS[-1], (30, 40), 0.0, 0)
+    for o in obs:
+        o.ppv_m_s = {r: 10 * v for r, v in o.ppv_m_s.items()}
+    est = invert_height(obs, model.mob, "step_up", model)
+    assert est.open_high and est.height_m == pytest.approx(HEIGHTS[-1], rel=1e-6)
+
+
+def test_receivers_not_in_the_mobility_are_an_error(model):
+    with pytest.raises(ValueError, match="no measured PPV at any receiver"):
+        invert_height([Observation(10.0, "t2006", {"other/z": 1e-3})], model.mob, "step_up", model)
