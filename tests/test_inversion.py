@@ -70,3 +70,24 @@ def test_a_fit_on_the_edge_of_the_searched_heights_is_open(model):
 def test_receivers_not_in_the_mobility_are_an_error(model):
     with pytest.raises(ValueError, match="no measured PPV at any receiver"):
         invert_height([Observation(10.0, "t2006", {"other/z": 1e-3})], model.mob, "step_up", model)
+
+
+def _est(h, rel=0.1):
+    from railvib.prediction.inversion import HeightEstimate
+    return HeightEstimate("step_up", h, h * math.exp(-1.96 * rel), h * math.exp(1.96 * rel), 5, [h], 0.5)
+
+
+def test_trend_recovers_a_known_growth_rate_and_warns():
+    """Heights growing 2 %/day exactly (ln h linear in t): the fitted rate is 0.0198 per day
+    (ln 1.02) and the growth is significant; a constant defect gives no warning."""
+    from railvib.prediction.inversion import defect_trend
+    day = 86400.0
+    grow = [(k * day, _est(1e-3 * 1.02 ** k)) for k in range(0, 20, 2)]
+    tr = defect_trend(grow)
+    assert tr.rate_per_day == pytest.approx(math.log(1.02), rel=1e-9)
+    assert tr.rate_low > 0 and "growing" in tr.warning
+    flat = defect_trend([(k * day, _est(1e-3)) for k in range(10)])
+    assert flat.warning == "" and flat.rate_low < 0 < flat.rate_high
+    assert "action height" in defect_trend([(0, _est(3e-3)), (day, _est(3e-3))], action_height_m=2e-3).warning
+    with pytest.raises(ValueError, match="at least 2"):
+        defect_trend([(0, _est(1e-3))])

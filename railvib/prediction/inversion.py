@@ -172,3 +172,50 @@ def invert_type(observations: list, mob: Mobility, types=("step_up", "step_down"
     best = min(out.values(), key=lambda e: e.rms_residual_db)
     ambiguous = [t for t, e in out.items() if t != best.defect_type and e.rms_residual_db - best.rms_residual_db < margin_db]
     return best, out, ambiguous
+
+
+@dataclasses.dataclass
+class Trend:
+    """Growth of a defect over time from dated height estimates: ``rate_per_day`` is d(ln h)/dt
+    [1/day] (0.01 ≈ +1 %/day) with its 95 % interval; ``warning`` is set when the growth is
+    significant (the interval's lower bound above ``min_rate_per_day``) or the latest estimate
+    exceeds ``action_height_m``."""
+    rate_per_day: float
+    rate_low: float
+    rate_high: float
+    days: float
+    estimates: int
+    latest_height_m: float
+    warning: str = ""
+
+
+def defect_trend(dated: list, min_rate_per_day: float = math.log(1.1) / 30, action_height_m: float | None = None,
+                 confidence: float = 0.95) -> Trend:
+    """Weighted least squares of ln h against time over ``dated`` = [(time_s, HeightEstimate)];
+    each estimate weighted by its interval (σ = ln(high/low) / (2 z)). Needs ≥ 2 estimates with
+    closed intervals on ≥ 2 distinct days; a growth of 10 % per 30 days is the default warning rate."""
+    from scipy import stats
+    pts = [(t, e) for t, e in dated if not (e.open_low or e.open_high) and e.height_m > 0]
+    if len(pts) < 2:
+        raise ValueError(f"a trend needs at least 2 estimates with closed intervals, got {len(pts)}")
+    z = float(stats.norm.ppf(0.5 + confidence / 2))
+    t = np.array([p[0] for p in pts]) / 86400.0
+    if np.ptp(t) < 1.0:
+        raise ValueError(f"the estimates span {np.ptp(t):.2f} days; a trend needs at least one day")
+    y = np.log([p[1].height_m for p in pts])
+    sig = np.array([math.log(p[1].high_m / p[1].low_m) / (2 * z) for p in pts])
+    w = 1.0 / sig ** 2
+    tm = (w * t).sum() / w.sum()
+    slope = float((w * (t - tm) * (y - (w * y).sum() / w.sum())).sum() / (w * (t - tm) ** 2).sum())
+    se = math.sqrt(1.0 / (w * (t - tm) ** 2).sum())
+    latest = pts[int(np.argmax(t))][1]
+    tr = Trend(slope, slope - z * se, slope + z * se, float(np.ptp(t)), len(pts), latest.height_m)
+    reasons = []
+    if tr.rate_low > min_rate_per_day:
+        reasons.append(f"growing {100 * (math.exp(30 * slope) - 1):.0f} % per 30 days "
+                       f"(95 % interval {100 * (math.exp(30 * tr.rate_low) - 1):.0f}–"
+                       f"{100 * (math.exp(30 * tr.rate_high) - 1):.0f} %)")
+    if action_height_m is not None and latest.low_m > action_height_m:
+        reasons.append(f"height {latest.height_m * 1e3:.2f} mm above the action height {action_height_m * 1e3:.2f} mm")
+    tr.warning = "; ".join(reasons)
+    return tr
