@@ -2,9 +2,10 @@
 
 Subscribes to /railvib/passages. For each PassageEvent it simulates the vehicle crossing the
 defect (railvib.physics.simulate_passage) and publishes a WheelRailForce: one force history per
-wheelset, front first, resampled to ``output_rate_hz``. What the event does not say is taken from
-the parameters (a detected passage carries no vehicle or speed: the line's vehicle and nominal
-speed are used, and the message says which values were used). Results are cached by
+wheelset, front first, resampled to ``output_rate_hz`` (railvib.signal.resample: exact rate,
+anti-aliased; the true peak of each wheelset is in ``peak_force``). What the event does not say
+is taken from the parameters (a detected passage carries no vehicle or speed: the line's vehicle
+and nominal speed are used, and the message says which values were used). Results are cached by
 (vehicle, track, speed, defect); compute time and cache use are on /diagnostics. The simulation
 runs in a worker thread, so the node keeps answering while it computes.
 
@@ -14,9 +15,11 @@ cache_size (64), use_detected (true: also predict for detected passages), site_f
 
 With a ``site_file`` (config/sites/*.yaml: the defect, the receivers and their measured transfer
 mobilities) the node completes the hybrid prediction: the predicted velocity at each receiver,
-v = IDFT(M · DFT(F_dyn)), its PPV and KB_Fmax go into a PassageEvent with the same passage id
-(measured values copied from the detected passage), and a predicted exceedance of the DIN 4150-3
-guideline value is published as a VibrationAlarm with source PREDICTED.
+v = IDFT(M · DFT(F_dyn)) with F_dyn over both rails (:func:`site_prediction`: the pipeline of
+``railvib predict``, railvib.prediction.predict, at ``output_rate_hz``), its PPV and KB_Fmax
+go into a PassageEvent with the same passage id (measured values copied from the detected
+passage), and a predicted exceedance of the DIN 4150-3 guideline value is published as a
+VibrationAlarm with source PREDICTED.
 """
 from __future__ import annotations
 
@@ -30,7 +33,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from railvib_msgs.msg import ForceHistory, PassageEvent, SensorPassageResult, VibrationAlarm, WheelRailForce
-from scipy import signal
 
 from railvib import topics
 from railvib.node_specs import NODE_PARAMETERS
@@ -41,14 +43,20 @@ PARAMETERS = NODE_PARAMETERS["simulator"]
 
 
 def resample_forces(force_n: np.ndarray, fs_in: float, fs_out: float) -> np.ndarray:
-    """Force histories [n_wheelsets, n] from fs_in to fs_out [Hz] with an anti-aliasing polyphase filter."""
-    from fractions import Fraction
-    if abs(fs_in - fs_out) < 1e-9 * fs_out:
-        return force_n
-    fr = Fraction(fs_out / fs_in).limit_denominator(1000)
-    # resample the deviation from the first (static) value so that the filter's edges do not ring
-    base = force_n[:, :1]
-    return base + signal.resample_poly(force_n - base, fr.numerator, fr.denominator, axis=1)
+    """Force histories [n_wheelsets, n] from fs_in to fs_out [Hz]: railvib.signal.resample (kept for
+    callers of the old name)."""
+    from railvib.signal.resample import resample
+    return resample(force_n, fs_in, fs_out)[1]
+
+
+def site_prediction(forces, site, fs_hz: float):
+    """(ForceRecord at fs_hz [Hz], receiver names, velocity [m/s] [n_site_receivers, n]) of a
+    PassageResult (or its ForceRecord) at a site's receivers: the node's prediction, no DDS — the
+    core pipeline of railvib predict (force_record → predict_passage)."""
+    from railvib.prediction.predict import force_record, predict_passage
+    rec = force_record(forces, fs_hz)
+    _t, v = predict_passage(rec, site.mobility)
+    return rec, [r.name for r in site.receivers], v[site.mobility_rows()]
 
 
 class Simulator(Node):
@@ -105,6 +113,7 @@ class Simulator(Node):
 
     def _work(self):
         from railvib.physics import Defect, simulate_passage
+        from railvib.prediction.predict import force_record
         while True:
             pid, t0, vehicle, speed, d = self.jobs.get()
             key = (vehicle, self.p["track"], round(speed, 4), d[0], round(d[1], 7), round(d[2], 7))
@@ -122,55 +131,59 @@ class Simulator(Node):
                     self.cache[key] = res
                 else:
                     self.stats["cache_hits"] += 1
-                self.done_q.put((pid, t0, vehicle, speed, d, res))
+                rec = force_record(res, self.p["output_rate_hz"])
             except Exception as exc:  # bad request: reported, the node goes on
                 self.stats["failed"] += 1
                 self.stats["last_error"] = f"passage {pid}: {exc}"
-                self.done_q.put((pid, t0, vehicle, speed, d, None))
+                self.done_q.put((pid, t0, vehicle, speed, d, None, None, None))
+                continue
+            pred = None
+            if self.site is not None:
+                try:
+                    pred = site_prediction(rec, self.site, rec.fs_hz)[1:]
+                except Exception as exc:  # the forces are still published
+                    self.stats["failed"] += 1
+                    self.stats["last_error"] = f"passage {pid}: prediction: {exc}"
+            self.done_q.put((pid, t0, vehicle, speed, d, res, rec, pred))
 
     def work(self):
         try:
-            pid, t0, vehicle, speed, d, res = self.done_q.get(timeout=0.02)
+            pid, t0, vehicle, speed, d, res, rec, pred = self.done_q.get(timeout=0.02)
         except queue.Empty:
             return
         if res is None:
             self.get_logger().error(self.stats["last_error"])
             return
-        self.pub.publish(self.to_msg(pid, t0, vehicle, speed, d, res))
-        if self.site is not None:
-            self.predict(pid, vehicle, speed, d, res)
+        self.pub.publish(self.to_msg(pid, t0, vehicle, speed, d, res, rec))
+        if pred is not None:
+            self.predict(pid, vehicle, speed, d, res, rec.fs_hz, *pred)
+        elif self.site is not None:
+            self.get_logger().error(self.stats["last_error"])
         self.get_logger().info(f"passage {pid}: {vehicle} at {speed * 3.6:.1f} km/h over {d[0]} "
                                f"{d[1] * 1e3:g} mm x {d[2] * 1e3:g} mm: peak {res.peak_force_n.max() / 1e3:.1f} kN")
 
-    def to_msg(self, pid, t0, vehicle, speed, d, res) -> WheelRailForce:
-        fs = self.p["output_rate_hz"]
-        force = resample_forces(res.force_n, res.sample_rate_hz, fs)
+    def to_msg(self, pid, t0, vehicle, speed, d, res, rec) -> WheelRailForce:
+        """The message of a passage: rec (its ForceRecord at output_rate_hz) as the histories."""
         m = WheelRailForce()
         m.header.stamp = to_stamp(t0)
         m.header.frame_id = d[3] or "defect"
         m.passage_id, m.vehicle, m.speed = pid, vehicle, float(speed)
         m.defect.type, m.defect.height, m.defect.length = d[0], float(d[1]), float(d[2])
         m.defect.id, m.defect.position = d[3], float(d[4])
-        m.sample_rate = float(fs)
+        m.sample_rate = float(rec.fs_hz)
         m.static_wheel_load = float(np.mean(res.static_wheel_load_n))
         m.wheelsets = [ForceHistory(name=n, index=i, impact_time=float(res.impact_time_s[i]),
                                     peak_force=float(res.peak_force_n[i]),
-                                    force=force[i].astype(np.float32))
+                                    force=rec.force_n[i].astype(np.float32))
                        for i, n in enumerate(res.wheelset_names)]
         return m
 
-    def predict(self, pid, vehicle, speed, d, res):
-        """Hybrid prediction at the site's receivers → PassageEvent (+ predicted alarms)."""
+    def predict(self, pid, vehicle, speed, d, res, fs, names, v):
+        """Hybrid prediction at the site's receivers (v [m/s] at fs [Hz] from site_prediction)
+        → PassageEvent (+ predicted alarms)."""
         from railvib.evaluation import EvaluationSettings, ppv_limit_m_s
-        from railvib.prediction.predict import predict_velocity
         from railvib.signal.meter import analyze_record
-        fs = self.p["output_rate_hz"]
-        force = resample_forces(res.force_n, res.sample_rate_hz, fs)
         site = self.site
-        rows = site.mobility_rows()
-        mob = site.mobility
-        v = predict_velocity(mob, force, fs, static_n=res.static_wheel_load_n)[rows]
-        names = [r.name for r in site.receivers]
         metr = analyze_record(v, fs, names)
         src = self.incoming.pop(pid, None)
         out = PassageEvent()

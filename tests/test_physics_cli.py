@@ -2,6 +2,7 @@
 import csv
 import json
 
+import numpy as np
 import pytest
 import yaml
 
@@ -13,22 +14,47 @@ ARGS = ["--vehicle", "t2006", "--speed-kmh", "30", "--defect", "pulse", "--heigh
 def test_json_summary_and_csv_and_plot(tmp_path, capsys):
     out, png = tmp_path / "forces.csv", tmp_path / "forces.png"
     assert main(ARGS + ["--track", "ballasted", "--json", "--out", str(out), "--plot", str(png),
-                        "--sample-rate-hz", "5000"]) == 0
+                        "--sample-rate-hz", "2048"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == 1
     doc = json.loads(lines[0])
-    assert [w["name"] for w in doc["wheelsets"]] == ["ws1", "ws2", "ws3", "ws4", "ws5", "ws6"]
+    names = ["ws1", "ws2", "ws3", "ws4", "ws5", "ws6"]
+    assert [w["name"] for w in doc["wheelsets"]] == names
     assert doc["wheelsets"][0]["impact_time_s"] == pytest.approx(0.98)
     assert all(w["peak_force_kn"] > doc["static_wheel_load_kn"] for w in doc["wheelsets"])
     # vehicle weight 35.7 t on 12 wheels
     assert doc["static_wheel_load_kn"] == pytest.approx(35.7 * 9.80665 / 12, rel=1e-3)
+    assert doc["sample_rate_hz"] == 2048.0 and doc["simulation_rate_hz"] == pytest.approx(1 / doc["dt_s"])
+    assert doc["contacts_per_row"] == 2
     with open(out) as fh:
         rows = list(csv.reader(fh))
-    assert rows[0] == ["time_s", "ws1_n", "ws2_n", "ws3_n", "ws4_n", "ws5_n", "ws6_n"]
-    assert float(rows[2][0]) - float(rows[1][0]) == pytest.approx(2e-4)
-    peak = max(float(r[1]) for r in rows[1:])  # every 5th step: at most the true peak
-    assert doc["static_wheel_load_kn"] < peak / 1e3 <= doc["wheelsets"][0]["peak_force_kn"] + 1e-3
+    assert rows[0] == (["time_s"] + [f"{n}_n" for n in names] + [f"{n}_static_n" for n in names]
+                       + ["contacts_per_row"])
+    # exactly 2048 Hz: t_k = k / 2048 (exact binary fractions), up to the end of the simulation
+    t = np.array([float(r[0]) for r in rows[1:]])
+    assert np.array_equal(t, np.arange(t.size) / 2048.0)
+    # the whole simulation: it runs out 0.5 s after the last wheelset reached the defect
+    assert t[-1] == pytest.approx(doc["wheelsets"][-1]["impact_time_s"] + 0.5, abs=0.01)
+    # low-passed at 1024 Hz: below the true peak (the impact lasts ~1 ms), well above the static load
+    for j, w in enumerate(doc["wheelsets"]):
+        peak = max(float(r[1 + j]) for r in rows[1:]) / 1e3
+        assert peak == pytest.approx(w["csv_peak_force_kn"], abs=1e-3)
+        assert w["static_load_kn"] + 20 < peak < w["peak_force_kn"]
+        assert float(rows[1][7 + j]) / 1e3 == pytest.approx(w["static_load_kn"], abs=1e-3)
+    assert {r[-1] for r in rows[1:]} == {"2"}
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_without_sample_rate_the_csv_holds_every_step(tmp_path, capsys):
+    out = tmp_path / "forces.csv"
+    assert main(ARGS + ["--json", "--out", str(out)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    from railvib.io.tabular import read_csv
+    rec = read_csv(out)
+    assert rec.fs_hz == pytest.approx(1 / doc["dt_s"], rel=1e-9) and doc["sample_rate_hz"] == doc["simulation_rate_hz"]
+    assert "csv_peak_force_kn" not in doc["wheelsets"][0]
+    for j, w in enumerate(doc["wheelsets"]):   # every step: the true peak is in the CSV
+        assert rec.v_m_s[j].max() / 1e3 == pytest.approx(w["peak_force_kn"], abs=1e-3)
 
 
 def test_text_summary(capsys):
@@ -46,6 +72,12 @@ def test_text_summary(capsys):
     (["--vehicle", "t2006", "--speed-kmh", "fast", "--defect", "pulse"], "invalid float"),
     (["--vehicle", "t2006", "--speed-kmh", "30", "--defect", "pulse", "--track", "gravel"], "unknown track"),
     (["--speed-kmh", "30", "--defect", "pulse"], "--vehicle"),
+    (ARGS + ["--sample-rate-hz", "0"], "--sample-rate-hz"),
+    (ARGS + ["--sample-rate-hz", "-2048"], "--sample-rate-hz"),
+    (ARGS + ["--sample-rate-hz", "nan"], "--sample-rate-hz"),
+    (ARGS + ["--sample-rate-hz", "inf"], "--sample-rate-hz"),
+    (ARGS + ["--sample-rate-hz", "30000"], "--sample-rate-hz must be in (0, 25000] Hz"),
+    (ARGS + ["--sample-rate-hz", "fast"], "--sample-rate-hz"),
 ])
 def test_bad_input_is_one_line_and_exit_code_2(args, message, capsys):
     assert main(args) == 2

@@ -47,6 +47,11 @@ def test_announced_passage_gets_predicted_forces(ros_env):
     # the impulse of each impact: ∫(F − F0) dt over ±50 ms around the first impact, to 1 %
     hist = np.array(f["wheelsets"][0]["force"], dtype=float)
     assert hist.size == pytest.approx(ref.time_s[-1] * 2048, abs=3)
+    # the core's resampler (the one of railvib simulate --sample-rate-hz and railvib predict)
+    from railvib.prediction.predict import force_record
+    rec = force_record(ref, 2048.0)
+    for w, row in zip(f["wheelsets"], rec.force_n):
+        assert np.array_equal(np.array(w["force"], dtype=np.float32), row.astype(np.float32))
     t_imp = ref.impact_time_s[0]
     t_out = np.arange(hist.size) / 2048.0
     win_out = np.abs(t_out - t_imp) < 0.05

@@ -1,23 +1,28 @@
 """``railvib simulate``: wheel/rail forces of a vehicle passing a local defect.
 
     railvib simulate --vehicle t2006 --speed-kmh 30 --defect pulse --height-mm 1 \\
-        --length-mm 5 [--track ballasted] [--json] [--out forces.csv] [--plot forces.png]
+        --length-mm 5 [--track ballasted] [--sample-rate-hz 2048] [--json] [--out forces.csv]
+        [--plot forces.png]
 
 ``--json`` prints one JSON object::
 
     {"wheelsets": [{"name": "ws1", "impact_time_s": 0.98, "peak_force_kn": 135.9,
-                    "static_load_kn": 29.7}, ...],
-     "static_wheel_load_kn": 29.2, ...}
+                    "static_load_kn": 29.7, "csv_peak_force_kn": 82.4, ...}, ...],
+     "static_wheel_load_kn": 29.2, "sample_rate_hz": 2048.0, "simulation_rate_hz": 25000.0, ...}
 
 wheelsets in vehicle order (front first); ``static_wheel_load_kn`` is the mean static
 load of one wheel (vehicle weight / number of wheels), each entry's ``static_load_kn`` the
-wheel's own. ``--out`` writes a CSV: header ``time_s,<wheelset>_n,...``, forces of one
-wheel on one rail in N. Bad input: a one-line error on stderr and exit code 2.
+wheel's own; ``peak_force_kn`` is the true peak of the simulation (every step), and with
+``--sample-rate-hz`` ``csv_peak_force_kn`` the peak of the resampled history (lower: it is
+low-passed at the new Nyquist). ``--out`` writes a CSV (railvib.prediction.predict
+.write_forces_csv): ``time_s,<wheelset>_n,...,<wheelset>_static_n,...,contacts_per_row``,
+forces of one wheel on one rail in N, at ``sample_rate_hz``, each value exact to read back;
+``railvib predict --forces`` reads it. Without ``--sample-rate-hz`` the CSV holds every step
+(about 25 kHz). Bad input: a one-line error on stderr and exit code 2.
 """
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 
@@ -48,9 +53,13 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--track", default="ballasted", help="track name in config/tracks (ballasted, slab) or a YAML path")
     ap.add_argument("--dt-s", type=float, default=None, help="time step [s] (default: the converged step)")
     ap.add_argument("--sample-rate-hz", type=float, default=None,
-                    help="output sample rate [Hz] (default: every step, 1/dt)")
+                    help="sample rate of the CSV [Hz], at most the simulation's 1/dt: the forces are resampled "
+                    "to exactly this rate, anti-aliased, i.e. low-passed at the new Nyquist (flat to 0.4 x the "
+                    "rate, >= 110 dB down from 0.5 x the rate), so the CSV's peaks are lower than the true peaks "
+                    "printed (default: every step, 1/dt)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
-    ap.add_argument("--out", help="write the forces to this CSV file")
+    ap.add_argument("--out", help="write the forces to this CSV file (with each wheelset's static load and the "
+                    "contacts per row: what railvib predict --forces needs)")
     ap.add_argument("--plot", help="write a plot of the forces to this PNG file")
     return ap
 
@@ -87,23 +96,23 @@ def _run(argv) -> int:
     length_mm = args.length_mm if args.length_mm is not None else (6.0 if args.defect == "rectangular_joint" else 5.0)
     try:
         defect = Defect(args.defect, args.height_mm * 1e-3, length_mm * 1e-3)
-        out_every = 1
         if args.sample_rate_hz is not None:
             from railvib.physics import default_time_step, load_vehicle
             dt = args.dt_s or default_time_step(load_vehicle(args.vehicle), defect, args.speed_kmh / 3.6)
-            if not (np.isfinite(args.sample_rate_hz) and 0 < args.sample_rate_hz <= 1 / dt):
-                raise ValueError(f"--sample-rate-hz must be in (0, {1 / dt:g}] (1/dt)")
-            out_every = max(1, int(round(1 / (dt * args.sample_rate_hz))))
-        res = simulate_passage(args.vehicle, args.track, defect, args.speed_kmh / 3.6, args.dt_s,
-                               output_every=out_every)
+            if not (np.isfinite(args.sample_rate_hz) and 0 < args.sample_rate_hz <= 1 / dt * (1 + 1e-9)):
+                raise ValueError(f"--sample-rate-hz must be in (0, {1 / dt:g}] Hz (the simulation's rate, 1/dt), "
+                                 f"got {args.sample_rate_hz:g}")
+        res = simulate_passage(args.vehicle, args.track, defect, args.speed_kmh / 3.6, args.dt_s)
     except (ConfigError, ValueError, ConvergenceError) as exc:
         raise _UsageError(str(exc).replace("\n", " ")) from None
+    from railvib.prediction.predict import force_record, write_forces_csv
+    from railvib.signal.resample import passband_hz
+    # a rate within 1e-9 of the simulation's is the simulation's: every step, unfiltered
+    resampled = (args.sample_rate_hz is not None
+                 and abs(args.sample_rate_hz - res.sample_rate_hz) > 1e-9 * res.sample_rate_hz)
+    rec = force_record(res, args.sample_rate_hz if resampled else None)
     if args.out:
-        with open(args.out, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["time_s"] + [f"{n}_n" for n in res.wheelset_names])
-            for i, t in enumerate(res.time_s):
-                w.writerow([f"{t:.6f}"] + [f"{f:.2f}" for f in res.force_n[:, i]])
+        write_forces_csv(args.out, rec)
     if args.plot:
         _plot(res, args.plot)
         print(f"railvib simulate: figure written to {args.plot}", file=sys.stderr)
@@ -111,14 +120,18 @@ def _run(argv) -> int:
         "wheelsets": [{"name": n, "impact_time_s": round(float(t), 4), "peak_force_kn": round(float(p) / 1e3, 3),
                        "static_load_kn": round(float(s) / 1e3, 3),
                        # time the wheel was off the rail (F = 0) after the impact [s]
-                       "contact_loss_s": round(float(np.sum(f <= 0.0) / res.sample_rate_hz), 5)}
-                      for n, t, p, s, f in zip(res.wheelset_names, res.impact_time_s, res.peak_force_n,
-                                               res.static_wheel_load_n, res.force_n)],
+                       "contact_loss_s": round(float(np.sum(f <= 0.0) / res.sample_rate_hz), 5),
+                       # the peak of the CSV's (resampled, low-passed) history [kN]
+                       **({"csv_peak_force_kn": round(float(c.max()) / 1e3, 3)} if resampled else {})}
+                      for n, t, p, s, f, c in zip(res.wheelset_names, res.impact_time_s, res.peak_force_n,
+                                                  res.static_wheel_load_n, res.force_n, rec.force_n)],
         "static_wheel_load_kn": round(float(np.mean(res.static_wheel_load_n)) / 1e3, 3),
         "vehicle": res.vehicle_name, "track": res.track_name, "defect": defect.kind,
         "height_mm": args.height_mm, "length_mm": length_mm, "speed_kmh": args.speed_kmh,
         "dt_s": res.dt_s, "dt_coarse_s": res.dt_coarse_s, "dt_rolling_s": res.dt_rolling_s,
-        "sample_rate_hz": res.sample_rate_hz, "compute_time_s": round(res.compute_time_s, 3),
+        "sample_rate_hz": rec.fs_hz, "simulation_rate_hz": res.sample_rate_hz,
+        "csv_passband_hz": passband_hz(res.sample_rate_hz, rec.fs_hz) if resampled else res.sample_rate_hz / 2,
+        "contacts_per_row": res.contacts_per_row, "compute_time_s": round(res.compute_time_s, 3),
     }
     if args.json:
         print(json.dumps(summary))
@@ -128,8 +141,12 @@ def _run(argv) -> int:
               f"{summary['static_wheel_load_kn']:.1f} kN")
         for w in summary["wheelsets"]:
             loss = f", off the rail for {w['contact_loss_s'] * 1e3:.1f} ms" if w["contact_loss_s"] > 0 else ""
+            csv_peak = f", {w['csv_peak_force_kn']:.1f} kN in the CSV" if resampled else ""
             print(f"  {w['name']:>6}  reaches the defect at {w['impact_time_s']:.3f} s  "
-                  f"peak {w['peak_force_kn']:.1f} kN (static {w['static_load_kn']:.1f} kN){loss}")
+                  f"peak {w['peak_force_kn']:.1f} kN{csv_peak} (static {w['static_load_kn']:.1f} kN){loss}")
+        if resampled:
+            print(f"forces resampled from {res.sample_rate_hz:g} Hz to {rec.fs_hz:g} Hz, low-passed at the new "
+                  f"Nyquist (flat to {summary['csv_passband_hz']:g} Hz): their peaks are lower than the true ones")
     return 0
 
 

@@ -3,10 +3,13 @@
     railvib mobility DROP.csv --force-column force [--unit mm/s] [--window-s 2] --out M.npz [--plot M.png]
         DROP.csv: time [s], the impact force [N], and one velocity column per receiver
         (named <sensor>/<axis> or any name); prints the coherent band of every receiver.
-    railvib predict --forces F.csv --mobility M.npz [--json] [--out V.csv] [--plot V.png]
-        F.csv: the output of railvib simulate --out (time_s, one column per wheelset in N);
-        prints predicted PPV, dominant frequency and KB_Fmax per receiver (DIN 4150-3 line 2
-        foundation limit unless --line/--location say otherwise).
+    railvib predict --forces F.csv --mobility M.npz [--sample-rate-hz R] [--json] [--out V.csv] [--plot V.png]
+        F.csv: the output of railvib simulate --out (time_s, one column per wheelset in N, their
+        static loads and contacts per row; an older CSV without them: static load from the first
+        sample, 2 contacts per row, with a warning); the pipeline of the simulator node
+        (railvib.prediction.predict.predict_passage, optionally resampled to R first); prints
+        predicted PPV, dominant frequency and KB_Fmax per receiver (DIN 4150-3 line 2 foundation
+        limit unless --line/--location say otherwise). --out V.csv: every value exact.
 """
 from __future__ import annotations
 
@@ -65,11 +68,15 @@ def mobility_main(argv=None) -> int:
 def predict_main(argv=None) -> int:
     from railvib.evaluation import EvaluationSettings, evaluate
     from railvib.prediction.mobility import load_mobility
-    from railvib.prediction.predict import predict_velocity
+    from railvib.prediction.predict import force_record, predict_passage, prediction_band_hz, read_forces_csv
     from railvib.signal.meter import analyze_record
-    ap = argparse.ArgumentParser(prog="railvib predict", description="predicted velocity at the receivers")
-    ap.add_argument("--forces", type=pathlib.Path, required=True)
-    ap.add_argument("--mobility", type=pathlib.Path, required=True)
+    ap = argparse.ArgumentParser(prog="railvib predict", description="predicted velocity at the receivers "
+                                 "(the simulator node's pipeline: the same forces give the same velocities)")
+    ap.add_argument("--forces", type=pathlib.Path, required=True, help="CSV from railvib simulate --out")
+    ap.add_argument("--mobility", type=pathlib.Path, required=True, help="NPZ from railvib mobility")
+    ap.add_argument("--sample-rate-hz", type=float, default=None,
+                    help="resample the forces to this rate [Hz] first, anti-aliased (at most their rate; "
+                    "default: their rate)")
     ap.add_argument("--line", type=int, default=2, choices=[1, 2, 3])
     ap.add_argument("--location", default="foundation", choices=["foundation", "top_floor", "floor_slab"])
     ap.add_argument("--json", action="store_true")
@@ -77,29 +84,45 @@ def predict_main(argv=None) -> int:
     ap.add_argument("--plot", type=pathlib.Path)
     args = ap.parse_args(argv)
     try:
-        _names, forces, fs, t0 = _read_table(args.forces)
-        mob = load_mobility(args.mobility)
-        v = predict_velocity(mob, forces, fs)
+        rec, warnings = read_forces_csv(args.forces)
+        if args.sample_rate_hz is not None:
+            r = args.sample_rate_hz
+            if not (np.isfinite(r) and 0 < r <= rec.fs_hz * (1 + 1e-9)):
+                raise ValueError(f"--sample-rate-hz must be in (0, {rec.fs_hz:g}] Hz (the rate of {args.forces}), "
+                                 f"got {r:g}")
+            if abs(r - rec.fs_hz) > 1e-9 * rec.fs_hz:
+                rec = force_record(rec, r)
+        fs = rec.fs_hz
         if fs < 200:
             raise ValueError(f"forces at {fs:g} Hz: expected at least 200 Hz")
+        mob = load_mobility(args.mobility)
+        t, v = predict_passage(rec, mob)
         res = analyze_record(v, fs, mob.receivers)
         s = EvaluationSettings(line=args.line, location=args.location, cycles="passage")
         rep = {"receivers": {n: evaluate(res[n], s) for n in mob.receivers}}
+        for i, n in enumerate(mob.receivers):
+            rep["receivers"][n]["band_hz"] = list(prediction_band_hz(mob, i, fs))
+        rep["forces"] = {"file": str(args.forces), "sample_rate_hz": fs, "contacts_per_row": rec.contacts_per_row,
+                         "static_load_n": [float(x) for x in rec.static_n]}
+        rep["warnings"] = warnings
     except (RecordError, ValueError) as exc:
         print(f"railvib predict: {exc}", file=sys.stderr)
         return 2
-    if args.out:
-        t = t0 + np.arange(v.shape[1]) / fs
-        np.savetxt(args.out, np.column_stack([t, v.T]), delimiter=",",
-                   header=",".join(["time_s"] + [f"{n}_m_s" for n in mob.receivers]), comments="", fmt="%.9g")
+    for w in warnings:
+        print(f"railvib predict: warning: {w}", file=sys.stderr)
+    if args.out:  # every value exact to read back
+        with open(args.out, "w", newline="") as fh:
+            fh.write(",".join(["time_s"] + [f"{n}_m_s" for n in mob.receivers]) + "\n")
+            for ti, row in zip(t.tolist(), v.T.tolist()):
+                fh.write(repr(ti) + "," + ",".join(map(repr, row)) + "\n")
     if args.plot:
         from railvib.plots import prediction_figure
-        prediction_figure(args.plot, t0 + np.arange(v.shape[1]) / fs, v, mob.receivers, rep)
+        prediction_figure(args.plot, t, v, mob.receivers, rep)
     if args.json:
         print(json.dumps(rep))
     else:
         for n, r in rep["receivers"].items():
             print(f"{n}: predicted PPV {r['ppv_mm_s']:.3f} mm/s at {r['dominant_frequency_hz'] or 0:.1f} Hz "
                   f"(limit {r['din4150_3']['limit_mm_s']:.2f} mm/s, {r['din4150_3']['verdict']}), "
-                  f"KB_Fmax {r['kb_fmax']:.3f}")
+                  f"KB_Fmax {r['kb_fmax']:.3f}; band {r['band_hz'][0]:.1f}-{r['band_hz'][1]:.1f} Hz")
     return 0
