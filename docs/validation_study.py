@@ -24,6 +24,7 @@ from railvib.physics import Defect, load_vehicle, simulate_passage  # noqa: E402
 from railvib.physics.track import load_track  # noqa: E402
 from railvib.prediction.site import load_site  # noqa: E402
 from railvib.prediction.predict import predict_velocity  # noqa: E402
+from railvib.prediction.study import _predict  # noqa: E402
 from railvib.signal.meter import analyze_record, spectrum_dominant_frequency  # noqa: E402
 
 SITE = ROOT / "config" / "sites" / "seed001_like.yaml"
@@ -32,14 +33,15 @@ RECEIVER = "foundation/z"
 
 def velocity(res, mob, receiver=RECEIVER, alias_rate_hz=None):
     """Predicted velocity [m/s] at one receiver (the core's pipeline: M × DFT(Σ F_dyn))."""
+    if not alias_rate_hz:  # the core pipeline at the study rate (anti-aliased resampling)
+        _, v, fs = _predict(res, mob)
+        return v[mob.receivers.index(receiver)], fs
+    # the force sampled by picking samples, without an anti-alias filter (the seeds' hypothesis)
     dyn = res.total_dynamic_force_n()
-    fs = res.sample_rate_hz
-    if alias_rate_hz:  # the force sampled by picking samples, without an anti-alias filter
-        t = np.arange(0, res.time_s[-1], 1 / alias_rate_hz)
-        dyn = dyn[np.minimum(np.searchsorted(res.time_s, t), dyn.size - 1)]
-        fs = alias_rate_hz
-    v = predict_velocity(mob, dyn[None, :], fs, static_n=np.zeros(1))
-    return v[mob.receivers.index(receiver)], fs
+    t = np.arange(0, res.time_s[-1], 1 / alias_rate_hz)
+    dyn = dyn[np.minimum(np.searchsorted(res.time_s, t), dyn.size - 1)]
+    v = predict_velocity(mob, dyn, alias_rate_hz, static_n=0.0)
+    return v[mob.receivers.index(receiver)], alias_rate_hz
 
 
 def metrics(v, fs):

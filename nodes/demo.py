@@ -80,11 +80,10 @@ def drop_test(path: pathlib.Path, rng):
 def demo_record(path: pathlib.Path, duration_s=16.0, t_lead_s=4.0, seed=2026):
     """The "measured" recording: a T2006 at 30 km/h over the 1 mm × 5 mm pulse joint (the physics model),
     its dynamic wheel/rail force through the demo ground, plus sensor noise. Columns in m/s."""
-    from nodes.simulator import resample_forces
+    from railvib.prediction.predict import force_record
     from railvib.physics import Defect, simulate_passage
     res = simulate_passage("t2006", "ballasted", Defect("pulse", 1e-3, 5e-3), 30 / 3.6)
-    f = resample_forces(res.force_n, res.sample_rate_hz, FS_HZ)
-    dyn = (f - res.static_wheel_load_n[:, None]).sum(axis=0)
+    dyn = force_record(res, FS_HZ).total_dynamic_force_n()  # both rails
     n = int(duration_s * FS_HZ)
     force = np.zeros(n)
     i0 = int(t_lead_s * FS_HZ)

@@ -77,10 +77,9 @@ def receiver_metrics(mob: Mobility, res, receivers=None) -> dict:
 
 def _predict(res, mob):
     """(time [s], velocity [n_receivers, n] [m/s], rate [Hz]) of a passage at every receiver."""
-    from railvib.prediction.predict import predict_velocity
-    dyn = res.total_dynamic_force_n()
-    v = predict_velocity(mob, dyn[None, :], res.sample_rate_hz, static_n=np.zeros(1))
-    return res.time_s, v, res.sample_rate_hz
+    from railvib.prediction.predict import predict_passage
+    t, v = predict_passage(res, mob, fs_out=STUDY_RATE_HZ)
+    return t, v, STUDY_RATE_HZ
 
 
 def _progress(done: int, total: int, stream=sys.stderr):
