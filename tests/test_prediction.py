@@ -59,7 +59,7 @@ def test_mobility_from_a_synthetic_drop_weight_test():
     v_meas = v + 0.01 * np.std(v) * rng.standard_normal(v.size)
     f_meas = force + 20.0 * rng.standard_normal(force.size)
     mob = estimate_mobility(f_meas, v_meas[None, :], fs, ["geo"], window_s=2.0, pre_s=0.1)
-    assert mob.hits == 5
+    assert mob.hits == 5 and mob.rejected == {}
     band = (mob.frequency_hz >= 5) & (mob.frequency_hz <= 80)
     ratio = np.abs(mob.values[0, band]) / np.abs(analytic_mobility(mob.frequency_hz[band]))
     assert np.max(np.abs(ratio - 1)) < 0.05
@@ -108,18 +108,26 @@ def test_mobility_and_predict_command_lines(tmp_path, capsys):
     from railvib.prediction.cli import mobility_main, predict_main
     fs = 2048.0
     rng = np.random.default_rng(3)
-    t, force = gaussian_pulses(fs, 16.0, [1.0, 4.0, 7.0, 10.0, 13.0], rng.uniform(2e4, 3e4, 5))
+    # 2 ms pulses (a hard pad): their force spectrum is within 20 dB up to ≈ 240 Hz, the trusted band
+    t, force = gaussian_pulses(fs, 16.0, [1.0, 4.0, 7.0, 10.0, 13.0], rng.uniform(2e4, 3e4, 5), width_s=0.002)
     v = time_response(force, fs)
     np.savetxt(tmp_path / "drop.csv", np.column_stack([t, force, v]), delimiter=",", header="time,force,geo/z",
                comments="", fmt="%.10g")
     assert mobility_main([str(tmp_path / "drop.csv"), "--out", str(tmp_path / "m.npz")]) == 0
+    assert "5 of 5 hits used (rejected: none)" in capsys.readouterr().out
     assert simulate_main(["--vehicle", "t2006", "--speed-kmh", "30", "--defect", "pulse", "--height-mm", "1",
                           "--length-mm", "5", "--sample-rate-hz", "2048", "--out", str(tmp_path / "f.csv")]) == 0
     capsys.readouterr()
     assert predict_main(["--forces", str(tmp_path / "f.csv"), "--mobility", str(tmp_path / "m.npz"), "--json",
                          "--out", str(tmp_path / "v.csv")]) == 0
     rep = json.loads(capsys.readouterr().out)["receivers"]["geo/z"]
+    header = (tmp_path / "f.csv").read_text().splitlines()[0].split(",")
     data = np.loadtxt(tmp_path / "f.csv", delimiter=",", skiprows=1)
-    v_ref = time_response((data[:, 1:] - data[0, 1:]).sum(axis=1), 2048.0)   # the SDOF in the time domain
+    col = {h: data[:, i] for i, h in enumerate(header)}
+    rows = [h for h in header[1:] if not h.endswith("_static_n") and h != "contacts_per_row"]
+    static = {h: col[h + "_static_n"][0] if h + "_static_n" in col else col[h][0] for h in rows}
+    contacts = col["contacts_per_row"][0] if "contacts_per_row" in col else 1.0
+    dyn = contacts * sum(col[h] - static[h] for h in rows)             # the dynamic force on the rails
+    v_ref = time_response(dyn, 2048.0)                                 # the SDOF in the time domain
     assert rep["ppv_mm_s"] == pytest.approx(np.max(np.abs(v_ref)) * 1e3, rel=0.05)
     assert predict_main(["--forces", str(tmp_path / "nope.csv"), "--mobility", str(tmp_path / "m.npz")]) == 2

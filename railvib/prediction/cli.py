@@ -1,8 +1,10 @@
 """``railvib mobility DROPTEST.csv`` and ``railvib predict``: the experimental half of the hybrid method.
 
-    railvib mobility DROP.csv --force-column force [--unit mm/s] [--window-s 2] --out M.npz [--plot M.png]
+    railvib mobility DROP.csv --force-column force [--unit mm/s] [--window-s 2] --out M.npz [--json] [--plot M.png]
         DROP.csv: time [s], the impact force [N], and one velocity column per receiver
-        (named <sensor>/<axis> or any name); prints the coherent band of every receiver.
+        (named <sensor>/<axis> or any name); prints the hits used and rejected (with the reason),
+        the trusted band of every receiver (coherence and force autospectrum) and the exponential
+        window's added damping; warns when a band misses 10–80 Hz. Out-of-range options: exit 2.
     railvib predict --forces F.csv --mobility M.npz [--sample-rate-hz R] [--json] [--out V.csv] [--plot V.png]
         F.csv: the output of railvib simulate --out (time_s, one column per wheelset in N, their
         static loads and contacts per row; an older CSV without them: static load from the first
@@ -29,36 +31,130 @@ def _read_table(path):
     return rec.channels, rec.v_m_s, rec.fs_hz, rec.t0_s
 
 
+def _number(lo=None, hi=None, lo_open=True, hi_open=False, allow=()):
+    """argparse type: a float in the range (lo, hi] (the bounds' openness as given), or one of ``allow``."""
+    def parse(text):
+        if text in allow:
+            return text
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        ok = np.isfinite(x) and (lo is None or (x > lo if lo_open else x >= lo)) and \
+            (hi is None or (x < hi if hi_open else x <= hi))
+        if not ok:
+            rng = f"{'(' if lo_open else '['}{'-inf' if lo is None else f'{lo:g}'}, " \
+                  f"{'inf' if hi is None else f'{hi:g}'}{')' if hi_open or hi is None else ']'}"
+            extra = f" or {' / '.join(allow)}" if allow else ""
+            raise argparse.ArgumentTypeError(f"expected a number in {rng}{extra}, got {text}")
+        return x
+    return parse
+
+
+def mobility_report(mob, out=None) -> dict:
+    """The JSON form of ``railvib mobility``: hits, rejections, per receiver the trusted band and windows."""
+    rec = {}
+    for i, n in enumerate(mob.receivers):
+        lo, hi = mob.valid_band_hz(i)
+        clo, chi = mob.coherence_band_hz(i)
+        ok = mob.trusted(i)
+        k = int(np.argmax(np.abs(mob.values[i]) * ok)) if ok.any() else None
+        tau = None if mob.exp_tau_s is None else float(mob.exp_tau_s[i])
+        rec[n] = {"band_hz": None if not np.isfinite(lo) else [lo, hi],
+                  "coherence_band_hz": None if not np.isfinite(clo) else [clo, chi],
+                  "largest_mobility_um_s_per_n": None if k is None else float(abs(mob.values[i, k]) * 1e6),
+                  "largest_mobility_at_hz": None if k is None else float(mob.frequency_hz[k]),
+                  "exp_tau_s": None if tau is None or not np.isfinite(tau) else tau,
+                  "added_decay_rate_1_s": mob.decay_rate_1_s(i),
+                  "decay_ratio": None if mob.decay_ratio is None else float(mob.decay_ratio[i]),
+                  "resonance": mob.resonance(i)}
+    return {"out": None if out is None else str(out), "fs_hz": mob.fs_hz, "df_hz": float(mob.frequency_hz[1]),
+            "hits_detected": mob.hits_detected, "hits_used": mob.hits_used, "rejected": dict(mob.rejected),
+            "hit_log": mob.hit_log, "coherence_min": mob.coherence_min, "force_drop_db": mob.force_drop_db,
+            "force_limit_hz": None if not np.isfinite(mob.force_limit_hz()) else mob.force_limit_hz(),
+            "force_window_s": mob.force_window_s, "receivers": rec, "warnings": mob.band_warnings()}
+
+
 def mobility_main(argv=None) -> int:
-    from railvib.prediction.mobility import estimate_mobility
+    from railvib.prediction.mobility import estimate_mobility, format_rejected
     ap = argparse.ArgumentParser(prog="railvib mobility", description="transfer mobility from a drop-weight test")
     ap.add_argument("record", type=pathlib.Path)
     ap.add_argument("--force-column", default="force")
-    ap.add_argument("--unit", default="m/s", choices=["m/s", "mm/s"])
-    ap.add_argument("--window-s", type=float, default=2.0)
-    ap.add_argument("--coherence-min", type=float, default=0.9)
+    ap.add_argument("--unit", default="m/s", choices=["m/s", "mm/s"], help="unit of the response columns")
+    ap.add_argument("--window-s", type=_number(0), default=2.0, help="record window per hit [s]")
+    ap.add_argument("--pre-s", type=_number(0), default=0.1, help="window start before the force peak [s]")
+    ap.add_argument("--coherence-min", type=_number(0, 1), default=0.9, help="trusted where γ² ≥ this, in (0, 1]")
+    ap.add_argument("--force-drop-db", type=_number(0), default=20.0,
+                    help="trusted where the force autospectrum is within this of its low-frequency level [dB]")
+    ap.add_argument("--threshold-n", type=_number(0), help="hit detection level above the median force [N]")
+    ap.add_argument("--double-hit-ratio", type=_number(0, 1, hi_open=True), default=0.1)
+    ap.add_argument("--decay-max", type=_number(0, 1, hi_open=True), default=0.01,
+                    help="energy check: largest energy fraction in the last 10 %% of the window")
+    ap.add_argument("--exp-tau-s", type=_number(0, allow=("auto", "off")), default="auto",
+                    help="exponential window time constant [s], auto or off")
+    ap.add_argument("--no-force-window", action="store_true", help="do not window the force (noise-biased H1)")
+    ap.add_argument("--force-full-scale", type=_number(0), help="ADC full scale of the force channel [N]")
+    ap.add_argument("--full-scale", type=_number(0), help="ADC full scale of the response channels (in --unit)")
     ap.add_argument("--out", type=pathlib.Path, required=True)
+    ap.add_argument("--json", action="store_true", help="print the report as JSON")
     ap.add_argument("--plot", type=pathlib.Path)
     args = ap.parse_args(argv)
+    scale = 1e-3 if args.unit == "mm/s" else 1.0
+    tau = {"auto": None, "off": float("inf")}.get(args.exp_tau_s, args.exp_tau_s)
     try:
-        names, data, fs, _t0 = _read_table(args.record)
+        if args.pre_s >= args.window_s / 2:
+            raise ValueError(f"--pre-s {args.pre_s:g}: expected less than half of --window-s ({args.window_s:g} s)")
+        names, data, fs, t0 = _read_table(args.record)
         if args.force_column not in names:
             raise RecordError(f"{args.record}: no column {args.force_column!r}; columns are {names}")
         j = names.index(args.force_column)
         receivers = [n for i, n in enumerate(names) if i != j]
-        vel = data[[i for i in range(len(names)) if i != j]] * (1e-3 if args.unit == "mm/s" else 1.0)
-        mob = estimate_mobility(data[j], vel, fs, receivers, window_s=args.window_s, coherence_min=args.coherence_min)
-        names = receivers
+        vel = data[[i for i in range(len(names)) if i != j]] * scale
+        mob = estimate_mobility(data[j], vel, fs, receivers, window_s=args.window_s, pre_s=args.pre_s,
+                                coherence_min=args.coherence_min, force_drop_db=args.force_drop_db,
+                                threshold_n=args.threshold_n, double_hit_ratio=args.double_hit_ratio,
+                                decay_max=args.decay_max, exp_tau_s=tau, force_window=not args.no_force_window,
+                                force_full_scale_n=args.force_full_scale,
+                                full_scale_m_s=None if args.full_scale is None else args.full_scale * scale)
     except (RecordError, ValueError) as exc:
-        print(f"railvib mobility: {exc}", file=sys.stderr)
+        print(f"railvib mobility: {args.record}: {exc}" if str(args.record) not in str(exc)
+              else f"railvib mobility: {exc}", file=sys.stderr)
         return 2
+    for h in mob.hit_log:
+        h["time_s"] += t0
     mob.save(args.out)
-    print(f"{args.out}: {mob.hits} hits, {len(names)} receivers, Δf = {mob.frequency_hz[1]:.3g} Hz")
-    for i, n in enumerate(names):
-        lo, hi = mob.valid_band_hz(i)
-        k = int(np.argmax(np.abs(mob.values[i]) * (mob.coherence[i] >= mob.coherence_min)))
-        print(f"  {n}: coherence >= {mob.coherence_min} from {lo:.1f} to {hi:.1f} Hz; largest |M| "
-              f"{abs(mob.values[i, k]) * 1e6:.3g} µm/s/N at {mob.frequency_hz[k]:.1f} Hz")
+    rep = mobility_report(mob, args.out)
+    if args.json:
+        print(json.dumps(rep))
+    else:
+        fw = "not windowed" if mob.force_window_s is None else f"force window {mob.force_window_s * 1e3:.1f} ms"
+        lim = rep["force_limit_hz"]
+        print(f"{args.out}: {mob.hits_used} of {mob.hits_detected} hits used "
+              f"(rejected: {format_rejected(mob.rejected)}), "
+              f"{len(receivers)} receivers, Δf = {rep['df_hz']:.3g} Hz; {fw}; force autospectrum "
+              + (f"{mob.force_drop_db:g} dB down at {lim:.1f} Hz" if lim is not None
+                 else f"within {mob.force_drop_db:g} dB up to {mob.frequency_hz[-1]:.1f} Hz"))
+        for h in mob.hit_log:
+            if h["status"] != "used":
+                print(f"  hit at {h['time_s']:.3f} s ({h['peak_n'] / 1e3:.3g} kN): {h['status']} {h['detail']}")
+        for n, r in rep["receivers"].items():
+            band = "no trusted band" if r["band_hz"] is None else \
+                f"trusted {r['band_hz'][0]:.1f}–{r['band_hz'][1]:.1f} Hz"
+            line = f"  {n}: {band} (coherence >= {mob.coherence_min:g} and force within {mob.force_drop_db:g} dB)"
+            if r["largest_mobility_at_hz"] is not None:
+                line += (f"; largest |M| {r['largest_mobility_um_s_per_n']:.3g} µm/s/N at "
+                         f"{r['largest_mobility_at_hz']:.1f} Hz")
+            print(line)
+            if r["exp_tau_s"] is not None:
+                res = r["resonance"]
+                txt = (f"    exponential window τ = {r['exp_tau_s']:.3g} s adds the decay rate σ = "
+                       f"{r['added_decay_rate_1_s']:.3g} 1/s to every mode (damping ratio + σ/ω)")
+                if res is not None and np.isfinite(res["zeta_corrected"]):
+                    txt += (f"; peak at {res['frequency_hz']:.1f} Hz: damping {res['zeta_measured']:.3f} measured, "
+                            f"{res['zeta_corrected']:.3f} corrected; |M| there {-res['peak_bias_db']:.2g} dB low")
+                print(txt)
+    for w in rep["warnings"]:
+        print(f"railvib mobility: warning: {w}", file=sys.stderr)
     if args.plot:
         from railvib.plots import mobility_figure
         mobility_figure(args.plot, mob)
