@@ -64,4 +64,4 @@ def test_mobility_missing_the_band_is_warned(tmp_path, capsys):
     Mobility(f, 1e-8 * np.ones((1, f.size), complex), coh, ["r/z"], 5, 2048.0).save(tmp_path / "m.npz")
     assert main(["--speeds", "30", "--mobility", str(tmp_path / "m.npz")]) == 0
     err = capsys.readouterr().err
-    assert "warning" in err and "r/z" in err and "10–80 Hz" in err
+    assert "warning" in err and "r/z" in err and "10–80 Hz" in err and "30" in err

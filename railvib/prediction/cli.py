@@ -192,6 +192,7 @@ def predict_main(argv=None) -> int:
         if fs < 200:
             raise ValueError(f"forces at {fs:g} Hz: expected at least 200 Hz")
         mob = load_mobility(args.mobility)
+        warnings += mob.band_warnings()
         t, v = predict_passage(rec, mob)
         res = analyze_record(v, fs, mob.receivers)
         s = EvaluationSettings(line=args.line, location=args.location, cycles="passage")

@@ -90,7 +90,8 @@ def prediction_band_hz(mob: Mobility, receiver: int, fs_hz: float, band_hz=None,
     the mobility's range and to the force's pass band (PASS_FRACTION · fs_hz, taper included)."""
     lo, hi = band_hz if band_hz is not None else mob.valid_band_hz(receiver)
     if not np.isfinite(lo):
-        raise ValueError(f"receiver {mob.receivers[receiver]}: no band with coherence >= {mob.coherence_min}")
+        raise ValueError(f"receiver {mob.receivers[receiver]}: no trusted band (coherence >= {mob.coherence_min} "
+                         "and the drop's force spectrum within its drop limit)")
     hi = min(hi, mob.frequency_hz[-1], PASS_FRACTION * fs_hz - taper_hz)
     if not hi > lo:
         raise ValueError(f"receiver {mob.receivers[receiver]}: its band starts at {lo:g} Hz, above the forces' "

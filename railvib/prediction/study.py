@@ -140,17 +140,6 @@ def pivot(rows: list[dict], key: str = "ppv_mm_s", defect_type=None, height_mm=N
     return out
 
 
-def check_band(mob: Mobility, needed=(10.0, 80.0)) -> list[str]:
-    """Warnings for receivers whose trusted band misses ``needed`` [Hz]."""
-    warns = []
-    for i, name in enumerate(mob.receivers):
-        lo, hi = mob.valid_band_hz(i)
-        if not (np.isfinite(lo) and lo <= needed[0] and hi >= needed[1]):
-            warns.append(f"receiver {name}: mobility trusted only in {lo:g}–{hi:g} Hz, the study needs "
-                         f"{needed[0]:g}–{needed[1]:g} Hz (the vehicle modes and the impacts)")
-    return warns
-
-
 DEFAULT_SITE = "seed001_like"
 
 
@@ -281,7 +270,7 @@ def main(argv=None) -> int:
     except (ValueError, ConfigError) as exc:
         print(f"railvib study: {exc}", file=sys.stderr)
         return 2
-    for w in check_band(mob):
+    for w in mob.band_warnings():
         print(f"railvib study: warning: {w}", file=sys.stderr)
     cases = [Case(args.vehicle, args.track, args.defect, h * 1e-3, args.length_mm * 1e-3, s / 3.6)
              for h in heights for s in speeds]
