@@ -59,6 +59,7 @@ COMMANDS = {
     "mobility": (_mobility, "transfer mobility M(f) from a drop-weight test record"),
     "predict": (_predict, "predicted receiver velocity: IDFT(M(f) · DFT(forces))"),
     "study": (_node_main("railvib.prediction.study"), "PPV/VdB/KB_Fmax over speeds × defect sizes × receivers"),
+    "repair": (_node_main("railvib.prediction.repair"), "rank a line's repairs by exceedances and KB_FTr removed"),
     "announce": (_node_main("nodes.announce"), "announce a passage; the simulator answers with forces"),
     "echo": (_node_main("nodes.echo"), "print messages of railvib topics as JSON lines"),
 }
