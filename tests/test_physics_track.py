@@ -160,3 +160,32 @@ def test_a_mesh_wider_than_the_kernel_band_names_file_and_field(tmp_path, monkey
 def test_track_built_in_code_with_an_unsupported_mesh_is_refused():
     with pytest.raises(ValueError, match="elements_per_bay"):
         build(dataclasses.replace(EXAMPLE, elements_per_bay=5), 10)
+
+
+def test_two_rail_track_fields_are_read_and_validated(tmp_path):
+    from railvib.physics.track import antisymmetric_track
+    data = yaml.safe_load((TRACKS / "ballasted.yaml").read_text())
+    data["support"].update(sleeper_roll_inertia_kg_m2=100.0, rail_seat_half_spacing_m=0.75)
+    data["foundation"].update(lateral_coupling_stiffness_n_m=1.0e7, lateral_coupling_damping_n_s_m=2.0e4)
+    p = tmp_path / "two.yaml"
+    p.write_text(yaml.safe_dump(data))
+    trk = load_track(p)
+    a = antisymmetric_track(trk)
+    # antisymmetric motion: sleeper roll I / a² shared by two rail seats, lateral coupling stretched twice
+    assert a.sleeper_mass_kg == pytest.approx(100.0 / (2 * 0.75**2))
+    assert a.foundation.stiffness_n_m == pytest.approx(trk.foundation.stiffness_n_m + 2.0e7)
+    assert a.foundation.damping_n_s_m == pytest.approx(trk.foundation.damping_n_s_m + 4.0e4)
+    # defaults: a uniform 2.5 m sleeper of mass 2 m_s, seats at ±0.7175 m, lateral = longitudinal coupling
+    d = load_track("ballasted")
+    assert d.sleeper_roll_inertia == pytest.approx(2 * d.sleeper_mass_kg * 2.5**2 / 12)
+    assert d.rail_seat_half_spacing_m == 0.7175
+    assert antisymmetric_track(d).foundation.stiffness_n_m == pytest.approx(
+        d.foundation.stiffness_n_m + 2 * d.foundation.coupling_stiffness_n_m)
+    for section, field in (("support", "sleeper_roll_inertia_kg_m2"), ("foundation", "lateral_coupling_stiffness_n_m"),
+                           ("support", "rail_seat_half_spacing_m")):
+        bad = yaml.safe_load((TRACKS / "ballasted.yaml").read_text())
+        bad[section][field] = -1.0
+        q = tmp_path / f"bad_{field}.yaml"
+        q.write_text(yaml.safe_dump(bad))
+        with pytest.raises(ConfigError, match=rf"{section}\.{field}"):
+            load_track(q)

@@ -115,3 +115,57 @@ def test_wheelsets_out_of_order_and_unknown_field(tmp_path):
     data["bodies"][0]["mas_kg"] = 1.0
     with pytest.raises(ConfigError, match=r"bodies\[0\]\.mas_kg"):
         load_vehicle(_write(tmp_path, "e.yaml", yaml.safe_dump(data)))
+
+
+def _one_body_vehicle(tmp_path, name, primary_extra="", body_extra=""):
+    text = f"""
+name: box
+wheel_radius_m: 0.34
+bodies:
+  - {{name: body, mass_kg: 2000.0, x_m: 0.0{body_extra}}}
+wheelsets:
+  - {{name: ws1, x_m: 0.0, mass_kg: 400.0}}
+suspensions:
+  - {{name: primary, between: [body, ws1], x_m: 0.0, stiffness_n_m: 1.0e+6, damping_n_s_m: 0.0{primary_extra}}}
+"""
+    return load_vehicle(_write(tmp_path, name, text))
+
+
+def _frequencies_with_wheels_fixed(model):
+    import scipy.linalg
+    free = [i for i in range(len(model.dof_names)) if i not in set(model.contact_dof)]
+    w2 = scipy.linalg.eigh(model.K[np.ix_(free, free)], model.M[np.ix_(free, free)], eigvals_only=True)
+    return np.sort(np.sqrt(w2)) / (2 * np.pi), [model.dof_names[i] for i in free]
+
+
+def test_two_rail_vehicle_rolls_at_the_closed_form_frequency(tmp_path):
+    """A body on two springs of k/2 at ±b over fixed wheels: bounce sqrt(k/m)/2π, roll
+    sqrt(2 (k/2) b² / I)/2π; without the YAML fields, b is the contact half spacing (0.7175 m)
+    and I = m (0.8 m)² (the documented defaults)."""
+    from railvib.physics.vehicle import assemble_two_rails
+    k, m = 1.0e6, 2000.0
+    veh = _one_body_vehicle(tmp_path, "a.yaml", ", lateral_half_spacing_m: 0.9", ", roll_inertia_kg_m2: 800.0")
+    f, names = _frequencies_with_wheels_fixed(assemble_two_rails(veh))
+    assert names == ["body.z", "body.phi"]
+    np.testing.assert_allclose(f, np.sort([np.sqrt(k / m), np.sqrt(k * 0.9**2 / 800.0)]) / (2 * np.pi), rtol=1e-10)
+    veh = _one_body_vehicle(tmp_path, "b.yaml")
+    f, _ = _frequencies_with_wheels_fixed(assemble_two_rails(veh))
+    np.testing.assert_allclose(f, np.sort([np.sqrt(k / m), np.sqrt(k * 0.7175**2 / (m * 0.8**2))]) / (2 * np.pi),
+                               rtol=1e-10)
+    model = assemble_two_rails(veh)
+    assert model.contact_rails == ["left", "right"] and list(model.contact_wheelset) == [0, 0]
+    assert model.M[model.contact_dof[0], model.contact_dof[0]] == 200.0  # each wheel half the wheelset
+
+
+def test_two_rail_fields_are_validated(tmp_path):
+    with pytest.raises(ConfigError, match=r"bodies\[0\]\.roll_inertia_kg_m2"):
+        _one_body_vehicle(tmp_path, "c.yaml", body_extra=", roll_inertia_kg_m2: -1.0")
+    with pytest.raises(ConfigError, match=r"suspensions\[0\]\.lateral_half_spacing_m"):
+        _one_body_vehicle(tmp_path, "d.yaml", primary_extra=", lateral_half_spacing_m: -0.5")
+    # springs on the centre line cannot hold the body in roll: a free rigid-body motion
+    with pytest.raises(ConfigError, match=r"field 'suspensions'.*roll"):
+        _one_body_vehicle(tmp_path, "e.yaml", primary_extra=", lateral_half_spacing_m: 0.0")
+    data = yaml.safe_load(_t2006_text())
+    data["contact_half_spacing_m"] = 0.0
+    with pytest.raises(ConfigError, match="contact_half_spacing_m"):
+        load_vehicle(_write(tmp_path, "f.yaml", yaml.safe_dump(data)))

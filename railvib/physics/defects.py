@@ -30,19 +30,28 @@ import numpy as np
 
 DEFECT_TYPES = ("ramp", "step_up", "step_down", "pulse", "negative_pulse", "rectangular_joint", "none")
 _NEEDS_LENGTH = {"ramp", "pulse", "negative_pulse", "rectangular_joint"}
+# The rails a defect can be on: both (the same defect on both rails at the same position: the
+# half-vehicle model, exact by symmetry) or one of the two rails (the two-rail model). Left
+# and right as seen facing the direction of travel.
+DEFECT_RAILS = ("both", "left", "right")
 
 
 @dataclasses.dataclass(frozen=True)
 class Defect:
     """A local defect: ``kind`` one of DEFECT_TYPES, ``height_m`` [m] > 0, ``length_m`` [m]
-    (ignored for the steps). Its leading edge is at rail coordinate 0."""
+    (ignored for the steps), ``rails`` one of DEFECT_RAILS (default "both"). Its leading
+    edge is at rail coordinate 0."""
     kind: str
     height_m: float = 1e-3
     length_m: float = 5e-3
+    rails: str = "both"
 
     def __post_init__(self):
         if self.kind not in DEFECT_TYPES:
             raise ValueError(f"unknown defect type {self.kind!r}: expected one of {', '.join(DEFECT_TYPES)}")
+        if self.rails not in DEFECT_RAILS:
+            raise ValueError(f"defect rails must be a rail of the track, one of {', '.join(DEFECT_RAILS)}; "
+                             f"got {self.rails!r}")
         if self.kind != "none":
             if not (np.isfinite(self.height_m) and 0 < self.height_m <= 0.05):
                 raise ValueError(f"defect height must be in (0, 50 mm], got {self.height_m * 1e3:g} mm")
@@ -137,7 +146,9 @@ def aar_irregularity(x_m, track_class: int, rng: np.random.Generator, *,
 
 
 def load_defects(path) -> dict:
-    """The defects file of a line (config/defects/*.yaml) → {id: (Defect, position_m)}, validated."""
+    """The defects file of a line (config/defects/*.yaml) → {id: (Defect, position_m)}, validated.
+    Each entry: id, type, height_mm, length_mm (default 5), position_m (default 0) and rails
+    (both | left | right, default both)."""
     import pathlib
 
     from railvib.config import ConfigError, Fields, load_yaml
@@ -146,14 +157,17 @@ def load_defects(path) -> dict:
     top.reject_unknown(("defects", "description"))
     out = {}
     for d in top.items("defects"):
-        d.reject_unknown(("id", "type", "height_mm", "length_mm", "position_m"))
+        d.reject_unknown(("id", "type", "height_mm", "length_mm", "position_m", "rails"))
         did = d.string("id")
         if did in out:
             raise ConfigError(path, d.name("id"), "an id used once", did, has_got=True)
         kind = d.string("type", choices=[k for k in DEFECT_TYPES if k != "none"])
+        rails = d.raw("rails", "both")
+        if rails not in DEFECT_RAILS:
+            raise ConfigError(path, d.name("rails"), "a rail of the track: both, left or right", rails, has_got=True)
         try:
             defect = Defect(kind, d.number("height_mm", positive=True) * 1e-3,
-                            d.number("length_mm", 5.0, positive=True) * 1e-3)
+                            d.number("length_mm", 5.0, positive=True) * 1e-3, rails)
         except ValueError as exc:
             raise ConfigError(path, d.name("type"), str(exc)) from None
         out[did] = (defect, d.number("position_m", 0.0))

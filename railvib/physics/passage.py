@@ -5,6 +5,12 @@ moves with it (track.py), the defect seen through the wheel (defects.py) and the
 contact (contact.py), starts from the static equilibrium of the vehicle on the track and
 integrates with solver.run (Newmark average acceleration).
 
+A defect on both rails (``Defect.rails == "both"``, the default) is simulated with the half
+vehicle over one rail: one force row per wheelset, standing for its two wheels. A defect on
+one rail ("left" or "right") needs the whole vehicle with roll over the two-rail track
+(vehicle.assemble_two_rails, track.build_two_rails): two rows per wheelset, left then right,
+each one contact (``PassageResult.rails`` says which).
+
 Geometry: the defect's leading edge is at rail coordinate x = 0; at t = 0 the leading
 wheelset is ``lead_in_s · speed`` before it, every other wheelset its YAML offset further
 back. A wheelset "reaches the defect" when its centre is above the leading edge.
@@ -22,8 +28,8 @@ import scipy.sparse.linalg as spla
 from railvib.physics import solver
 from railvib.physics.contact import hertz_constant_zhai, linearised_stiffness
 from railvib.physics.defects import Defect, aar_irregularity, defect_table
-from railvib.physics.track import Track, TrackModel, build, load_track
-from railvib.physics.vehicle import Vehicle, VehicleModel, assemble, load_vehicle
+from railvib.physics.track import Track, TrackModel, block_weights, build, build_two_rails, load_track
+from railvib.physics.vehicle import Vehicle, VehicleModel, assemble, assemble_two_rails, load_vehicle
 
 MAX_SPEED_M_S = 100.0  # 360 km/h: beyond any vehicle this model is meant for
 # Away from the defect (no wheel on it, and more than post_impact_s = 30 ms after one left
@@ -44,11 +50,15 @@ DEFAULT_ROLLING_FACTOR = 4
 class PassageResult:
     """Wheel/rail contact forces of a passage (SI units).
 
-    ``time_s`` [s] shape (n_samples,); ``force_n`` [N] shape (n_wheelsets, n_samples),
+    ``time_s`` [s] shape (n_samples,); ``force_n`` [N] shape (n_rows, n_samples),
     compression positive, force between one wheel and one rail; ``impact_time_s`` [s] the
-    time each wheelset reaches the defect; ``peak_force_n`` [N] the maximum of each row;
-    ``static_wheel_load_n`` [N] per wheelset at the start (static equilibrium on the
-    track); wheelsets in vehicle order, front first.
+    time the row's wheelset reaches the defect; ``peak_force_n`` [N] the maximum of each row;
+    ``static_wheel_load_n`` [N] per row at the start (static equilibrium on the track);
+    ``wheelset_names`` and ``rails`` per row. Wheelsets in vehicle order, front first.
+    Defect on both rails (half vehicle): one row per wheelset, rails "both" (the row is the
+    force of each of its two wheels), contacts_per_row 2. Defect on one rail (two-rail
+    model): two rows per wheelset, its left then its right wheel, rails "left"/"right",
+    contacts_per_row 1.
     """
     time_s: np.ndarray
     force_n: np.ndarray
@@ -69,12 +79,21 @@ class PassageResult:
     # half-vehicle model (the defect on both rails; each row is the force of one wheel on one
     # rail, and the same force acts on the other rail), 1 where each row is one contact.
     contacts_per_row: int = 2
+    # The rail of each row: "both" (half vehicle: one wheel per rail, the same force on each),
+    # "left" or "right" (two-rail model: the row is that wheel alone).
+    rails: list[str] = dataclasses.field(default_factory=list)
+
+    def __post_init__(self):
+        if not self.rails:
+            self.rails = ["both"] * self.force_n.shape[0]
 
     def total_dynamic_force_n(self, static_n=None) -> np.ndarray:
         """Σ over every wheel/rail contact (both rails) of F − F_static [N], shape (n_samples,):
         the force a drop-weight mobility (force on one rail head, response at the receiver)
         multiplies, taking the two rails' mobilities as equal (seed 002 §2: one point
-        mobility at the defect). static_n [N] per row (default static_wheel_load_n)."""
+        mobility at the defect). static_n [N] per row (default static_wheel_load_n). Each row
+        counts contacts_per_row times: twice for the half vehicle, once on two rails (where,
+        for a defect on one rail, the other rail's wheels add their smaller forces)."""
         static = self.static_wheel_load_n if static_n is None else np.asarray(static_n, dtype=float)
         return self.contacts_per_row * (self.force_n - static.reshape(-1, 1)).sum(axis=0)
 
@@ -86,7 +105,7 @@ class _Setup:
     trk: Track
     tm: TrackModel
     k_h: float
-    x0: np.ndarray          # wheel positions at t = 0 [m]
+    x0: np.ndarray          # contact positions at t = 0 [m] (one per row of the result)
     window_x0: float
     shift: bool
     shift_front_m: float
@@ -94,7 +113,8 @@ class _Setup:
     u0: np.ndarray
     q0: np.ndarray
     defect: Defect
-    def_tab: tuple
+    def_tab: tuple          # the wheel-centre profile of the defect: (x0 [m], dx [m], values [m])
+    def_scale: np.ndarray   # per contact: the profile's factor, 1 on a rail with the defect, 0 without
     irr_tab: tuple
     n_steps: int
     dt: float
@@ -132,14 +152,15 @@ def _check_speed(speed_m_s):
 
 
 def _static_equilibrium(vm: VehicleModel, tm: TrackModel, k_h: float, x_rel: np.ndarray, r: np.ndarray):
-    """Static equilibrium of the half vehicle on the track section: (F [N], q [m], u [m])."""
+    """Static equilibrium of the vehicle model on the track section: (F [N], q [m], u [m]),
+    one force per contact."""
     nw = len(x_rel)
     K = tm.K.tocsc()
     lu = spla.splu(K)
     Nmat = np.zeros((tm.n_dof, nw))
     flex = np.zeros(nw)
     for j, x in enumerate(x_rel):
-        dofs, N, fl = tm.shape_vector(x)
+        dofs, N, fl = tm.contact_vector(x, vm.contact_rails[j])
         Nmat[dofs, j] = N
         flex[j] = fl
     Y = lu.solve(Nmat)
@@ -187,7 +208,7 @@ def _static_equilibrium(vm: VehicleModel, tm: TrackModel, k_h: float, x_rel: np.
 
 def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run_out_s=0.5, duration_s=None,
             irregularity_class=None, rng=None, moving_track=True, margin_m=None, coarse_factor=None,
-            post_impact_s=0.03, rolling_factor=None, settle_s=0.3) -> _Setup:
+            post_impact_s=0.03, rolling_factor=None, settle_s=0.3, two_rails=None) -> _Setup:
     """Validate the input and build everything a run needs (see simulate_passage for the
     arguments): the vehicle and track models, the defect tables, the track section and the
     static equilibrium the run starts from."""
@@ -196,6 +217,9 @@ def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run
     defect = defect if defect is not None else Defect("none")
     if not isinstance(defect, Defect):
         raise TypeError("defect must be a railvib.physics.Defect")
+    two = defect.rails != "both" if two_rails is None else bool(two_rails)
+    if not two and defect.rails != "both":
+        raise ValueError(f"a defect on one rail ({defect.rails}) needs the two-rail model: two_rails None or True")
     _check_speed(speed_m_s)
     v = float(speed_m_s)
     dt = default_time_step(veh, defect, v) if dt_s is None else float(dt_s)
@@ -216,7 +240,8 @@ def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run
         raise ValueError(f"margin_m must be at least the absorbing length plus one bay "
                          f"({trk.absorbing_length_m + trk.sleeper_spacing_m:g} m), got {margin!r}")
     d = trk.sleeper_spacing_m
-    x0 = -lead_in_m - offsets  # absolute positions at t = 0, front first (largest x)
+    vm = assemble_two_rails(veh) if two else assemble(veh)
+    x0 = (-lead_in_m - offsets)[vm.contact_wheelset]  # contact positions at t = 0, front first (largest x)
     travel = v * n_steps * dt
     if moving_track:
         n_bays = int(math.ceil((span + 2 * margin) / d)) + 1
@@ -224,14 +249,14 @@ def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run
         n_bays = int(math.ceil((span + 2 * margin + travel) / d)) + 1
     # the section starts `margin` behind the rear wheel, aligned with a sleeper at x = 0 offset
     window_x0 = math.floor((x0[-1] - margin) / d) * d
-    tm = build(trk, n_bays)
+    tm = build_two_rails(trk, n_bays) if two else build(trk, n_bays)
     if defect.extent_m > tm.length_m:
         raise ValueError(f"defect length {defect.extent_m:g} m is longer than the modelled track "
                          f"({tm.length_m:g} m)")
     shift_front_m = tm.length_m - margin
     k_h = veh.hertz_constant_n_m1p5 or hertz_constant_zhai(veh.wheel_radius_m)
-    vm = assemble(veh)
     dtab = defect_table(defect, veh.wheel_radius_m)
+    def_scale = np.array([1.0 if defect.rails in ("both", rail) else 0.0 for rail in vm.contact_rails])
     if irregularity_class is not None:
         if rng is None:
             raise ValueError("a random irregularity needs a seeded numpy Generator (rng=...)")
@@ -241,7 +266,7 @@ def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run
         irr = (xg0, 5e-3, aar_irregularity(xg, int(irregularity_class), rng))
     else:
         irr = (0.0, 1.0, np.zeros(1))
-    r0 = np.array([_table_value(dtab, defect.final_height_m, x) for x in x0])
+    r0 = def_scale * np.array([_table_value(dtab, defect.final_height_m, x) for x in x0])
     if irregularity_class is not None:
         r0 += np.interp(x0, irr[0] + irr[1] * np.arange(len(irr[2])), irr[2])
     F0, q0, u0 = _static_equilibrium(vm, tm, k_h, x0 - window_x0, r0)
@@ -256,7 +281,7 @@ def prepare(vehicle, track, defect, speed_m_s, dt_s=None, *, lead_in_s=0.98, run
     if not (math.isfinite(post_impact_s) and post_impact_s >= 0 and math.isfinite(settle_s) and settle_s >= 0):
         raise ValueError("post_impact_s and settle_s must be >= 0")
     return _Setup(veh, vm, trk, tm, k_h, x0, window_x0, bool(moving_track), shift_front_m, F0, u0, q0, defect,
-                  dtab, irr, n_steps, dt, v, lead_in_m, int(coarse_factor), float(post_impact_s),
+                  dtab, def_scale, irr, n_steps, dt, v, lead_in_m, int(coarse_factor), float(post_impact_s),
                   int(rolling_factor), float(settle_s))
 
 
@@ -287,7 +312,7 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
                      rng: np.random.Generator | None = None, moving_track: bool = True,
                      margin_m: float | None = None, coarse_factor: int | None = None,
                      post_impact_s: float = 0.03, rolling_factor: int | None = None,
-                     settle_s: float = 0.3) -> PassageResult:
+                     settle_s: float = 0.3, two_rails: bool | None = None) -> PassageResult:
     """Simulate a vehicle passing a defect at constant speed; return the wheel/rail forces.
 
     vehicle: Vehicle or a name in config/vehicles (``"t2006"``) or a YAML path;
@@ -306,7 +331,9 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
     the defect until post_impact_s [s] after it has left it; rolling_factor: once the
     vehicle response has settled (settle_s [s] later) the step grows by this factor more
     (default 4; 1 without coarse steps); forces between coarse steps are interpolated
-    linearly onto the fine output grid (step_schedule).
+    linearly onto the fine output grid (step_schedule); two_rails: the whole vehicle with roll
+    on the two-rail track (default: only for a defect on one rail; True with a defect on both
+    rails gives the half vehicle's forces, per wheel, by symmetry).
 
     Raises ValueError for bad input (speed, step, defect longer than the track),
     ConfigError for bad YAML, solver.ConvergenceError (naming time and wheelset) if the
@@ -317,18 +344,26 @@ def simulate_passage(vehicle, track, defect, speed_m_s: float, dt_s: float | Non
     s = prepare(vehicle, track, defect, speed_m_s, dt_s, lead_in_s=lead_in_s, run_out_s=run_out_s,
                 duration_s=duration_s, irregularity_class=irregularity_class, rng=rng,
                 moving_track=moving_track, margin_m=margin_m, coarse_factor=coarse_factor,
-                post_impact_s=post_impact_s, rolling_factor=rolling_factor, settle_s=settle_s)
+                post_impact_s=post_impact_s, rolling_factor=rolling_factor, settle_s=settle_s, two_rails=two_rails)
+    res = result_of(s, output_every)
+    res.compute_time_s = _time.perf_counter() - t_start
+    return res
+
+
+def result_of(s: _Setup, output_every: int = 1) -> PassageResult:
+    """Run a prepared setup (run_prepared) and return its PassageResult."""
     F, out, peak = run_prepared(s, output_every)
     n_out = out.shape[1]
     time_s = (np.arange(n_out + 1) * output_every) * s.dt
     force = np.concatenate([s.F0[:, None], out], axis=1)
-    impact = (s.lead_in_m + s.veh.wheelset_offsets_m) / s.speed
+    ws = s.vm.contact_wheelset
+    impact = ((s.lead_in_m + s.veh.wheelset_offsets_m) / s.speed)[ws]
     return PassageResult(time_s=time_s, force_n=force, impact_time_s=impact, peak_force_n=peak,
-                         static_wheel_load_n=s.F0.copy(), wheelset_names=s.veh.wheelset_names,
+                         static_wheel_load_n=s.F0.copy(), wheelset_names=[s.veh.wheelset_names[w] for w in ws],
                          sample_rate_hz=round(1.0 / (s.dt * output_every), 6), dt_s=s.dt, speed_m_s=s.speed,
                          vehicle_name=s.veh.name, track_name=s.trk.name, defect=s.defect,
-                         compute_time_s=_time.perf_counter() - t_start, dt_coarse_s=s.dt * s.coarse_factor,
-                         dt_rolling_s=s.dt * s.coarse_factor * s.rolling_factor)
+                         dt_coarse_s=s.dt * s.coarse_factor, dt_rolling_s=s.dt * s.coarse_factor * s.rolling_factor,
+                         contacts_per_row=1 if s.tm.blocks > 1 else 2, rails=list(s.vm.contact_rails))
 
 
 def step_matrices(s: _Setup, dt: float):
@@ -428,8 +463,9 @@ def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_
     # padding included), each row waiting on the previous one, but about twice as fast per
     # multiply-add (measured, T2006 on the ballasted track with 2 and 4 elements per bay: the
     # second solve pays from 1.2 times the band solve's count on, not at 0.33)
-    resolve = np.array([4 * len(s.F0) * (2 * int(rc) + 1) > solver.HB_MAX * s.tm.n_dof for rc in reach],
+    resolve = np.array([4 * len(s.F0) * s.tm.blocks * (2 * int(rc) + 1) > solver.HB_MAX * s.tm.n_dof for rc in reach],
                        dtype=np.bool_)
+    block_w = np.array([block_weights(rail, s.tm.blocks) for rail in s.vm.contact_rails], dtype=float)
     tm, vm = s.tm, s.vm
     u = s.u0.copy()
     v = np.zeros_like(u)
@@ -449,16 +485,20 @@ def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_
         float(s.trk.sleeper_spacing_m), int(tm.dofs_per_bay),
         Lrow, Lcol, invd, pattern.indptr.astype(np.int64), pattern.indices.astype(np.int64), Mt, Ct,
         Ainv, reach.astype(np.int64), resolve, pair_reach.astype(np.int64), tm.rail_w.astype(np.int64), tm.rail_t.astype(np.int64),
-        float(tm.element_length_m), int(n_elem), float(s.trk.rail_bending_stiffness_n_m2),
+        float(tm.element_length_m), int(n_elem), float(s.trk.rail_bending_stiffness_n_m2), block_w,
         Ainv_v, np.ascontiguousarray(np.diag(vm.M)), Cv.indptr.astype(np.int64), Cv.indices.astype(np.int64),
         Cv.data.astype(float), vm.gravity_n.copy(), vm.contact_dof.astype(np.int64), float(s.k_h),
         float(dx0), float(ddx), np.ascontiguousarray(dvals), float(s.defect.final_height_m),
-        float(ix0), float(idx), np.ascontiguousarray(ivals),
+        np.ascontiguousarray(s.def_scale, dtype=float), float(ix0), float(idx), np.ascontiguousarray(ivals),
         u, v, q, p, F, out, int(output_every), peak, float(tol_m), int(max_sweeps))
     if status != 0:
         t = step * s.dt
-        name = s.veh.wheelset_names[wheel] if wheel >= 0 else "?"
+        name, side = "?", ""
+        if wheel >= 0:
+            name = s.veh.wheelset_names[s.vm.contact_wheelset[wheel]]
+            rail = s.vm.contact_rails[wheel]
+            side = f" ({rail} wheel)" if rail != "both" else ""
         what = "contact force" if status == 1 else "coupling between the wheels"
         raise solver.ConvergenceError(f"time step failed to converge ({what}) at t = {t:.6f} s "
-                                      f"on wheelset {name!r} of {s.veh.name}")
+                                      f"on wheelset {name!r}{side} of {s.veh.name}")
     return F, out, peak

@@ -28,6 +28,11 @@ The track section moves with the vehicle: when the leading wheel has advanced on
 bay, the state is shifted by one bay (the rear bay leaves, a bay at rest enters at the
 front). The track is periodic, so this is exact as long as the section ends are at rest,
 which the margins beyond the outer wheels ensure (tested against a fixed long track).
+
+The "wheels" above are contacts: one per wheelset for the half vehicle on one rail, two
+(left, right) for the whole vehicle on the two-rail track, whose symmetric and
+antisymmetric parts are two uncoupled blocks of the track matrix (track.build_two_rails):
+each contact loads both blocks, with the weights (1, ±1).
 """
 from __future__ import annotations
 
@@ -168,11 +173,12 @@ def _contact_force(a, h, k_h, d_guess):
 
 @njit(cache=True, fastmath={"reassoc", "contract", "nsz"})
 def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, bay_m, dofs_per_bay,
-        Lrow, Lcol, inv_diag, MC_ptr, MC_idx, M_val, C_val, Ainv_t, reach, resolve, pair_reach, rail_w, rail_t, le, n_elem, ei, Ainv_v, m_v, Cv_ptr, Cv_idx, Cv_val, grav_v, contact_dof, k_h,
-        def_x0, def_dx, def_tab, def_after, irr_x0, irr_dx, irr_tab,
+        Lrow, Lcol, inv_diag, MC_ptr, MC_idx, M_val, C_val, Ainv_t, reach, resolve, pair_reach, rail_w, rail_t, le, n_elem, ei,
+        block_w, Ainv_v, m_v, Cv_ptr, Cv_idx, Cv_val, grav_v, contact_dof, k_h,
+        def_x0, def_dx, def_tab, def_after, def_scale, irr_x0, irr_dx, irr_tab,
         u_t, v_t, q_v, p_v, F, out_F, out_every, peak, tol_m, max_sweeps):
-    """March the coupled system; returns (status, fine-step index, wheel): status 0 ok,
-    1 contact force did not converge, 2 Gauss–Seidel sweeps over the wheels did not.
+    """March the coupled system; returns (status, fine-step index, contact): status 0 ok,
+    1 contact force did not converge, 2 Gauss–Seidel sweeps over the contacts did not.
 
     Units SI. Step n spans step_sub[n] fine steps of fine_dt [s] and uses the matrices of
     rate step_rate[n] (0: the fine step); per-rate matrices are stacked on the first axis:
@@ -180,17 +186,25 @@ def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled,
     beyond which every entry of Â_t⁻¹ is below 1e-18 of its largest: skipped, exactly),
     resolve (per rate: add the contact forces by a second band solve rather than by rows
     of Â_t⁻¹, when these reach far), pair_reach (DOF distance beyond which the track
-    coupling of two wheels is below 1e-10 of a wheel's own flexibility: not computed),
+    coupling of two contacts is below 1e-10 of a contact's own flexibility: not computed),
     Ainv_v (Â_v⁻¹). MC_*, M_val, C_val: track mass and damping (CSR on one pattern);
     m_v, Cv_*: vehicle mass (diagonal) and damping (CSR).
-    ``x_wheel0[j]`` absolute wheel positions at t = 0 [m] (defect leading edge at 0);
+    The track is ``block_w.shape[1]`` uncoupled blocks of equal size and layout (1: one rail;
+    2: the symmetric and antisymmetric parts of two rails, track.build_two_rails); rail_w,
+    rail_t index the first block; contact j loads block b with the weight block_w[j, b].
+    ``x_wheel0[j]`` absolute contact positions at t = 0 [m] (defect leading edge at 0);
     ``window_x0`` the track section's start [m]; ``F`` the contact forces at t = 0 [N].
-    The state arrays (u_t, v_t, q_v, p_v, F) are advanced in place; out_F[:, i] receives
-    F at fine sample (i + 1)·out_every (linear within a coarse step); peak the maxima.
+    Contact j sees def_scale[j] times the defect's wheel-centre profile def_tab (sampled from
+    def_x0 every def_dx [m]; 0 before, def_after after; scale 1 on a rail with the defect, 0
+    on one without) plus the irregularity irr_tab. The state arrays (u_t, v_t, q_v, p_v, F) are advanced in place;
+    out_F[:, i] receives F at fine sample (i + 1)·out_every (linear within a coarse step);
+    peak the maxima.
     """
     n_t = u_t.shape[0]
     n_v = q_v.shape[0]
     nw = x_wheel0.shape[0]
+    nbk = block_w.shape[1]
+    nbs = n_t // nbk  # DOFs per block
     rhs = np.empty(n_t)
     hb = HB_MAX
     xp = np.zeros(n_t + 2 * hb)
@@ -234,14 +248,16 @@ def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled,
         dt = nsub * fine_dt
         a2 = 2.0 / dt
         t1 = (i_fine + nsub) * fine_dt
-        # --- move the track section with the vehicle --------------------------------
+        # --- move the track section with the vehicle (each block by one bay) ----------
         if shift_enabled and x_wheel0[0] + speed * t1 - x0w > shift_front_m:
-            for i in range(n_t - dofs_per_bay):
-                u_t[i] = u_t[i + dofs_per_bay]
-                v_t[i] = v_t[i + dofs_per_bay]
-            for i in range(n_t - dofs_per_bay, n_t):
-                u_t[i] = 0.0
-                v_t[i] = 0.0
+            for b in range(nbk):
+                o = b * nbs
+                for i in range(o, o + nbs - dofs_per_bay):
+                    u_t[i] = u_t[i + dofs_per_bay]
+                    v_t[i] = v_t[i + dofs_per_bay]
+                for i in range(o + nbs - dofs_per_bay, o + nbs):
+                    u_t[i] = 0.0
+                    v_t[i] = 0.0
             x0w += bay_m
             for j in range(nw):
                 for a in range(4):
@@ -253,8 +269,10 @@ def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled,
             cu[i] = a1 * u_t[i]
         csr2_matvec(MC_ptr, MC_idx, M_val, C_val, wv, cu, rhs)
         for j in range(nw):  # f_n on the rail: F_n N(x_n), downwards on the rail
-            for a in range(4):
-                rhs[dof_prev[j, a]] += F[j] * N_prev[j, a]
+            for b in range(nbk):
+                fb = F[j] * block_w[j, b]
+                for a in range(4):
+                    rhs[dof_prev[j, a] + b * nbs] += fb * N_prev[j, a]
         band_solve_padded(Lrow[r], Lcol[r], inv_diag[r], rhs, xp)  # known part of u_{n+1} + u_n
         for i in range(n_v):
             rhs_v[i] = 2.0 * grav_v[i]
@@ -287,15 +305,20 @@ def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled,
             Nc[j, 1] = le * (xi - 2 * xi * xi + xi ** 3)
             Nc[j, 2] = 3 * xi * xi - 2 * xi ** 3
             Nc[j, 3] = le * (-xi * xi + xi ** 3)
-            b = xi * (1.0 - xi)
-            flex[j] = b * b * b * le ** 3 / (3.0 * ei)
-            rr = _interp(xa, def_x0, def_dx, def_tab, 0.0, def_after)
+            xb = xi * (1.0 - xi)
+            flex[j] = xb * xb * xb * le ** 3 / (3.0 * ei)
+            rr = 0.0
+            if def_scale[j] != 0.0:
+                rr = def_scale[j] * _interp(xa, def_x0, def_dx, def_tab, 0.0, def_after)
             if irr_tab.shape[0] > 1:
                 rr += _interp(xa, irr_x0, irr_dx, irr_tab, irr_tab[0], irr_tab[irr_tab.shape[0] - 1])
             zr = 0.0
-            for a in range(4):
-                d = dof[j, a]
-                zr += Nc[j, a] * (xp[hb + d] - u_t[d])
+            for b in range(nbk):
+                zb = 0.0
+                for a in range(4):
+                    d = dof[j, a] + b * nbs
+                    zb += Nc[j, a] * (xp[hb + d] - u_t[d])
+                zr += block_w[j, b] * zb
             cd = contact_dof[j]
             dstar[j] = (s_v[cd] - q_v[cd]) - zr + rr
         rch = reach[r]
@@ -306,14 +329,25 @@ def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled,
                     H[j, k] = Ainv_v[r, contact_dof[j], contact_dof[k]]
                     continue
                 g = 0.0
-                for a in range(4):
-                    ga = 0.0
-                    for c in range(4):
-                        ga += Ainv_t[r, dof[j, a], dof[k, c]] * Nc[k, c]
-                    g += Nc[j, a] * ga
+                if nbk == 1:  # the sum below without the block loop: ~2 % of a one-rail run
+                    for a in range(4):
+                        ga = 0.0
+                        for c in range(4):
+                            ga += Ainv_t[r, dof[j, a], dof[k, c]] * Nc[k, c]
+                        g += Nc[j, a] * ga
+                else:
+                    for b in range(nbk):
+                        o = b * nbs
+                        gb = 0.0
+                        for a in range(4):
+                            ga = 0.0
+                            for c in range(4):
+                                ga += Ainv_t[r, dof[j, a] + o, dof[k, c] + o] * Nc[k, c]
+                            gb += Nc[j, a] * ga
+                        g += block_w[j, b] * block_w[k, b] * gb
                 H[j, k] = g + Ainv_v[r, contact_dof[j], contact_dof[k]]
             H[j, j] += flex[j]
-        # --- contact forces: Newton per wheel inside Gauss–Seidel sweeps -------------
+        # --- contact forces: Newton per contact inside Gauss–Seidel sweeps -----------
         for j in range(nw):
             Fn[j] = F[j]
         done = False
@@ -342,20 +376,24 @@ def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled,
         # --- update the states ----------------------------------------------------------
         if resolve[r]:  # far-reaching Â⁻¹ (coarse step): solve again with f_{n+1} added
             for j in range(nw):
-                for a in range(4):
-                    rhs[dof[j, a]] += Fn[j] * Nc[j, a]
+                for b in range(nbk):
+                    fb = Fn[j] * block_w[j, b]
+                    for a in range(4):
+                        rhs[dof[j, a] + b * nbs] += fb * Nc[j, a]
             band_solve_padded(Lrow[r], Lcol[r], inv_diag[r], rhs, xp)
         else:  # local Â⁻¹ (fine step): add the response to f_{n+1}, row by row
             At = Ainv_t[r]
             xs = xp[hb:hb + n_t]
             for j in range(nw):
-                for a in range(4):
-                    c = Fn[j] * Nc[j, a]
-                    if c != 0.0:
-                        d = dof[j, a]
-                        row = At[d]  # Â⁻¹ is symmetric: its row is the response
-                        for i in range(max(0, d - rch), min(n_t, d + rch + 1)):
-                            xs[i] += c * row[i]
+                for b in range(nbk):
+                    o = b * nbs
+                    for a in range(4):
+                        c = Fn[j] * block_w[j, b] * Nc[j, a]
+                        if c != 0.0:
+                            d = dof[j, a] + o
+                            row = At[d]  # Â⁻¹ is symmetric: its row is the response
+                            for i in range(max(o, d - rch), min(o + nbs, d + rch + 1)):
+                                xs[i] += c * row[i]
         Av = Ainv_v[r]
         for j in range(nw):
             rowv = Av[contact_dof[j]]

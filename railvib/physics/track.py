@@ -27,6 +27,25 @@ does not change the static deflection).
 Degree-of-freedom order (banded): for every rail node its deflection w [m] and rotation
 [rad]; after a support node, its sleeper and its foundation mass. Deflections positive
 downwards.
+
+Two rails (:func:`build_two_rails`, for a defect on one rail): both rails, at ±``a`` =
+``rail_seat_half_spacing_m`` from the track centre line, on common rigid sleepers (mass
+2 m_s, bounce and roll, roll inertia I_s), each rail seat on its ballast column (k_b, c_b)
+and foundation mass m_f as above (Zhai's model has one ballast body under each rail seat),
+the left and right foundation masses coupled by a shear spring-damper (k_l, c_l). The track
+is symmetric about its centre line, so in the coordinates u_S = (u_L + u_R)/2 and
+u_A = (u_L − u_R)/2 of mirrored DOFs (sleeper bounce is u_S, sleeper roll · a is u_A) it
+splits exactly into two uncoupled single-rail tracks of the structure above: the symmetric
+one is the single-rail track itself, the antisymmetric one (:func:`antisymmetric_track`) has
+the sleeper mass I_s / (2a²) and the foundation on k_f + 2 k_l, c_f + 2 c_l (the lateral
+coupling stretches by 2 u_A). The model stacks the two as blocks (S, then A), each with
+M, C, K doubled (the whole track's energy is twice each block's), so that a force F on the
+left rail acts on both blocks through the shape vector (N, N) and on the right rail through
+(N, −N), and the deflection of the left rail is N·u_S + N·u_A. The band width stays that of
+one rail. Assumed defaults (the shipped track files do not give them): a = 0.7175 m (the
+rails at the contact points, half the 1.435 m gauge), I_s of a uniform sleeper 2.5 m long,
+2 m_s (2.5 m)² / 12 (a concrete monoblock; the antisymmetric sleeper mass is then 1.01 m_s),
+k_l, c_l equal to the longitudinal coupling k_w, c_w.
 """
 from __future__ import annotations
 
@@ -42,6 +61,9 @@ from railvib.config import ConfigError, Fields, available, cached_by_file, confi
 
 # Rail elements per sleeper bay when the track file does not say (docs/convergence.md).
 DEFAULT_ELEMENTS_PER_BAY = 2
+DEFAULT_RAIL_SEAT_HALF_SPACING_M = 1.435 / 2  # two rails: at ±gauge/2, under the contact points (assumed)
+DEFAULT_SLEEPER_LENGTH_M = 2.5  # two rails: the default sleeper roll inertia is a uniform bar this long (assumed)
+RAILS = ("both", "left", "right")  # the rails a defect can be on ("both": the half-vehicle model)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,6 +73,9 @@ class Foundation:
     damping_n_s_m: float
     coupling_stiffness_n_m: float
     coupling_damping_n_s_m: float
+    # two rails: shear coupling of the left and right foundation masses (None: as the longitudinal one)
+    lateral_coupling_stiffness_n_m: float | None = None
+    lateral_coupling_damping_n_s_m: float | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,6 +96,15 @@ class Track:
     absorbing_length_m: float = 3.0
     absorbing_rate_1_s: float = 2.0e4
     source: str = "<memory>"
+    rail_seat_half_spacing_m: float = DEFAULT_RAIL_SEAT_HALF_SPACING_M  # two rails only
+    sleeper_roll_inertia_kg_m2: float | None = None  # two rails only; None: 2 m_s L² / 12, L = 2.5 m
+
+    @property
+    def sleeper_roll_inertia(self) -> float:
+        """Roll inertia of a whole sleeper [kg·m²] (two-rail model; the default when not given)."""
+        if self.sleeper_roll_inertia_kg_m2 is not None:
+            return self.sleeper_roll_inertia_kg_m2
+        return 2 * self.sleeper_mass_kg * DEFAULT_SLEEPER_LENGTH_M**2 / 12
 
 
 def track_path(name_or_path) -> pathlib.Path:
@@ -96,15 +130,20 @@ def _load_track_uncached(path: pathlib.Path):
     rail.reject_unknown({"bending_stiffness_n_m2", "mass_kg_m", "profile"})
     sup = f.mapping("support")
     sup.reject_unknown({"spacing_m", "pad_stiffness_n_m", "pad_damping_n_s_m", "sleeper_mass_kg",
-                        "ballast_stiffness_n_m", "ballast_damping_n_s_m"})
+                        "ballast_stiffness_n_m", "ballast_damping_n_s_m", "rail_seat_half_spacing_m",
+                        "sleeper_roll_inertia_kg_m2"})
     fnd = None
     if f.has("foundation"):
         fo = f.mapping("foundation")
         fo.reject_unknown({"mass_kg", "stiffness_n_m", "damping_n_s_m", "coupling_stiffness_n_m",
-                           "coupling_damping_n_s_m"})
+                           "coupling_damping_n_s_m", "lateral_coupling_stiffness_n_m", "lateral_coupling_damping_n_s_m"})
         fnd = Foundation(fo.number("mass_kg", positive=True), fo.number("stiffness_n_m", positive=True),
                          fo.number("damping_n_s_m", nonnegative=True), fo.number("coupling_stiffness_n_m", nonnegative=True),
-                         fo.number("coupling_damping_n_s_m", nonnegative=True))
+                         fo.number("coupling_damping_n_s_m", nonnegative=True),
+                         fo.number("lateral_coupling_stiffness_n_m", nonnegative=True)
+                         if fo.has("lateral_coupling_stiffness_n_m") else None,
+                         fo.number("lateral_coupling_damping_n_s_m", nonnegative=True)
+                         if fo.has("lateral_coupling_damping_n_s_m") else None)
     ab = f.mapping("absorbing_ends", {})
     ab.reject_unknown({"length_m", "max_damping_rate_1_s"})
     if ab.number("length_m", 3.0, nonnegative=True) > f.number("margin_m", 6.0, positive=True):
@@ -125,7 +164,11 @@ def _load_track_uncached(path: pathlib.Path):
         margin_m=f.number("margin_m", 6.0, positive=True),
         absorbing_length_m=ab.number("length_m", 3.0, nonnegative=True),
         absorbing_rate_1_s=ab.number("max_damping_rate_1_s", 2.0e4, nonnegative=True),
-        source=str(path))
+        source=str(path),
+        rail_seat_half_spacing_m=sup.number("rail_seat_half_spacing_m", DEFAULT_RAIL_SEAT_HALF_SPACING_M,
+                                            positive=True, maximum=2.0),
+        sleeper_roll_inertia_kg_m2=sup.number("sleeper_roll_inertia_kg_m2", positive=True)
+        if sup.has("sleeper_roll_inertia_kg_m2") else None)
 
 
 MAX_ELEMENTS_PER_BAY = 4  # the kernel's band solve (solver.HB_MAX = 10) covers up to 4 with a CLM foundation
@@ -180,10 +223,16 @@ class TrackModel:
     foundation: np.ndarray
     element_length_m: float
     dofs_per_bay: int
+    blocks: int = 1  # 2: the two-rail track as its symmetric and antisymmetric blocks (module docstring)
 
     @property
     def n_dof(self) -> int:
         return self.M.shape[0]
+
+    @property
+    def block_dofs(self) -> int:
+        """DOFs of one block (one rail's track); rail_w etc. index the first block."""
+        return self.n_dof // self.blocks
 
     @property
     def length_m(self) -> float:
@@ -198,6 +247,27 @@ class TrackModel:
         N = hermite(xi, le)
         dofs = np.array([self.rail_w[e], self.rail_t[e], self.rail_w[e + 1], self.rail_t[e + 1]])
         return dofs, N, contact_flexibility(xi, le, self.track.rail_bending_stiffness_n_m2)
+
+    def contact_vector(self, x_m: float, rail: str = "both") -> tuple[np.ndarray, np.ndarray, float]:
+        """Like shape_vector, over every block: the generalised load vector of a unit force on
+        ``rail`` ("both" for the single-rail track; "left"/"right" on the two-rail track), which
+        is also the vector whose product with u gives that rail's deflection."""
+        dofs, N, flex = self.shape_vector(x_m)
+        w = block_weights(rail, self.blocks)
+        return (np.concatenate([dofs + b * self.block_dofs for b in range(self.blocks)]),
+                np.concatenate([wb * N for wb in w]), flex)
+
+
+def block_weights(rail: str, blocks: int) -> tuple[float, ...]:
+    """Weights of the track blocks in the load vector of a contact on ``rail``: (1,) for the
+    single-rail track, (1, +1) left and (1, −1) right for the two-rail track."""
+    if blocks == 1:
+        if rail != "both":
+            raise ValueError(f"a single-rail track has no {rail!r} rail: build_two_rails for a defect on one rail")
+        return (1.0,)
+    if rail not in ("left", "right"):
+        raise ValueError(f"rail must be 'left' or 'right' on the two-rail track, got {rail!r}")
+    return (1.0, 1.0 if rail == "left" else -1.0)
 
 
 def hermite(xi: float, le: float) -> np.ndarray:
@@ -293,19 +363,47 @@ def build(track: Track, n_bays: int) -> TrackModel:
                       np.array(found, dtype=np.int64), le, dpb)
 
 
-def receptance(model: TrackModel, freqs_hz, x_m: float) -> np.ndarray:
-    """Point receptance w/F [m/N] of the rail at x_m of the FE section, H = (K + iωC − ω²M)⁻¹
-    (seed 000 eq. 8), complex, one value per frequency [Hz]."""
+def antisymmetric_track(track: Track) -> Track:
+    """The single-rail track of the antisymmetric motion of the two-rail track (module
+    docstring): sleeper mass I_s / (2a²), foundation on k_f + 2 k_l, c_f + 2 c_l."""
+    a = track.rail_seat_half_spacing_m
+    fo = track.foundation
+    if fo is not None:
+        kl = fo.coupling_stiffness_n_m if fo.lateral_coupling_stiffness_n_m is None else fo.lateral_coupling_stiffness_n_m
+        cl = fo.coupling_damping_n_s_m if fo.lateral_coupling_damping_n_s_m is None else fo.lateral_coupling_damping_n_s_m
+        fo = dataclasses.replace(fo, stiffness_n_m=fo.stiffness_n_m + 2 * kl, damping_n_s_m=fo.damping_n_s_m + 2 * cl)
+    return dataclasses.replace(track, sleeper_mass_kg=track.sleeper_roll_inertia / (2 * a * a), foundation=fo)
+
+
+def build_two_rails(track: Track, n_bays: int) -> TrackModel:
+    """The two-rail track section of n_bays bays: the symmetric and antisymmetric single-rail
+    tracks as two blocks, M, C, K doubled (module docstring); rail_w etc. index block 0."""
+    s = build(track, n_bays)
+    a = build(antisymmetric_track(track), n_bays)
+
+    def both(x, y):
+        return (2.0 * sp.block_diag((x, y))).tocsr()
+
+    return dataclasses.replace(s, M=both(s.M, a.M), C=both(s.C, a.C), K=both(s.K, a.K), blocks=2)
+
+
+def receptance(model: TrackModel, freqs_hz, x_m: float, rail: str = "both", response_rail: str | None = None) -> np.ndarray:
+    """Receptance w/F [m/N] of the FE section, H = (K + iωC − ω²M)⁻¹ (seed 000 eq. 8), complex,
+    one value per frequency [Hz]: the deflection of ``response_rail`` (default: the loaded rail)
+    at x_m under a force on ``rail`` at x_m ("both" on a single-rail track; "left"/"right" on a
+    two-rail one)."""
     import scipy.sparse.linalg as spla
-    dofs, N, flex = model.shape_vector(x_m)
+    dofs, N, flex = model.contact_vector(x_m, rail)
+    rdofs, rN, _ = model.contact_vector(x_m, response_rail or rail)
     f = np.zeros(model.n_dof)
     f[dofs] = N
+    local = flex if (response_rail or rail) == rail else 0.0
     out = []
     for fr in np.atleast_1d(freqs_hz):
         w = 2 * np.pi * fr
         A = (model.K + 1j * w * model.C - w**2 * model.M).tocsc()
         u = spla.spsolve(A, f.astype(complex))
-        out.append(N @ u[dofs] + flex)
+        out.append(rN @ u[rdofs] + local)
     return np.array(out)
 
 

@@ -4,6 +4,9 @@
 string name
 # Position in the vehicle, 0 = front wheelset.
 uint32 index
+# Rail of this history: "both" (the force of each of the wheelset's two wheels, defect on both
+# rails), "left" or "right" (the force of that wheel alone).
+string rail
 # Time the wheelset reaches the defect, relative to the header stamp [s].
 float64 impact_time
 # Largest contact force in the history [N].

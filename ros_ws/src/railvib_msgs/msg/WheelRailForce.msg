@@ -10,9 +10,14 @@ string vehicle
 float64 speed
 # The defect that was passed.
 Defect defect
+# Rails the defect is on: "both" (the same defect on both rails; half-vehicle model, one history
+# per wheelset standing for each of its two wheels), "left" or "right" (one rail, facing the
+# direction of travel; two-rail model, one history per wheel).
+string rails
 # Sample rate of the force histories [Hz].
 float64 sample_rate
 # Static load of one wheel on the rail [N].
 float64 static_wheel_load
-# One history per wheelset, front first.
+# One history per wheelset, front first; with rails "left"/"right" two per wheelset (its left
+# wheel, then its right wheel; ForceHistory.rail says which).
 ForceHistory[] wheelsets
