@@ -203,8 +203,9 @@ factors, so they shrink with dt). "finest": 4 elements per bay, dt/4, the fine s
 {summary}
 
 {body}
-The test at the default, a short run covering the first impacts against 4 elements per bay at dt/2:
-`tests/test_physics_convergence.py`.
+The test at the default, `tests/test_physics_convergence.py`: short runs covering the first impact(s)
+(pulse at 80 km/h, step-up at 50 and 20 km/h) against 4 elements per bay at dt/4 with the fine step
+throughout, within 1 % (peak) and 0.5 % (PPV).
 """
     (ROOT / "docs" / "convergence.md").write_text(text)
 
