@@ -99,13 +99,14 @@ class Simulator(Node):
         vehicle = m.vehicle or self.p["vehicle"]
         speed = m.speed if math.isfinite(m.speed) and m.speed > 0 else self.p["speed_kmh"] / 3.6
         if m.defect.type and m.defect.type != "none":
-            d = (m.defect.type, m.defect.height, m.defect.length, m.defect.id, m.defect.position)
+            d = (m.defect.type, m.defect.height, m.defect.length, m.defect.id, m.defect.position,
+                 m.defect.rails or "both")
         elif self.site is not None:
             sd = self.site.defect
-            d = (sd["type"], sd["height_m"], sd["length_m"], sd["id"], sd["position_m"])
+            d = (sd["type"], sd["height_m"], sd["length_m"], sd["id"], sd["position_m"], sd.get("rails", "both"))
         else:
             d = (self.p["defect_type"], self.p["defect_height_mm"] * 1e-3, self.p["defect_length_mm"] * 1e-3,
-                 self.p["defect_id"], 0.0)
+                 self.p["defect_id"], 0.0, "both")
         self.stats["requests"] += 1
         self.incoming[m.passage_id] = m
         self.jobs.put((m.passage_id, from_stamp(m.start) if m.start.sec or m.start.nanosec else time.time(),
@@ -116,12 +117,12 @@ class Simulator(Node):
         from railvib.prediction.predict import force_record
         while True:
             pid, t0, vehicle, speed, d = self.jobs.get()
-            key = (vehicle, self.p["track"], round(speed, 4), d[0], round(d[1], 7), round(d[2], 7))
+            key = (vehicle, self.p["track"], round(speed, 4), d[0], round(d[1], 7), round(d[2], 7), d[5])
             try:
                 res = self.cache.get(key)
                 if res is None:
                     t = time.perf_counter()
-                    res = simulate_passage(vehicle, self.p["track"], Defect(d[0], d[1], d[2]), speed)
+                    res = simulate_passage(vehicle, self.p["track"], Defect(d[0], d[1], d[2], rails=d[5]), speed)
                     dt = time.perf_counter() - t
                     self.stats["computed"] += 1
                     self.stats["last_compute_s"] = dt
@@ -169,11 +170,13 @@ class Simulator(Node):
         m.header.frame_id = d[3] or "defect"
         m.passage_id, m.vehicle, m.speed = pid, vehicle, float(speed)
         m.defect.type, m.defect.height, m.defect.length = d[0], float(d[1]), float(d[2])
-        m.defect.id, m.defect.position = d[3], float(d[4])
+        m.defect.id, m.defect.position, m.defect.rails = d[3], float(d[4]), d[5]
+        m.rails = d[5]
         m.sample_rate = float(rec.fs_hz)
         m.static_wheel_load = float(np.mean(res.static_wheel_load_n))
-        m.wheelsets = [ForceHistory(name=n, index=i, impact_time=float(res.impact_time_s[i]),
-                                    peak_force=float(res.peak_force_n[i]),
+        per_wheelset = 1 if res.contacts_per_row == 2 else 2  # rows per wheelset: half vehicle, two rails
+        m.wheelsets = [ForceHistory(name=n, index=i // per_wheelset, impact_time=float(res.impact_time_s[i]),
+                                    peak_force=float(res.peak_force_n[i]), rail=res.rails[i],
                                     force=rec.force_n[i].astype(np.float32))
                        for i, n in enumerate(res.wheelset_names)]
         return m
@@ -194,6 +197,7 @@ class Simulator(Node):
         out.passage_id, out.vehicle, out.speed = pid, vehicle, float(speed)
         out.speed_source = src.speed_source if src is not None and math.isfinite(src.speed) else "nominal"
         out.defect.type, out.defect.height, out.defect.length, out.defect.id = d[0], float(d[1]), float(d[2]), d[3]
+        out.defect.rails = d[5]
         measured = {(s.sensor_id, s.axis): s for s in (src.sensors if src is not None else [])}
         t0 = from_stamp(out.start)
         for r, name in zip(site.receivers, names):

@@ -94,3 +94,21 @@ def test_bad_vehicle_yaml_names_file_and_field(tmp_path, capsys):
     assert main(["--vehicle", str(p), "--speed-kmh", "30", "--defect", "pulse"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(p) in err[0] and "bodies[0].mass_kg" in err[0]
+
+
+def test_a_defect_on_one_rail_gives_two_rows_per_wheelset_that_predict_reads(tmp_path, capsys):
+    """--rails left: the two-rail model; the CSV has one uniquely named column per wheel and
+    contacts_per_row 1, and railvib predict reads it (its force is the sum over the 12 contacts)."""
+    from railvib.prediction.predict import read_forces_csv
+    out = tmp_path / "f.csv"
+    assert main(ARGS + ["--rails", "left", "--json", "--out", str(out), "--sample-rate-hz", "2048"]) == 0
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert doc["rails"] == "left" and doc["contacts_per_row"] == 1
+    rows = {w["name"]: w for w in doc["wheelsets"]}
+    assert set(rows) == {f"ws{i}_{r}" for i in range(1, 7) for r in ("left", "right")}
+    assert rows["ws1_left"]["rail"] == "left" and rows["ws1_right"]["rail"] == "right"
+    assert rows["ws1_left"]["peak_force_kn"] > 2 * rows["ws1_right"]["peak_force_kn"]  # the defect is on the left
+    rec, warnings = read_forces_csv(out)
+    assert warnings == [] and rec.contacts_per_row == 1 and len(rec.names) == 12
+    # vehicle weight 35.7 t on the 12 contacts
+    assert rec.static_n.sum() == pytest.approx(35.7e3 * 9.80665, rel=1e-6)

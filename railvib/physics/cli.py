@@ -57,6 +57,9 @@ def _parser() -> argparse.ArgumentParser:
                     "to exactly this rate, anti-aliased, i.e. low-passed at the new Nyquist (flat to 0.4 x the "
                     "rate, >= 110 dB down from 0.5 x the rate), so the CSV's peaks are lower than the true peaks "
                     "printed (default: every step, 1/dt)")
+    ap.add_argument("--rails", default="both", choices=["both", "left", "right"],
+                    help="the rails the defect is on (default both: the half-vehicle model; one rail: the vehicle "
+                         "with roll on a two-rail track, two force rows per wheelset, ~3x slower)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--out", help="write the forces to this CSV file (with each wheelset's static load and the "
                     "contacts per row: what railvib predict --forces needs)")
@@ -95,7 +98,7 @@ def _run(argv) -> int:
         raise _UsageError(f"--speed-kmh must be in (0, {MAX_SPEED_M_S * 3.6:g}], got {args.speed_kmh:g}")
     length_mm = args.length_mm if args.length_mm is not None else (6.0 if args.defect == "rectangular_joint" else 5.0)
     try:
-        defect = Defect(args.defect, args.height_mm * 1e-3, length_mm * 1e-3)
+        defect = Defect(args.defect, args.height_mm * 1e-3, length_mm * 1e-3, rails=args.rails)
         if args.sample_rate_hz is not None:
             from railvib.physics import default_time_step, load_vehicle
             dt = args.dt_s or default_time_step(load_vehicle(args.vehicle), defect, args.speed_kmh / 3.6)
@@ -117,16 +120,16 @@ def _run(argv) -> int:
         _plot(res, args.plot)
         print(f"railvib simulate: figure written to {args.plot}", file=sys.stderr)
     summary = {
-        "wheelsets": [{"name": n, "impact_time_s": round(float(t), 4), "peak_force_kn": round(float(p) / 1e3, 3),
+        "wheelsets": [{"name": n, "rail": rl, "impact_time_s": round(float(t), 4), "peak_force_kn": round(float(p) / 1e3, 3),
                        "static_load_kn": round(float(s) / 1e3, 3),
                        # time the wheel was off the rail (F = 0) after the impact [s]
                        "contact_loss_s": round(float(np.sum(f <= 0.0) / res.sample_rate_hz), 5),
                        # the peak of the CSV's (resampled, low-passed) history [kN]
                        **({"csv_peak_force_kn": round(float(c.max()) / 1e3, 3)} if resampled else {})}
-                      for n, t, p, s, f, c in zip(res.wheelset_names, res.impact_time_s, res.peak_force_n,
-                                                  res.static_wheel_load_n, res.force_n, rec.force_n)],
+                      for n, rl, t, p, s, f, c in zip(rec.names, res.rails, res.impact_time_s, res.peak_force_n,
+                                                      res.static_wheel_load_n, res.force_n, rec.force_n)],
         "static_wheel_load_kn": round(float(np.mean(res.static_wheel_load_n)) / 1e3, 3),
-        "vehicle": res.vehicle_name, "track": res.track_name, "defect": defect.kind,
+        "vehicle": res.vehicle_name, "track": res.track_name, "defect": defect.kind, "rails": defect.rails,
         "height_mm": args.height_mm, "length_mm": length_mm, "speed_kmh": args.speed_kmh,
         "dt_s": res.dt_s, "dt_coarse_s": res.dt_coarse_s, "dt_rolling_s": res.dt_rolling_s,
         "sample_rate_hz": rec.fs_hz, "simulation_rate_hz": res.sample_rate_hz,
@@ -155,7 +158,8 @@ def _plot(res, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(10, 4))
-    for name, f in zip(res.wheelset_names, res.force_n):
+    from railvib.prediction.predict import force_record
+    for name, f in zip(force_record(res).names, res.force_n):
         ax.plot(res.time_s, f / 1e3, lw=0.7, label=name)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("wheel/rail force [kN]")

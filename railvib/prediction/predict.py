@@ -55,6 +55,14 @@ class ForceRecord:
         return self.contacts_per_row * (self.force_n - self.static_n.reshape(-1, 1)).sum(axis=0)
 
 
+def _row_names(res) -> list:
+    """One unique name per force row: the wheelset's, with _left/_right on a two-rail passage."""
+    rails = list(getattr(res, "rails", []) or [])
+    if not rails or all(r == "both" for r in rails):
+        return list(res.wheelset_names)
+    return [f"{n}_{r}" for n, r in zip(res.wheelset_names, rails)]
+
+
 def force_record(forces, fs_out=None) -> ForceRecord:
     """The forces of a PassageResult (or a ForceRecord) as a ForceRecord at fs_out [Hz]
     (None: as they are), resampled by railvib.signal.resample (anti-aliased, exact rate)."""
@@ -63,7 +71,7 @@ def force_record(forces, fs_out=None) -> ForceRecord:
     else:  # a railvib.physics PassageResult
         rec = ForceRecord(np.asarray(forces.time_s, dtype=float), np.asarray(forces.force_n, dtype=float),
                           float(forces.sample_rate_hz), np.asarray(forces.static_wheel_load_n, dtype=float),
-                          int(forces.contacts_per_row), list(forces.wheelset_names))
+                          int(forces.contacts_per_row), _row_names(forces))
     if fs_out is None:
         return rec
     fs_out = check_rate(fs_out, "output sample rate")

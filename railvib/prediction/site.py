@@ -54,12 +54,15 @@ def load_site(path) -> Site:
         if did not in table:
             raise ConfigError(path, d.name("id"), f"an id of {df} ({', '.join(table)})", did, has_got=True)
         dd, pos = table[did]
-        defect = {"id": did, "type": dd.kind, "height_m": dd.height_m, "length_m": dd.length_m, "position_m": pos}
+        defect = {"id": did, "type": dd.kind, "height_m": dd.height_m, "length_m": dd.length_m, "position_m": pos,
+                  "rails": getattr(dd, "rails", "both")}
     else:
-        d.reject_unknown(("id", "type", "height_mm", "length_mm", "position_m"))
+        from railvib.physics.defects import DEFECT_RAILS
+        d.reject_unknown(("id", "type", "height_mm", "length_mm", "position_m", "rails"))
         defect = {"id": d.string("id", ""), "type": d.string("type"),
                   "height_m": d.number("height_mm", positive=True) * 1e-3,
-                  "length_m": d.number("length_mm", 5.0, positive=True) * 1e-3, "position_m": d.number("position_m", 0.0)}
+                  "length_m": d.number("length_mm", 5.0, positive=True) * 1e-3, "position_m": d.number("position_m", 0.0),
+                  "rails": d.string("rails", "both", choices=DEFECT_RAILS)}
     mf = pathlib.Path(f.string("mobility_file"))
     mf = mf if mf.is_absolute() else path.parent / mf
     try:

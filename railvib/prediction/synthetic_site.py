@@ -75,7 +75,9 @@ def seed_like_site_mobility(receivers: dict, fs_hz: float = 2048.0, window_s: fl
     lo, hi = band_hz
     edge = np.clip(np.minimum((f - lo) / 4.0, (hi - f) / 20.0), -1.0, 0.0)  # 0 inside the band
     coh = np.clip(0.98 + 0.5 * edge, 0.0, 1.0)[None, :].repeat(len(receivers), axis=0)
-    return Mobility(f, values, coh, list(receivers), hits=0, fs_hz=float(fs_hz), coherence_min=0.9)
+    # an ideal impulse: a flat force autospectrum (no drop-weight band limit; the coherence sets it)
+    return Mobility(f, values, coh, list(receivers), hits=0, fs_hz=float(fs_hz), coherence_min=0.9,
+                    force_autospectrum=np.ones_like(f))
 
 
 #: receivers of the shipped seed-like site {name: distance from the track [m]}: the track

@@ -10,3 +10,5 @@ float64 height
 float64 length
 # Position of the defect's start along the track (chainage) [m].
 float64 position
+# Which rails carry it: both | left | right (empty: both).
+string rails
