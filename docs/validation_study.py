@@ -176,10 +176,13 @@ def fig5_spectrum(mob):
     share = e[(f >= 10) & (f < 30)].sum() / e[band].sum()
     peak = spectral_peak(v, fs)
     dyn = res.total_dynamic_force_n()
-    fspec = np.abs(np.fft.rfft(dyn, n)) / fs
+    fs_f = res.sample_rate_hz
+    fspec = np.abs(np.fft.rfft(dyn, 1 << 22)) / fs_f
+    ff = np.fft.rfftfreq(1 << 22, 1 / fs_f)
+    fband = (ff > 5) & (ff < 100)
     plt = _plt()
     fig, ax = plt.subplots(3, 1, figsize=(8, 8))
-    ax[0].plot(res.time_s, v * 1e3)
+    ax[0].plot(np.arange(v.size) / fs, v * 1e3)
     ax[0].set_xlabel("time [s]")
     ax[0].set_ylabel("v [mm/s]")
     ax[0].set_title("Foundation (6.9 m), T2006 at 40 km/h over a 1 mm step-up (seed 002 fig. 5)")
@@ -188,7 +191,7 @@ def fig5_spectrum(mob):
     ax[1].set_xlabel("frequency [Hz]")
     ax[1].set_ylabel("|V| [mm/s/Hz]")
     ax[1].legend()
-    ax[2].plot(f[band], fspec[band] / 1e3)
+    ax[2].plot(ff[fband], fspec[fband] / 1e3)
     ax[2].set_xlabel("frequency [Hz]")
     ax[2].set_ylabel("|Σ F_dyn| [kN/Hz]")
     fig.tight_layout()
@@ -207,7 +210,7 @@ def fig6_types(mob):
         v, fs = velocity(res, mob, "building_13m/z")
         p, vdb, _ = metrics(v, fs)
         out[kind] = (p, vdb)
-        a.plot(res.time_s, v * 1e3)
+        a.plot(np.arange(v.size) / fs, v * 1e3)
         a.set_ylabel("mm/s")
         a.set_title(f"{kind}: PPV {p:.3f} mm/s", fontsize=9)
     ax[-1].set_xlabel("time [s]")
