@@ -57,6 +57,9 @@ def test_coarse_steps_away_from_the_defect_do_not_change_the_forces():
 
 
 def test_t2006_impact_times_are_those_of_seed_001(t2006_pulse):
+    """NOT a validation: the T2006 axle layout was fitted to these impact times (ERRATA item 2).
+    It checks that the fit is what config/vehicles/t2006.yaml holds and that the peak force of
+    each wheelset falls at the moment its centre reaches the defect (geometry of the run)."""
     r = t2006_pulse
     t_peak = r.time_s[np.argmax(r.force_n, axis=1)]
     np.testing.assert_allclose(t_peak, SEED_001_IMPACT_S, atol=0.02)
@@ -68,7 +71,9 @@ def test_t2006_impact_times_are_those_of_seed_001(t2006_pulse):
 
 def test_t2006_oscillates_at_14_to_18_hz_after_each_impact(t2006_pulse):
     """Seed 001: "strong oscillations after each impact ... approximately 16 Hz ... the
-    bogie bounce mode"; the vehicle-mode band 5–30 Hz, below the wheel-on-track resonance."""
+    bogie bounce mode"; the vehicle-mode band 5–30 Hz, below the wheel-on-track resonance.
+    NOT a validation: the primary suspension was chosen to give ~16 Hz (ERRATA item 3; the
+    oscillation is the bogie pitch mode, 16.4 Hz, bounce being 14.8 Hz) — this checks the fit."""
     r = t2006_pulse
     for j, t_hit in enumerate(r.impact_time_s):
         m = (r.time_s > t_hit + 0.04) & (r.time_s < t_hit + 0.20)
