@@ -99,6 +99,24 @@ def load_device_config(path) -> DeviceConfig:
     elif btype == "serial":
         b.string("port")
         b.integer("baud", 921600, minimum=1)
+    elif btype == "sim":
+        from railvib.acquisition.backends.sim_world import world_channels
+        from railvib.world import resolve_world_path
+        if not resolve_world_path(b.string("world"), path.parent).is_file():
+            raise ConfigError(path, "backend.world", "an existing world file (config/worlds/*.yaml)",
+                              b.data["world"], has_got=True)
+        world_file, world_chans = world_channels(b.data["world"], path.parent)
+        backend["world"] = str(world_file)
+        b.integer("seed", 1, minimum=0)
+        b.string("pace", "realtime", choices=("realtime", "fast"))
+        b.number("block_s", 0.05, positive=True, maximum=10.0)
+        if b.raw("epoch_s", None) is not None:
+            b.number("epoch_s", nonnegative=True)
+        if b.raw("duration_s", None) is not None:
+            b.number("duration_s", positive=True)
+        if b.raw("truth_path", None) is not None:
+            tp = pathlib.Path(b.string("truth_path"))
+            backend["truth_path"] = str(tp if tp.is_absolute() else (path.parent / tp).resolve())
     sensors = []
     seen_channels, seen_ids = {}, set()
     for s in top.items("sensors"):
@@ -127,6 +145,11 @@ def load_device_config(path) -> DeviceConfig:
                                     tuple(axes)))
     if not sensors:
         raise ConfigError(path, "sensors", "at least one sensor")
+    if btype == "sim":
+        for ch, where in seen_channels.items():
+            if ch not in world_chans:
+                raise ConfigError(path, where, f"a channel of the world {world_file.name}: one of "
+                                  + ", ".join(world_chans), ch, has_got=True)
     return DeviceConfig(str(path), top.string("device"), top.number("chunk_s", 0.05, positive=True, maximum=10.0),
                         top.number("silence_timeout_s", 1.0, positive=True), backend, tuple(sensors))
 
@@ -135,6 +158,6 @@ def make_backend(cfg: DeviceConfig):
     from railvib.acquisition.backends import registry
     kw = {k: v for k, v in cfg.backend.items() if k != "type"}
     cls = registry()[cfg.backend["type"]]
-    if cfg.backend["type"] == "udp":
+    if cfg.backend["type"] in ("udp", "sim"):
         kw["channels"] = list(cfg.channel_map())
     return cls(**kw)

@@ -6,5 +6,6 @@ from railvib.acquisition.backends.base import Backend, RawBlock  # noqa: F401
 def registry():
     from railvib.acquisition.backends.file import FileBackend
     from railvib.acquisition.backends.serial_line import SerialBackend
+    from railvib.acquisition.backends.sim_world import SimWorldBackend
     from railvib.acquisition.backends.udp_shake import ShakeUdpBackend
-    return {"file": FileBackend, "udp": ShakeUdpBackend, "serial": SerialBackend}
+    return {"file": FileBackend, "udp": ShakeUdpBackend, "serial": SerialBackend, "sim": SimWorldBackend}
