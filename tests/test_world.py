@@ -130,7 +130,8 @@ def test_moving_loads_differ_measurably_from_all_force_at_the_defect(world, pass
     building = [r for r in rows if not r[0].startswith(("track_edge", "far_field"))]
     assert max(r[4] for r in building) > 0.05
     ground_z = [r for r in rows if r[0] in ("track_edge/z", "far_field/z")]
-    assert all(r[3] > 3.0 for r in ground_z)   # near-rail mobility × both rails' force: > 3 dB high
+    # near-rail mobility × both rails' force: > 3 dB high (the shipped world's footprint_eccentricity 1)
+    assert all(r[3] > 3.0 for r in ground_z)
 
 
 # ---------------------------------------------------------------------------- instrument chain

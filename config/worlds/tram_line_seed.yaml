@@ -45,6 +45,11 @@ ground:
   # coherence to 90 Hz, i.e. little response above).
   track_filter: {frequency_hz: 50.0, damping: 0.6}
   rail_spread_m: 0.8               # 1/beta of the rail on its support: a load reaches ~5 sleepers
+  # A rail-seat load presses on the ground under its sleeper as on a rigid beam on an elastic bed
+  # (1; 0: evenly). With 1 the near and far rails' mobilities differ by ~6 dB at 30-60 Hz (the far
+  # rail's waves arrive gauge/c_R later and partly cancel): the error of a near-rail drop test
+  # applied to both rails' forces.
+  footprint_eccentricity: 1.0
   source_half_length_m: 30.0       # rail seats modelled within +-30 m of the defect
   entry_taper_m: 5.0               # loads fade in/out over the last 5 m
   impulse_tail_s: 2.0              # impulse responses kept: the floor mode (16 Hz, 4 %) decays to 3e-4
@@ -94,4 +99,4 @@ drop_test:
   force_full_scale_n: 200000.0     # the load cell's range (a normal hit peaks near 160 kN)
   double_hits: 1
   clipped_hits: 1
-  rail: near
+  rail: near                       # seed 001: the rail head at the defect (far: the other rail)

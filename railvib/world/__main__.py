@@ -4,7 +4,7 @@
         simulate as fast as possible; print the ground truth as JSON lines (passages: vehicle, payload,
         speed, true PPV per channel); --csv: the calibrated record (time, <receiver>/<axis> in m/s,
         geophone response not corrected) that ``railvib analyze`` reads
-    python -m railvib.world droptest WORLD --out DROP.csv [--seed 1]
+    python -m railvib.world droptest WORLD --out DROP.csv [--seed 1] [--rail near|far]
         the virtual drop-weight test: DROP.csv for ``railvib mobility`` and DROP.truth.json
 
 Exit code 2 on a bad world file (the message names the file and the field).
@@ -34,6 +34,7 @@ def main(argv=None) -> int:
     d.add_argument("world")
     d.add_argument("--out", required=True)
     d.add_argument("--seed", type=int, default=1)
+    d.add_argument("--rail", choices=["near", "far"], help="the rail hit (default: the world file's)")
     args = ap.parse_args(argv)
     try:
         cfg = load_world(resolve_world_path(args.world))
@@ -42,7 +43,7 @@ def main(argv=None) -> int:
         return 2
     w = World(cfg, seed=args.seed, truth_path=getattr(args, "truth", None))
     if args.cmd == "droptest":
-        res = run_drop_test(w, args.out)
+        res = run_drop_test(w, args.out, rail=args.rail)
         bad = [f"{h['kind']} at {h['time_s']:.2f} s" for h in res.hits if h["kind"] != "good"]
         print(f"{res.path}: {len(res.hits)} hits ({', '.join(bad) or 'all good'}), {res.fs_hz:g} Hz, "
               f"columns force + {', '.join(res.columns)}; truth in {res.truth_path}")

@@ -88,6 +88,7 @@ class WorldConfig:
     layer_damping_horizontal: float
     track_filter: Mode
     rail_spread_m: float
+    footprint_eccentricity: float
     source_half_length_m: float
     entry_taper_m: float
     impulse_tail_s: float
@@ -239,7 +240,8 @@ def load_world(path) -> WorldConfig:
     g = top.mapping("ground")
     g.reject_unknown(("shear_wave_speed_m_s", "poisson_ratio", "density_kg_m3", "material_damping_ratio",
                       "rayleigh_amplitude", "horizontal_ratio", "layer_thickness_m", "layer_damping",
-                      "track_filter", "rail_spread_m", "source_half_length_m", "entry_taper_m", "impulse_tail_s"))
+                      "track_filter", "rail_spread_m", "footprint_eccentricity", "source_half_length_m",
+                      "entry_taper_m", "impulse_tail_s"))
     ld = g.mapping("layer_damping")
     ld.reject_unknown(("vertical", "horizontal"))
     half = g.number("source_half_length_m", 30.0, positive=True, maximum=200.0)
@@ -311,7 +313,7 @@ def load_world(path) -> WorldConfig:
             "force_full_scale_n": dt.number("force_full_scale_n", 200e3, positive=True),
             "double_hits": dt.integer("double_hits", 1, minimum=0),
             "clipped_hits": dt.integer("clipped_hits", 1, minimum=0),
-            "rail": dt.string("rail", "near", choices=("near", "far", "both"))}
+            "rail": dt.string("rail", "near", choices=("near", "far"))}
     if drop["double_hits"] + drop["clipped_hits"] > drop["hits"]:
         raise ConfigError(path, dt.name("hits"), "at least double_hits + clipped_hits hits", drop["hits"], has_got=True)
 
@@ -331,7 +333,8 @@ def load_world(path) -> WorldConfig:
         layer_damping_vertical=ld.number("vertical", positive=True, maximum=1.0),
         layer_damping_horizontal=ld.number("horizontal", positive=True, maximum=1.0),
         track_filter=_mode(g.mapping("track_filter", {"frequency_hz": 70.0, "damping": 0.5})),
-        rail_spread_m=spread, source_half_length_m=half, entry_taper_m=taper,
+        rail_spread_m=spread, footprint_eccentricity=g.number("footprint_eccentricity", 1.0, minimum=0.0, maximum=1.0),
+        source_half_length_m=half, entry_taper_m=taper,
         impulse_tail_s=g.number("impulse_tail_s", 3.0, positive=True, maximum=20.0),
         foundation_corner_hz=b.number("foundation_corner_hz", 45.0, positive=True),
         floor_vertical=_mode(tf.mapping("vertical")), floor_horizontal=_mode(tf.mapping("horizontal")),

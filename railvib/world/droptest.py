@@ -6,9 +6,11 @@ restitution), so its peak is P = π (1 + e) m √(2gh) / (2T). Heights vary ±10
 hit to hit. Bad hits, as in the field: ``double_hits`` with a rebound (a second pulse of 30 % of the
 peak 30–60 ms later) and ``clipped_hits`` from too great a height (peak 1.6 × the force channel's full
 scale, so the force record is flat-topped). ``rail``: ``near`` (the rail on the receivers' side, as
-seed 001 hits "the rail head at the defect"), ``far``, or ``both`` (hits alternate, so that the
-averaged H1 is the mean of the two rails' mobilities — the one-point mobility of a load shared by
-both rails).
+seed 001 hits "the rail head at the defect") or ``far``. The two rails' mobilities differ (the far
+rail's waves arrive later, by up to the gauge / c_R): a passage loads both, a drop test one. Run the
+test on each rail (``rail=`` overrides the world file) and average the two mobilities for the
+one-point mobility of a load shared by both rails (World.point_mobility(f, "both") is its truth);
+alternating rails within one record would make H1's coherence collapse (two systems in one average).
 
 The force is sampled ideally band-limited (its analytic spectrum on the record's DFT grid:
 P (π/T)(1 + e^{−iωT}) / ((π/T)² − ω²) per pulse) plus white force-channel noise, then clipped at the
@@ -62,13 +64,19 @@ def half_sine_spectrum(omega, peak_n: float, duration_s: float) -> np.ndarray:
     return np.where(near, -0.5j * peak_n * duration_s, val)   # the limit at ω = π/T
 
 
-def run_drop_test(world, out_csv, seed: int | None = None, sensor_ids: dict | None = None) -> DropTestResult:
+def run_drop_test(world, out_csv, seed: int | None = None, sensor_ids: dict | None = None,
+                  rail: str | None = None) -> DropTestResult:
     """Run the world file's drop-weight test; write the CSV (and its truth JSON) to ``out_csv``.
 
     world: a World; seed (default the world's) draws the hits and the noise; sensor_ids maps a
-    receiver id to the sensor id used in the column names (default the receiver id)."""
+    receiver id to the sensor id used in the column names (default the receiver id); rail: near or
+    far (default the world file's)."""
     cfg = world.cfg
-    d = cfg.drop
+    d = dict(cfg.drop)
+    if rail is not None:
+        if rail not in ("near", "far"):
+            raise ValueError(f"rail {rail!r}: expected near or far")
+        d["rail"] = rail
     seed = world.seed if seed is None else int(seed)
     rng = np.random.default_rng([seed, STREAM_DROP])
     fs = d["sample_rate_hz"]
@@ -81,7 +89,7 @@ def run_drop_test(world, out_csv, seed: int | None = None, sensor_ids: dict | No
         kinds[int(i)] = "clipped"
     m, e, fsn = d["mass_kg"], d["restitution"], d["force_full_scale_n"]
     pulses, hits = [], []
-    rails = [("near", "far")[k % 2] if d["rail"] == "both" else d["rail"] for k in range(n_hits)]
+    rails = [d["rail"]] * n_hits
     for k in range(n_hits):
         t = 2.0 + k * d["interval_s"] + float(rng.uniform(-0.25, 0.25)) * min(d["interval_s"] / 4, 1.0)
         h = d["height_m"] * float(rng.uniform(0.9, 1.1))

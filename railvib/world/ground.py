@@ -13,8 +13,10 @@ truncated track does not start with a step.
 
 **Sleeper footprint.** A sleeper (length b = 2.5 m) presses on the ground at five points across the
 track, y_l = −1, −½, 0, ½, 1 m. A rail-seat load at y = ±gauge/2 (eccentricity e) gives the pressure of
-a rigid beam on an elastic bed, p(y) ∝ 1 + 12 e y / b², clipped at 0 (the far end would lift) and
+a rigid beam on an elastic bed, p(y) ∝ 1 + 12 κ e y / b², clipped at 0 (the far end would lift) and
 normalised: the near rail's load enters mostly on the near side, a load shared by both rails evenly.
+κ (``footprint_eccentricity``, 0–1) is how much of the eccentricity survives the ballast: 1 a rigid
+sleeper on an elastic bed, 0 a pressure spread evenly (then both rails have the same mobility).
 
 **Propagation** from a rail seat to a receiver at distance r (dx, dy its offsets), displacement per
 force [m/N], k = ω/c_R:
@@ -81,7 +83,7 @@ class Ground:
         self.footprint_y = FOOTPRINT_Y_M
         self.footprint = {}
         for rail, e in enumerate(self.rail_y):
-            p = np.clip(1 + 12 * e * FOOTPRINT_Y_M / SLEEPER_LENGTH_M ** 2, 0.0, None)
+            p = np.clip(1 + 12 * cfg.footprint_eccentricity * e * FOOTPRINT_Y_M / SLEEPER_LENGTH_M ** 2, 0.0, None)
             self.footprint[rail] = p / p.sum()
 
     # ------------------------------------------------------------------ sources
