@@ -29,8 +29,9 @@ At k r → 0 these are Boussinesq's static surface displacements (vertical (1 �
 bowl; at k r ≫ 1 they fall as r^−½ like a Rayleigh wave, with the far-field amplitude
 A_R √(k/(2πr))/G for the vertical (κ_z from ``rayleigh_amplitude`` A_R) and ``horizontal_ratio`` times
 that, 90° out of phase, for the radial component (κ_h). G = ρ c_s². The radial component splits into
-x and y by dx/r, dy/r. Material damping: ζ_m (``material_damping_ratio``), α = ζ_m ω/c_R. One wave speed
-(non-dispersive): a delay Δr/c_R between receivers.
+x and y by dx/r, dy/r. Material damping: ζ_m (``material_damping_ratio``), α = ζ_m ω/c_R, zero-phase
+(each arrival smeared symmetrically over ~ζ_m r/c_R). One wave speed (non-dispersive): a delay Δr/c_R
+between receivers.
 
 **Local filters** (per receiver location and axis), multiplying the propagation:
 

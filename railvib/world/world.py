@@ -3,7 +3,7 @@ predictor does not know, sample by sample.
 
     >>> from railvib.world import World
     >>> w = World("config/worlds/tram_line_seed.yaml", seed=1)
-    >>> blk = w.read(1024)        # the next second: ADC codes [n_channels, 1024] of w.channels
+    >>> blk = w.read(1024)        # the next second: blk.counts, ADC codes [n_channels, 1024] of w.channels
     >>> w.truth                   # what happened (passages: vehicle, payload, speed, PPV at each receiver)
 
 Deterministic from the seed and the start time: the samples do not depend on how they are read
