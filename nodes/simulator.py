@@ -55,7 +55,7 @@ def site_prediction(forces, site, fs_hz: float):
     core pipeline of railvib predict (force_record → predict_passage)."""
     from railvib.prediction.predict import force_record, predict_passage
     rec = force_record(forces, fs_hz)
-    _t, v = predict_passage(rec, site.mobility)
+    _t, v = predict_passage(rec, site.prediction_mobility)
     return rec, [r.name for r in site.receivers], v[site.mobility_rows()]
 
 

@@ -298,3 +298,68 @@ def test_force_record_of_a_passage_result_keeps_its_static_load_and_contacts():
     imp_full = np.sum(f_dyn) / res.sample_rate_hz
     imp = np.sum(rec.total_dynamic_force_n()) / 2048.0
     assert imp == pytest.approx(imp_full, abs=1e-6 * np.sum(np.abs(f_dyn)) / res.sample_rate_hz)
+
+
+# ---------------------------------------------------------------------------------------------
+# a drop test on each rail: each rail's force through its own mobility
+
+def _two_mobilities():
+    from railvib.prediction.synthetic_site import seed_like_site_mobility
+    near = seed_like_site_mobility({"a/z": 5.0, "b/z": 9.0})
+    far = seed_like_site_mobility({"a/z": 6.4, "b/z": 10.4})  # the far rail 1.435 m further away
+    return near, far
+
+
+def test_rail_mobilities_of_equal_halves_give_the_one_mobility_prediction():
+    """M·F_left + M·F_right = M·(2F) for the half vehicle: bit-for-bit up to rounding."""
+    from railvib.physics import Defect, simulate_passage
+    from railvib.prediction.predict import RailMobilities, predict_passage
+    near, _ = _two_mobilities()
+    res = simulate_passage("t2006", "ballasted", Defect("pulse", 1e-3, 5e-3), 30 / 3.6, duration_s=1.3)
+    _, v1 = predict_passage(res, near, fs_out=2048.0)
+    _, v2 = predict_passage(res, RailMobilities(near, near), fs_out=2048.0)
+    np.testing.assert_allclose(v2, v1, rtol=0, atol=1e-12 * np.abs(v1).max())
+
+
+def test_a_one_rail_passage_goes_through_each_rails_mobility():
+    """Defect on the left rail: v = M_left · Σ(left rows) + M_right · Σ(right rows), computed
+    here row group by row group with the single-mobility primitive."""
+    from railvib.physics import Defect, simulate_passage
+    from railvib.prediction.predict import RailMobilities, force_record, predict_passage, predict_velocity
+    near, far = _two_mobilities()
+    res = simulate_passage("t2006", "ballasted", Defect("pulse", 1e-3, 5e-3, rails="left"), 30 / 3.6,
+                           duration_s=1.3)
+    rec = force_record(res, 2048.0)
+    assert rec.rails[:2] == ["left", "right"] and rec.contacts_per_row == 1
+    dyn = rec.force_n - rec.static_n[:, None]
+    left = dyn[[i for i, r in enumerate(rec.rails) if r == "left"]].sum(axis=0)
+    right = dyn[[i for i, r in enumerate(rec.rails) if r == "right"]].sum(axis=0)
+    ref = predict_velocity(near, left, 2048.0, static_n=0.0) + predict_velocity(far, right, 2048.0, static_n=0.0)
+    _, v = predict_passage(res, RailMobilities(near, far), fs_out=2048.0)
+    np.testing.assert_allclose(v, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    # the defect rail dominates: with the far rail's mobility for both, the prediction is lower
+    _, v_far = predict_passage(res, RailMobilities(far, far), fs_out=2048.0)
+    assert np.abs(v_far).max() < np.abs(v).max()
+
+
+def test_site_with_a_drop_test_on_each_rail(tmp_path):
+    import pytest as _pytest
+    from railvib.config import ConfigError
+    from railvib.prediction.predict import RailMobilities
+    from railvib.prediction.site import load_site
+    near, far = _two_mobilities()
+    near.save(tmp_path / "near.npz")
+    far.save(tmp_path / "far.npz")
+    body = ("site: s\ndefect: {type: step_up, height_mm: 1}\n"
+            "receivers:\n  - {sensor_id: a, axis: z}\n  - {sensor_id: b, axis: z}\n")
+    (tmp_path / "s.yaml").write_text(body + "mobility_files: {left: near.npz, right: far.npz}\n")
+    site = load_site(tmp_path / "s.yaml")
+    assert isinstance(site.prediction_mobility, RailMobilities) and site.prediction_mobility.receivers == ["a/z", "b/z"]
+    (tmp_path / "one.yaml").write_text(body + "mobility_file: near.npz\n")
+    one = load_site(tmp_path / "one.yaml")
+    assert one.rail_mobilities is None and one.prediction_mobility is one.mobility
+    from railvib.prediction.synthetic_site import seed_like_site_mobility
+    seed_like_site_mobility({"a/z": 5.0}).save(tmp_path / "other.npz")
+    (tmp_path / "bad.yaml").write_text(body + "mobility_files: {left: near.npz, right: other.npz}\n")
+    with _pytest.raises(ConfigError, match="mobility_files"):
+        load_site(tmp_path / "bad.yaml")

@@ -49,10 +49,26 @@ class ForceRecord:
     static_n: np.ndarray
     contacts_per_row: int = DEFAULT_CONTACTS_PER_ROW
     names: list = field(default_factory=list)
+    rails: list = field(default_factory=list)   # per row: "both" (the half vehicle), "left", "right"
+
+    def __post_init__(self):
+        if not self.rails:
+            self.rails = [_rail_of(n) for n in self.names] if self.names else ["both"] * self.force_n.shape[0]
 
     def total_dynamic_force_n(self) -> np.ndarray:
         """Σ over every wheel/rail contact of F − F_static [N], shape (n,)."""
         return self.contacts_per_row * (self.force_n - self.static_n.reshape(-1, 1)).sum(axis=0)
+
+    def rail_dynamic_force_n(self, rail: str) -> np.ndarray:
+        """Σ over the contacts on one rail ("left" | "right") of F − F_static [N], shape (n,):
+        a "both" row (the half vehicle) is on each rail once."""
+        dyn = self.force_n - self.static_n.reshape(-1, 1)
+        rows = [i for i, r in enumerate(self.rails) if r in (rail, "both")]
+        return dyn[rows].sum(axis=0) if rows else np.zeros(self.force_n.shape[1])
+
+
+def _rail_of(name: str) -> str:
+    return "left" if name.endswith("_left") else "right" if name.endswith("_right") else "both"
 
 
 def _row_names(res) -> list:
@@ -71,14 +87,15 @@ def force_record(forces, fs_out=None) -> ForceRecord:
     else:  # a railvib.physics PassageResult
         rec = ForceRecord(np.asarray(forces.time_s, dtype=float), np.asarray(forces.force_n, dtype=float),
                           float(forces.sample_rate_hz), np.asarray(forces.static_wheel_load_n, dtype=float),
-                          int(forces.contacts_per_row), _row_names(forces))
+                          int(forces.contacts_per_row), _row_names(forces),
+                          list(getattr(forces, "rails", []) or []))
     if fs_out is None:
         return rec
     fs_out = check_rate(fs_out, "output sample rate")
     if fs_out == rec.fs_hz:
         return rec
     t, f = resample(rec.force_n, rec.fs_hz, fs_out, float(rec.time_s[0]))
-    return ForceRecord(t, f, fs_out, rec.static_n.copy(), rec.contacts_per_row, list(rec.names))
+    return ForceRecord(t, f, fs_out, rec.static_n.copy(), rec.contacts_per_row, list(rec.names), list(rec.rails))
 
 
 def _taper(f, lo, hi, width):
@@ -133,13 +150,41 @@ def predict_velocity(mob: Mobility, force_n, fs_hz: float, static_n=None, band_h
     return out
 
 
-def predict_passage(forces, mob: Mobility, fs_out=None, band_hz=None, taper_hz: float = 2.0):
-    """(time [s], velocity [m/s] [n_receivers, n]) of a passage at every receiver of ``mob``.
+@dataclass
+class RailMobilities:
+    """Mobilities of drop tests on each rail at the defect, to the same receivers: each rail's
+    force goes through its own (``left``, ``right``). Quacks like a Mobility where the receivers
+    and the band warnings are asked for."""
+    left: Mobility
+    right: Mobility
+
+    def __post_init__(self):
+        if list(self.left.receivers) != list(self.right.receivers):
+            raise ValueError(f"the left and right rails' mobilities have different receivers: "
+                             f"{self.left.receivers} and {self.right.receivers}")
+
+    @property
+    def receivers(self) -> list:
+        return list(self.left.receivers)
+
+    def band_warnings(self) -> list[str]:
+        return [f"{rail} rail: {w}" for rail in ("left", "right") for w in getattr(self, rail).band_warnings()]
+
+
+def predict_passage(forces, mob, fs_out=None, band_hz=None, taper_hz: float = 2.0):
+    """(time [s], velocity [m/s] [n_receivers, n]) of a passage at every receiver.
 
     forces: a PassageResult or a ForceRecord; fs_out [Hz]: resample the forces to this rate
-    first (None: their rate); the force is ForceRecord.total_dynamic_force_n (both rails).
+    first (None: their rate). mob: a Mobility (a drop test on one rail, taken for both rails:
+    the force is ForceRecord.total_dynamic_force_n) or RailMobilities (a drop test on each rail:
+    v = M_left · F_left + M_right · F_right). In the simulated world a one-rail drop test taken
+    for both rails over-predicts the ground's PPV by ~6 dB; the two-rail sum is within 0.4 dB.
     """
     rec = force_record(forces, fs_out)
+    if isinstance(mob, RailMobilities):
+        v = sum(predict_velocity(getattr(mob, r), rec.rail_dynamic_force_n(r), rec.fs_hz, static_n=0.0,
+                                 band_hz=band_hz, taper_hz=taper_hz) for r in ("left", "right"))
+        return rec.time_s, v
     v = predict_velocity(mob, rec.total_dynamic_force_n(), rec.fs_hz, static_n=0.0, band_hz=band_hz,
                          taper_hz=taper_hz)
     return rec.time_s, v

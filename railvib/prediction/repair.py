@@ -423,7 +423,7 @@ def plan(line: Line) -> dict:
 def simulate_line(line: Line, workers: int | None = None, progress=sys.stderr) -> dict:
     """Metrics of every (site, state, class): {(site index, state): {(vehicle, kmh): {receiver: metrics}}}."""
     jobs = plan(line)
-    mobilities = {i: ls.site.mobility for i, ls in enumerate(line.sites)}
+    mobilities = {i: ls.site.prediction_mobility for i, ls in enumerate(line.sites)}
     receivers = {i: [r.name for r in ls.site.receivers] for i, ls in enumerate(line.sites)}
     out: dict = {(i, s): {} for i, ls in enumerate(line.sites) for s in ls.defects}
     total = len(jobs)
@@ -684,7 +684,7 @@ def main(argv=None) -> int:
     except (ValueError, ConfigError) as exc:
         print(f"railvib repair: {exc}", file=sys.stderr)
         return 2
-    warnings = [f"site {ls.site.name}: {w}" for ls in line.sites for w in ls.site.mobility.band_warnings()]
+    warnings = [f"site {ls.site.name}: {w}" for ls in line.sites for w in ls.site.prediction_mobility.band_warnings()]
     for w in warnings:
         print(f"railvib repair: warning: {w}", file=sys.stderr)
     t0 = time.perf_counter()

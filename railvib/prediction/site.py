@@ -4,6 +4,8 @@
     din4150_3_line: 2
     defect: {id: J12, type: pulse, height_mm: 1.0, length_mm: 5.0}   # or {file: ../defects/line4.yaml, id: J12}
     mobility_file: j12_mobility.npz        # from railvib mobility (receivers named <sensor>/<axis>)
+    # or, from a drop test on each rail (each rail's force through its own mobility):
+    # mobility_files: {left: j12_left.npz, right: j12_right.npz}
     receivers:
       - {sensor_id: geo_found, axis: z, location: foundation}
 """
@@ -35,6 +37,12 @@ class Site:
     defect: dict
     mobility: Mobility
     receivers: tuple
+    rail_mobilities: object = None   # RailMobilities when the site has a drop test on each rail
+
+    @property
+    def prediction_mobility(self):
+        """What the prediction multiplies: the rails' pair if measured, else the one mobility."""
+        return self.rail_mobilities if self.rail_mobilities is not None else self.mobility
 
     def mobility_rows(self) -> list[int]:
         return [self.mobility.receivers.index(r.name) for r in self.receivers]
@@ -43,7 +51,7 @@ class Site:
 def load_site(path) -> Site:
     path = pathlib.Path(path)
     f = Fields(load_yaml(path), path)
-    f.reject_unknown(("site", "description", "din4150_3_line", "defect", "mobility_file", "receivers"))
+    f.reject_unknown(("site", "description", "din4150_3_line", "defect", "mobility_file", "mobility_files", "receivers"))
     d = f.mapping("defect")
     if d.has("file"):  # a defect of the line's defects file: {file: ../defects/x.yaml, id: J12}
         d.reject_unknown(("file", "id"))
@@ -63,12 +71,30 @@ def load_site(path) -> Site:
                   "height_m": d.number("height_mm", positive=True) * 1e-3,
                   "length_m": d.number("length_mm", 5.0, positive=True) * 1e-3, "position_m": d.number("position_m", 0.0),
                   "rails": d.string("rails", "both", choices=DEFECT_RAILS)}
-    mf = pathlib.Path(f.string("mobility_file"))
-    mf = mf if mf.is_absolute() else path.parent / mf
-    try:
-        mob = load_mobility(mf)
-    except ValueError as exc:
-        raise ConfigError(path, "mobility_file", f"a mobility file written by railvib mobility ({exc})") from None
+    def load(field, name):
+        mf = pathlib.Path(name)
+        mf = mf if mf.is_absolute() else path.parent / mf
+        try:
+            return mf, load_mobility(mf)
+        except ValueError as exc:
+            raise ConfigError(path, field, f"a mobility file written by railvib mobility ({exc})") from None
+
+    pair = None
+    if f.has("mobility_files"):
+        if f.has("mobility_file"):
+            raise ConfigError(path, "mobility_files", "mobility_file or mobility_files, not both", "both", has_got=True)
+        mfs = f.mapping("mobility_files")
+        mfs.reject_unknown(("left", "right"))
+        mf, mob = load(mfs.name("left"), mfs.string("left"))
+        _, right = load(mfs.name("right"), mfs.string("right"))
+        from railvib.prediction.predict import RailMobilities
+        try:
+            pair = RailMobilities(mob, right)
+        except ValueError as exc:
+            raise ConfigError(path, "mobility_files", "two mobilities with the same receivers", str(exc),
+                              has_got=True) from None
+    else:
+        mf, mob = load("mobility_file", f.string("mobility_file"))
     receivers = []
     for r in f.items("receivers"):
         r.reject_unknown(("sensor_id", "axis", "location"))
@@ -78,4 +104,4 @@ def load_site(path) -> Site:
             raise ConfigError(path, r.name("sensor_id"), f"a receiver of {mf.name} ({', '.join(mob.receivers)})",
                               rec.name, has_got=True)
         receivers.append(rec)
-    return Site(str(path), f.string("site"), f.integer("din4150_3_line", 2), defect, mob, tuple(receivers))
+    return Site(str(path), f.string("site"), f.integer("din4150_3_line", 2), defect, mob, tuple(receivers), pair)

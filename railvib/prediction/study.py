@@ -181,7 +181,7 @@ def _load_mobility(args):
     if not pathlib.Path(path).is_file():
         raise ConfigError(path, "site", "an existing site file", site, has_got=True)
     s = load_site(path)
-    return s.mobility, f"site {s.name} ({path})"
+    return s.prediction_mobility, f"site {s.name} ({path})"
 
 
 def write_outputs(rows: list[dict], out_dir, title: str = "") -> list:
