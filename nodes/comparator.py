@@ -9,14 +9,20 @@ Parameters (DIN 4150 classes as in ``railvib analyze``):
   onset_kb (0.1), onset_ppv_mm_s (0.3), passage_hold_s (2.0)             passage detection
   sensors (string[], empty = every sensor topic that appears)
   silence_timeout_s (2.0), campaign ("railvib")
+  vehicles (string[], empty = every vehicle in config/vehicles)          speed and vehicle of a passage
+  estimate_speed (true), nominal_speed_kmh (0.0 = none)                  ... from its axle-impact train
 
 The work is in railvib.monitoring.comparator; this node converts messages and owns QoS,
-discovery of sensor topics and diagnostics.
+discovery of sensor topics and diagnostics. The speed estimate of a closed passage
+(railvib.monitoring.axle_speed, some 0.1-2 s of CPU) runs in a worker thread, so the chunks keep
+flowing; the PassageEvent is published when it is done, in passage order.
 """
 from __future__ import annotations
 
 import math
+import queue
 import sys
+import threading
 import time
 
 import numpy as np
@@ -28,11 +34,19 @@ from railvib_msgs.msg import (AxisMetrics, PassageEvent, SensorPassageResult, Vi
 from railvib import topics
 from railvib.node_specs import NODE_PARAMETERS
 from railvib.evaluation import EvaluationSettings
+from railvib.monitoring import axle_speed
 from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSettings
 from nodes import qos
 from nodes.ros_util import ERROR, OK, WARN, declare, diagnostic_array, from_stamp, spin_node, status, to_stamp
 
-PARAMETERS = NODE_PARAMETERS["comparator"]
+#: parameters of the speed estimate, until railvib.node_specs lists them (its entries win)
+SPEED_PARAMETERS = {
+    "vehicles": (list, [], "vehicle ids (config/vehicles) to identify passages by their axle layout "
+                           "(empty: every vehicle in config/vehicles)"),
+    "estimate_speed": (bool, True, "estimate speed and vehicle of each passage from its axle-impact train"),
+    "nominal_speed_kmh": (float, 0.0, "fallback speed when there is no estimate [km/h] (0: none, NaN in the event)"),
+}
+PARAMETERS = {**SPEED_PARAMETERS, **NODE_PARAMETERS["comparator"]}
 
 
 class ComparatorNode(Node):
@@ -42,11 +56,22 @@ class ComparatorNode(Node):
         p = self._params()
         ev = EvaluationSettings(line=p["line"], location=p["location"], duration=p["duration"], area=p["area"],
                                 period=p["period"], source=p["source"])
+        nominal = p["nominal_speed_kmh"] / 3.6 if p["nominal_speed_kmh"] > 0 else math.nan
         self.settings = ComparatorSettings(ev, p["warning_fraction"], p["clear_fraction"], p["hold_s"],
                                            p["metrics_period_s"], p["onset_kb"], p["onset_ppv_mm_s"] * 1e-3,
-                                           p["passage_hold_s"], p["campaign"])
+                                           p["passage_hold_s"], p["campaign"],
+                                           vehicles=(tuple(p["vehicles"]) or None) if p["estimate_speed"] else (),
+                                           speed=axle_speed.SpeedSettings(nominal_speed_m_s=nominal),
+                                           estimate_in_process=False)
         self.silence_timeout_s = p["silence_timeout_s"]
         self.core = Comparator(self.settings, p["sensors"] or None)
+        self.nominal_m_s = nominal
+        self.estimates = queue.Queue()
+        self.estimate_s = []
+        self.pending = 0
+        self.pending_lock = threading.Lock()
+        self.worker = threading.Thread(target=self._estimate_worker, daemon=True)
+        self.worker.start()
         self.pub_alarm = self.create_publisher(VibrationAlarm, topics.ALARMS, qos.ALARMS)
         self.pub_metrics = self.create_publisher(VibrationMetrics, topics.METRICS, qos.METRICS)
         self.pub_passage = self.create_publisher(PassageEvent, topics.PASSAGES, qos.PASSAGES)
@@ -64,12 +89,13 @@ class ComparatorNode(Node):
         self._t0 = time.monotonic()
 
     def _params(self):
-        for name, (typ, default, _doc) in PARAMETERS.items():
-            if typ is list:
-                from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-                self.declare_parameter(name, [""], ParameterDescriptor(type=ParameterType.PARAMETER_STRING_ARRAY))
+        lists = [name for name, (typ, _d, _doc) in PARAMETERS.items() if typ is list]
+        for name in lists:
+            from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+            self.declare_parameter(name, [""], ParameterDescriptor(type=ParameterType.PARAMETER_STRING_ARRAY))
         vals = declare(self, {k: v for k, v in PARAMETERS.items() if v[0] is not list})
-        vals["sensors"] = [s for s in self.get_parameter("sensors").value if s]
+        for name in lists:
+            vals[name] = [s for s in self.get_parameter(name).value if s]
         return vals
 
     def discover(self):
@@ -109,8 +135,41 @@ class ComparatorNode(Node):
         for mo in metrics:
             self.pub_metrics.publish(self.metrics_msg(mo))
         for po in passages:
-            self.pub_passage.publish(self.passage_msg(po))
+            with self.pending_lock:
+                self.pending += 1
+            self.estimates.put(po)
         self.proc_s.append(time.perf_counter() - t)
+
+    def _estimate_worker(self):
+        """Speed and vehicle of each closed passage, then its PassageEvent (in passage order)."""
+        while True:
+            po = self.estimates.get()
+            if po is None:
+                return
+            t = time.perf_counter()
+            try:
+                self.core.estimate(po)
+            except Exception as exc:  # noqa: BLE001 - a failed estimate must not lose the passage
+                po.speed_method, po.speed_note = axle_speed.NOMINAL, f"speed estimate failed: {exc}"
+                po.speed_m_s = self.nominal_m_s
+            self.estimate_s.append(time.perf_counter() - t)
+            try:
+                self.pub_passage.publish(self.passage_msg(po))
+                self.get_logger().info(f"passage {po.passage_id}: {po.vehicle or '-'} "
+                                       + (f"{po.speed_m_s * 3.6:.1f} ± {po.speed_uncertainty_m_s * 3.6:.1f} km/h"
+                                          if po.speed_method == axle_speed.AXLE_SPACING else "")
+                                       + f" ({po.speed_method}{': ' + po.speed_note if po.speed_note else ''})")
+            except Exception:  # noqa: BLE001 - the node is shutting down
+                pass
+            with self.pending_lock:
+                self.pending -= 1
+
+    def close(self):
+        """Publish the passages still being estimated (up to 10 s), then stop the worker."""
+        t_end = time.monotonic() + 10.0
+        while self.pending > 0 and time.monotonic() < t_end:
+            time.sleep(0.05)
+        self.estimates.put(None)
 
     def alarm_msg(self, a) -> VibrationAlarm:
         m = VibrationAlarm()
@@ -138,7 +197,10 @@ class ComparatorNode(Node):
         m = PassageEvent()
         m.header.stamp = to_stamp(po.t_start_s)
         m.passage_id, m.origin = po.passage_id, PassageEvent.ORIGIN_DETECTED
-        m.speed, m.speed_source = math.nan, "unknown"
+        m.vehicle, m.vehicle_score = po.vehicle, float(po.vehicle_score)
+        m.speed, m.speed_uncertainty = float(po.speed_m_s), float(po.speed_uncertainty_m_s)
+        m.speed_method, m.speed_note = po.speed_method, po.speed_note
+        m.speed_source = po.speed_method  # deprecated alias for older readers
         m.defect.type = "none"
         m.start, m.end = to_stamp(po.t_start_s), to_stamp(po.t_end_s)
         m.sensors = [SensorPassageResult(sensor_id=s, axis=a, measured_ppv=ppv, predicted_ppv=math.nan,
@@ -167,11 +229,14 @@ class ComparatorNode(Node):
                 sts.append(status(f"railvib comparator: sensor {sid}", ERROR, "expected sensor never seen",
                                   hardware_id=sid))
         proc = np.array(self.proc_s[-1000:]) if self.proc_s else np.zeros(1)
+        est = np.array(self.estimate_s[-100:]) if self.estimate_s else np.zeros(1)
         unknown = self.core.unknown
         sts.append(status("railvib comparator", WARN if unknown else OK,
                           f"unknown sensors: {sorted(unknown)}" if unknown else "ok",
                           chunks_received=self.received, sensor_topics=len(self.subs),
                           processing_mean_ms=float(proc.mean() * 1e3), processing_max_ms=float(proc.max() * 1e3),
+                          speed_estimates=len(self.estimate_s), speed_estimate_max_ms=float(est.max() * 1e3),
+                          speed_vehicles=",".join(lay.vehicle_id for lay in self.core.layouts),
                           unknown_sensor_chunks=sum(unknown.values())))
         self.proc_s = self.proc_s[-1000:]
         self.pub_diag.publish(diagnostic_array(self, sts))

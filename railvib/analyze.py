@@ -34,6 +34,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--ppv-highpass-hz", type=float, help="high-pass the velocity before PPV [Hz]")
     ap.add_argument("--allow-low-rate", action="store_true",
                     help="below 200 Hz report PPV, frequency and VdB with KB_F 'not evaluated' instead of refusing")
+    ap.add_argument("--vehicles", default=None,
+                    help="comma-separated vehicle ids (config/vehicles) to identify each passage and estimate its "
+                         "speed from the axle-impact train (default: all; 'none': no estimate)")
+    ap.add_argument("--nominal-speed-kmh", type=float, default=None,
+                    help="speed reported (method nominal) for a passage without an estimate [km/h]")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--plot", type=pathlib.Path, help="write velocity, KB_F, spectrum and DIN 4150-3 chart (PNG)")
     return ap
@@ -51,11 +56,41 @@ def triaxial_groups(names) -> list[tuple]:
     return [tuple(d[a] for a in "xyz") for d in by_prefix.values() if set(d) == {"x", "y", "z"}]
 
 
-def analyze_chunks(chunks, settings: EvaluationSettings, source: str, problems=(), campaign: str = "railvib") -> dict:
+def comparator_settings(settings: EvaluationSettings, campaign: str = "railvib", vehicles=None,
+                        nominal_speed_kmh=None):
+    """ComparatorSettings of an offline analysis: ``vehicles`` a list of ids (None: all; []: no speed
+    estimate), ``nominal_speed_kmh`` the fallback speed [km/h] (None: none)."""
+    import math
+    from railvib.monitoring.axle_speed import SpeedSettings
+    from railvib.monitoring.comparator import ComparatorSettings
+    if nominal_speed_kmh is not None and not (math.isfinite(nominal_speed_kmh) and nominal_speed_kmh > 0):
+        raise ValueError(f"--nominal-speed-kmh {nominal_speed_kmh:g}: expected a speed > 0")
+    nominal = nominal_speed_kmh / 3.6 if nominal_speed_kmh else math.nan
+    return ComparatorSettings(evaluation=settings, campaign=campaign,
+                              vehicles=None if vehicles is None else tuple(vehicles),
+                              speed=SpeedSettings(nominal_speed_m_s=nominal))
+
+
+def parse_vehicles(text):
+    """``--vehicles``: None → all, "none" → [], "a,b" → ["a", "b"]."""
+    if text is None:
+        return None
+    if text.strip().lower() == "none":
+        return []
+    ids = [v.strip() for v in text.split(",") if v.strip()]
+    if not ids:
+        raise ValueError(f"--vehicles {text!r}: expected comma-separated vehicle ids or 'none'")
+    return ids
+
+
+def analyze_chunks(chunks, settings: EvaluationSettings, source: str, problems=(), campaign: str = "railvib",
+                   comp_settings=None) -> dict:
     """The live comparator's core over sensor chunks (ChunkIn, in arrival order), without DDS."""
-    from dataclasses import asdict
+    from dataclasses import asdict, replace
     from railvib.monitoring.comparator import Comparator, ComparatorSettings
-    comp = Comparator(ComparatorSettings(evaluation=settings, campaign=campaign), emit_metrics=False)
+    cs = replace(comp_settings, evaluation=settings, campaign=campaign) if comp_settings is not None else \
+        ComparatorSettings(evaluation=settings, campaign=campaign)
+    comp = Comparator(cs, emit_metrics=False)
     alarms, passages = [], []
     batch = []
 
@@ -84,12 +119,39 @@ def analyze_chunks(chunks, settings: EvaluationSettings, source: str, problems=(
     return {"input": source, "sample_rate_hz": fs, "duration_s": dur,
             "settings": settings_dict(settings), "channels": channels, "worst": worst(channels),
             "peak_vector_sum_mm_s": pvs, "alarms": [asdict(a) for a in alarms],
-            "passages": [asdict(p) for p in passages],
+            "passages": [p.speed_dict() for p in passages],
             "sensor_stats": {k: asdict(v) for k, v in comp.stats.items()},
             "warnings": [n for st in comp.stats.values() for n in st.notes] + list(problems)}
 
 
-def analyze_bag(path, settings: EvaluationSettings) -> dict:
+def record_passages(record, comp_settings, chunk_s: float = 0.05) -> list[dict]:
+    """Passages of a CSV/WAV record through the comparator's core (as if each column group were a
+    sensor streaming ``chunk_s`` chunks): times, peaks, speed and vehicle (``analyze --json``)."""
+    import re
+    import numpy as np
+    from railvib.monitoring.comparator import ChunkIn, Comparator
+    groups: dict[str, list] = {}
+    for i, name in enumerate(record.channels):
+        m = re.match(r"^(.+?)[_.\-]([xyzXYZ])$", name)
+        sid, axis = (m.group(1), m.group(2).lower()) if m else (name, "z")
+        if axis in [a for a, _ in groups.get(sid, [])]:
+            sid, axis = name, "z"
+        groups.setdefault(sid, []).append((axis, i))
+    comp = Comparator(comp_settings, emit_metrics=False)
+    n = max(int(round(chunk_s * record.fs_hz)), 1)
+    v = np.asarray(record.v_m_s, dtype=float)
+    chunks = []
+    for k, i0 in enumerate(range(0, v.shape[1], n)):
+        t0 = record.t0_s + i0 / record.fs_hz
+        for sid, cols in groups.items():
+            chunks.append(ChunkIn(sid, t0, record.fs_hz, [a for a, _ in cols], v[[i for _, i in cols], i0:i0 + n], k))
+    out = []
+    for b in range(0, len(chunks), 4000):
+        out += comp.process_many(chunks[b:b + 4000])[2]
+    return [p.speed_dict() for p in out]
+
+
+def analyze_bag(path, settings: EvaluationSettings, comp_settings=None) -> dict:
     """The live comparator's core run over a bag's sensor chunks, without DDS.
 
     Chunks are fed in the bag's order (the order the recorder received them), so the alarms,
@@ -113,10 +175,11 @@ def analyze_bag(path, settings: EvaluationSettings) -> dict:
                           list(m.axes), np.asarray(m.samples, dtype=np.float64).reshape(len(m.axes), n),
                           int(m.sequence), int(m.flags), int(m.gap_samples), m.header.frame_id)
     # the campaign names the passages, as the live comparator of that campaign did
-    return analyze_chunks(chunks(), settings, str(path), info.problems, info.custom_data.get("campaign", "railvib"))
+    return analyze_chunks(chunks(), settings, str(path), info.problems, info.custom_data.get("campaign", "railvib"),
+                          comp_settings)
 
 
-def analyze_device_file(path, settings: EvaluationSettings) -> dict:
+def analyze_device_file(path, settings: EvaluationSettings, comp_settings=None) -> dict:
     """A sensors file with a ``file`` backend (config/sensors/*.yaml): its recording is read and
     calibrated exactly as the sensor_driver would (e.g. a smartphone's acceleration integrated to
     velocity), then analyzed like a bag."""
@@ -141,7 +204,7 @@ def analyze_device_file(path, settings: EvaluationSettings) -> dict:
              f"(clock offset up to {n['max_clock_offset_samples']:.3g} samples)"] if n else []
     if acq.unknown_channels:
         notes.append(f"{path}: channels not in the sensors file, ignored: {sorted(acq.unknown_channels)}")
-    return analyze_chunks(out, settings, str(path), notes)
+    return analyze_chunks(out, settings, str(path), notes, comp_settings=comp_settings)
 
 
 def _refuse_low_rate(report, args):
@@ -157,6 +220,7 @@ def run(args) -> dict:
     settings = EvaluationSettings(line=args.line, location=args.location, duration=args.duration, area=args.area,
                                   period=args.period, source=args.source, cycles=args.cycles,
                                   trains_per_hour=args.trains_per_hour, frequency_method=args.frequency_method)
+    cs = comparator_settings(settings, vehicles=parse_vehicles(args.vehicles), nominal_speed_kmh=args.nominal_speed_kmh)
     if args.input.is_dir() or args.input.suffix.lower() in (".yaml", ".yml"):
         ignored = [o for o, v in (("--plot", args.plot), ("--ppv-highpass-hz", args.ppv_highpass_hz),
                                   ("--scale", args.scale)) if v]
@@ -164,8 +228,8 @@ def run(args) -> dict:
             raise RecordError(f"{args.input}: {', '.join(ignored)} apply to CSV and WAV records, not to bags or "
                               "sensors files")
         if args.input.is_dir():
-            return _refuse_low_rate(analyze_bag(args.input, settings), args)
-        return _refuse_low_rate(analyze_device_file(args.input, settings), args)
+            return _refuse_low_rate(analyze_bag(args.input, settings, cs), args)
+        return _refuse_low_rate(analyze_device_file(args.input, settings, cs), args)
     record = read_record(args.input, args.unit, args.scale)
     groups = triaxial_groups(record.channels)
     results = analyze_record(record.v_m_s, record.fs_hz, record.channels, record.t0_s, args.ppv_highpass_hz,
@@ -188,6 +252,7 @@ def run(args) -> dict:
               "peak_vector_sum_mm_s": {g.replace("+", ","): v * 1e3 for g, v in pvs.items()},
               "warnings": warnings}
     _refuse_low_rate(report, args)
+    report["passages"] = record_passages(record, cs)
     if args.plot:
         from railvib.plots import analyze_figure
         analyze_figure(args.plot, record, report, settings)
@@ -222,7 +287,16 @@ def print_table(report, out=sys.stdout):
     for a in report.get("alarms", []):
         print(f"{_when(a['t_s'])}  {a['text']}", file=out)
     for p in report.get("passages", []):
-        print(f"{_when(p['t_start_s'])}  PASSAGE {p['passage_id']}, {p['t_end_s'] - p['t_start_s']:.2f} s", file=out)
+        if p.get("speed_method") == "axle_spacing":
+            what = (f"{p['vehicle']} (score {p['vehicle_score']:.2f}) at {p['speed_kmh']:.1f} ± "
+                    f"{p['speed_uncertainty_kmh']:.1f} km/h from the axle spacing")
+        elif p.get("speed_method"):
+            sp = f", nominal {p['speed_kmh']:.1f} km/h" if p.get("speed_kmh") is not None else ""
+            what = f"speed {p['speed_method']}{sp}" + (f": {p['speed_note']}" if p.get("speed_note") else "")
+        else:
+            what = ""
+        print(f"{_when(p['t_start_s'])}  PASSAGE {p['passage_id']}, {p['t_end_s'] - p['t_start_s']:.2f} s"
+              + (f"; {what}" if what else ""), file=out)
     for g, v in report.get("peak_vector_sum_mm_s", {}).items():
         print(f"peak vector sum {g}: {v:.3f} mm/s", file=out)
     for w in report["warnings"]:

@@ -12,6 +12,10 @@ carries the metrics; per sensor axis two :class:`~railvib.monitoring.episodes.Ep
 Passages: a sensor is active from the first chunk with KB_F above ``onset_kb`` or |v| above
 ``onset_ppv_m_s`` until both have stayed below half of that for ``passage_hold_s``; a passage
 spans the union of active sensors and reports the measured PPV and KB_Fmax per sensor axis.
+Each sensor buffers its samples from ``pre_roll_s`` before it became active until it is quiet
+again (at most ``max_passage_s``); when the passage closes, these segments give the speed and the
+vehicle from the axle-impact train (:mod:`railvib.monitoring.axle_speed`, the layouts of
+``vehicles``), or say why not (method ``nominal``, "no vehicle matched").
 
 Bad chunks: NaN/Inf (FLAG_INVALID) are excluded (the meter skips them), sequence jumps are counted
 as lost chunks, a changed sample rate restarts that sensor's meter and is reported.
@@ -20,12 +24,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from railvib.acquisition.chunker import FLAG_GAP, FLAG_INVALID
 from railvib.evaluation import EvaluationSettings, ppv_limit_m_s
+from railvib.monitoring import axle_speed
 from railvib.monitoring.episodes import ALARM, WARNING, Episode
 from railvib.signal.meter import VibrationMeter
 from railvib.standards import din4150_2
@@ -74,10 +80,31 @@ class MetricsOut:
 
 @dataclass
 class PassageOut:
+    """A closed passage: times [s] (sample clock), per sensor axis (sensor_id, axis, ppv_m_s,
+    kb_fmax), and what the axle-impact train says: vehicle ("" if none matched), vehicle_score [-],
+    speed [m/s] and its standard uncertainty [m/s] (NaN if unknown), speed_method
+    (axle_spacing | nominal | unknown) and speed_note (why there is no estimate)."""
     passage_id: str
     t_start_s: float
     t_end_s: float
     sensors: list            # (sensor_id, axis, ppv_m_s, kb_fmax)
+    vehicle: str = ""
+    vehicle_score: float = math.nan
+    speed_m_s: float = math.nan
+    speed_uncertainty_m_s: float = math.nan
+    speed_method: str = axle_speed.UNKNOWN
+    speed_note: str = ""
+
+    def speed_dict(self) -> dict:
+        """The passage as JSON (NaN → None; speeds also in km/h): the ``analyze --json`` form."""
+        def num(x, k=1.0):
+            return None if x is None or not math.isfinite(x) else float(x) * k
+        return {"passage_id": self.passage_id, "start_s": self.t_start_s, "end_s": self.t_end_s,
+                "t_start_s": self.t_start_s, "t_end_s": self.t_end_s,
+                "vehicle": self.vehicle, "vehicle_score": num(self.vehicle_score),
+                "speed_kmh": num(self.speed_m_s, 3.6), "speed_uncertainty_kmh": num(self.speed_uncertainty_m_s, 3.6),
+                "speed_method": self.speed_method, "speed_note": self.speed_note,
+                "sensors": [list(r) for r in self.sensors]}
 
 
 @dataclass
@@ -105,6 +132,11 @@ class ComparatorSettings:
     onset_ppv_m_s: float = 0.3e-3
     passage_hold_s: float = 2.0
     campaign: str = "railvib"
+    vehicles: tuple | None = None          # vehicle ids for the speed estimate (None: all in config/vehicles; (): none)
+    speed: axle_speed.SpeedSettings = field(default_factory=axle_speed.SpeedSettings)
+    pre_roll_s: float = 1.0                # samples kept before a sensor becomes active [s]
+    max_passage_s: float = 60.0            # longest sensor segment buffered for the estimate [s]
+    estimate_in_process: bool = True       # False: the caller runs Comparator.estimate (e.g. in a thread)
 
 
 def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float) -> float:
@@ -124,6 +156,21 @@ def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float) -> float:
     if before.size:
         return fs_hz / (4.0 * max(k - t(before[-1]), 1e-9))
     return fs_hz / (4.0 * max(t(after[0]) - k, 1e-9))
+
+
+def _segment(ss, items) -> axle_speed.SensorSegment:
+    """The buffered chunks [(t0, samples)] of a sensor on one sample grid (gaps filled with 0)."""
+    t0 = items[0][0]
+    fs = ss.fs_hz
+    pos = [int(round((t - t0) * fs)) for t, _ in items]
+    n = max(p + x.shape[1] for p, (_, x) in zip(pos, items))
+    out = np.zeros((len(ss.axes), n))
+    filled = np.zeros(n, dtype=bool)
+    for p, (_, x) in zip(pos, items):
+        out[:, p:p + x.shape[1]] = x
+        filled[p:p + x.shape[1]] = True
+    seg = axle_speed.SensorSegment(ss.sensor_id, t0, fs, out, int(n - filled.sum()))
+    return seg
 
 
 class _SensorState:
@@ -159,6 +206,11 @@ class _SensorState:
         self.passage_end = None
         self.passage_ppv = np.zeros(len(axes))
         self.passage_kb = np.zeros(len(axes))
+        self.pre = deque()                                # (t0, samples) of the last pre_roll_s
+        self.pre_n = 0
+        self.capture = None                               # (t0, samples) since pre_roll_s before active
+        self.capture_n = 0
+        self.capture_truncated = False
 
     def history(self) -> np.ndarray:
         """Samples of the recent chunks [n_axes, n] (up to about 1 s)."""
@@ -192,6 +244,8 @@ class Comparator:
         self._ended: dict = {}          # sensor → (end, ppv, kb) of its last activity
         ev = self.s.evaluation
         self.lim2 = din4150_2.limits(ev.area, ev.period, ev.source)  # for metrics (same for every sensor)
+        # axle layouts for the speed estimate (ConfigError naming the file if one is bad)
+        self.layouts = [] if self.s.vehicles == () else axle_speed.load_layouts(self.s.vehicles)
 
     # ------------------------------------------------------------------------------------------
     def process(self, c: ChunkIn):
@@ -304,7 +358,7 @@ class Comparator:
                 t_end = d.t0_s + n / d.fs_hz
                 pk, kb = peaks[j], (kbs[j] if kbs is not None else None)
                 alarms = self._check_limits(ss, d, t_end, pk, kb)
-                per_chunk[i] = (alarms, self._sensor_passage(ss, d, t_end, pk, kb))
+                per_chunk[i] = (alarms, self._buffer(ss, d, self._sensor_passage(ss, d, t_end, pk, kb)))
                 if self.emit_metrics and t_end - ss.interval_start >= self.s.metrics_period_s - 0.5 / d.fs_hz:
                     metrics.append(self._metrics(ss, t_end))
                 ss.remember(d.samples)
@@ -363,6 +417,57 @@ class Comparator:
                 ss.quiet_since = None
         return trans
 
+    def _buffer(self, ss: _SensorState, d: ChunkIn, trans):
+        """Keep the sensor's samples around its activity; an 'off' transition gets the segment."""
+        if not self.layouts:
+            return trans
+        n = d.samples.shape[1]
+        item = (d.t0_s, d.samples)
+        if ss.capture is None:
+            if trans is not None and trans[0] == "on":
+                ss.capture = list(ss.pre) + [item]
+                ss.capture_n = ss.pre_n + n
+                ss.capture_truncated = False
+                ss.pre.clear()
+                ss.pre_n = 0
+            else:
+                ss.pre.append(item)
+                ss.pre_n += n
+                while ss.pre and ss.pre_n - ss.pre[0][1].shape[1] >= self.s.pre_roll_s * ss.fs_hz:
+                    ss.pre_n -= ss.pre.popleft()[1].shape[1]
+            return trans
+        if ss.capture_n + n <= self.s.max_passage_s * ss.fs_hz:
+            ss.capture.append(item)
+            ss.capture_n += n
+        else:
+            ss.capture_truncated = True
+        if trans is not None and trans[0] == "off":
+            seg = _segment(ss, ss.capture)
+            seg.truncated = ss.capture_truncated
+            ss.capture, ss.capture_n = None, 0
+            return (*trans, seg)
+        return trans
+
+    def estimate(self, p: PassageOut) -> PassageOut:
+        """Fill the speed and vehicle of a closed passage from its sensors' segments (once)."""
+        segs = getattr(p, "_segments", None)
+        if segs is None:
+            return p
+        p._segments = None
+        if not segs:
+            p.speed_method, p.speed_note = axle_speed.NOMINAL, "no sensor segment buffered"
+            p.speed_m_s = self.s.speed.nominal_speed_m_s
+            return p
+        if any(sg.truncated for sg in segs):
+            p.speed_method = axle_speed.NOMINAL
+            p.speed_note = f"passage longer than the {self.s.max_passage_s:g} s buffered for the speed estimate"
+            p.speed_m_s = self.s.speed.nominal_speed_m_s
+            return p
+        e = axle_speed.estimate_speed(segs, self.layouts, self.s.speed)
+        p.vehicle, p.vehicle_score, p.speed_m_s = e.vehicle, e.vehicle_score, e.speed_m_s
+        p.speed_uncertainty_m_s, p.speed_method, p.speed_note = e.speed_uncertainty_m_s, e.speed_method, e.note
+        return p
+
     def _apply_transition(self, kind, sensor_id, t, *peaks) -> list[PassageOut]:
         """The passages of all sensors together: open at the first sensor that becomes active, end
         when every active sensor has become quiet."""
@@ -377,15 +482,22 @@ class Comparator:
         if self._passage is None or self._active:
             return []
         pid, t0 = self._passage
-        rows, t1 = [], t0
+        rows, t1, segs = [], t0, []
         for sid, x in self.sensors.items():
             end = self._ended.get(sid)
             if end is not None and end[0] >= t0:
                 t1 = max(t1, end[0])
                 rows += [(sid, a, float(end[1][i]), float(end[2][i])) for i, a in enumerate(x.axes)]
+                if len(end) > 3:
+                    segs.append(end[3])
         self._ended.clear()
         self._passage = None
-        return [PassageOut(pid, t0, t1, rows)]
+        p = PassageOut(pid, t0, t1, rows)
+        if self.layouts:
+            p._segments = segs
+            if self.s.estimate_in_process:
+                self.estimate(p)
+        return [p]
 
     def _alarm(self, e, standard, clause, ss, axis, quantity, pid, limit_name="") -> AlarmOut:
         sev = {0: "INFO", 1: "WARNING", 2: "ALARM", 3: "CLEAR"}[e.severity]
@@ -402,47 +514,6 @@ class Comparator:
                         e.value, e.limit, e.frequency_hz, pid, text)
 
     # ------------------------------------------------------------------------------------------
-    def _track_passage(self, ss: _SensorState, c: ChunkIn, t_end, pk, kb) -> list[PassageOut]:
-        kb_max = float(kb.max()) if kb is not None else 0.0
-        pk_max = float(pk.max())
-        loud = kb_max > self.s.onset_kb or pk_max > self.s.onset_ppv_m_s
-        calm = kb_max <= 0.5 * self.s.onset_kb and pk_max <= 0.5 * self.s.onset_ppv_m_s
-        ppv = pk
-        out = []
-        if loud and not ss.active:
-            ss.active, ss.quiet_since = True, None
-            ss.passage_ppv[:] = 0.0
-            ss.passage_kb[:] = 0.0
-            if self._passage is None:
-                self._passage_count += 1
-                self._passage = (f"{self.s.campaign}-{c.t0_s:.3f}-{self._passage_count:04d}", c.t0_s)
-        if ss.active:
-            ss.passage_ppv = np.maximum(ss.passage_ppv, ppv)
-            if kb is not None:
-                ss.passage_kb = np.fmax(ss.passage_kb, kb)
-            else:
-                ss.passage_kb[:] = np.nan
-            if calm:
-                ss.quiet_since = ss.quiet_since if ss.quiet_since is not None else c.t0_s
-                if t_end - ss.quiet_since >= self.s.passage_hold_s:
-                    ss.active = False
-                    ss.passage_end = ss.quiet_since
-            else:
-                ss.quiet_since = None
-        if self._passage is not None and not any(x.active for x in self.sensors.values()):
-            pid, t0 = self._passage
-            rows = []
-            t1 = t0
-            for x in self.sensors.values():
-                if getattr(x, "passage_end", None) is not None and x.passage_end >= t0:
-                    t1 = max(t1, x.passage_end)
-                    rows += [(x.sensor_id, a, float(x.passage_ppv[i]), float(x.passage_kb[i]))
-                             for i, a in enumerate(x.axes)]
-                    x.passage_end = None
-            out.append(PassageOut(pid, t0, t1, rows))
-            self._passage = None
-        return out
-
     def _metrics(self, ss: _SensorState, t_end) -> MetricsOut:
         res, kb_int = ss.meter.take_interval()
         rec = ss.meter.results()

@@ -1,0 +1,682 @@
+"""Speed and vehicle of a passage from its axle-impact train (pure Python, no rclpy).
+
+Every axle that crosses a local defect hits it once; at a receiver beside the track each hit is
+a burst filtered by the ground. The bursts of a passage come at t0 + x_j / V, x_j the axle
+positions of the vehicle (config/vehicles/*.yaml, wheelsets' ``x_m``) and V its speed, and every
+sensor sees the same train up to a common delay. The estimator:
+
+1. per sensor, the energy envelope of the band-passed velocity (sum over sub-bands and axes of
+   the squared Hilbert magnitude, so that overlapping bursts do not cancel), square-rooted and
+   resampled to ``env_rate_hz``;
+2. per vehicle and speed V on a logarithmic grid, the template Σ_j g(t − x_j / V) for a decaying
+   burst envelope g (several decay times tried) and its normalised (Pearson) correlation with the
+   envelope at every t0 (FFT), best t0 per sensor (each sensor its own delay);
+3. the score of (vehicle, V) = the mean over sensors of their best correlation; the vehicle and
+   speed with the highest score win, refined by parabolic interpolation in log V;
+4. the standard uncertainty of V from the curvature of each sensor's score curve,
+   σ(ln V)² = (1 − r²) / (N_eff · r · |r''|) (the least-squares covariance of the fit, N_eff the
+   number of independent residual samples), combined over sensors by inverse variance and
+   inflated by their scatter (Birge ratio) when the sensors disagree beyond it.
+
+It says so instead of returning a confident wrong number: no usable signal, or a passage with
+too few impacts, or a best score below ``min_score`` → method ``nominal`` (the configured nominal
+speed, NaN if none) and ``vehicle`` "" with the note "no vehicle matched"; a best speed on the
+edge of the search range → ``nominal`` with that note.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from railvib.config import ConfigError, Fields, available, config_path, load_yaml
+
+AXLE_SPACING = "axle_spacing"
+ANNOUNCED = "announced"
+NOMINAL = "nominal"
+UNKNOWN = "unknown"
+NO_VEHICLE = "no vehicle matched"
+
+
+@dataclass(frozen=True)
+class AxleLayout:
+    """A vehicle's axle positions: ``x_m`` [m] behind the leading axle, front first."""
+    vehicle_id: str
+    name: str
+    x_m: tuple
+
+    @property
+    def length_m(self) -> float:
+        """Leading to trailing axle [m]."""
+        return float(self.x_m[-1])
+
+
+def load_layout(vehicle_id) -> AxleLayout:
+    """The axle layout of ``config/vehicles/<vehicle_id>.yaml`` (or a YAML path); ConfigError
+    naming file and field if it has fewer than two wheelsets or they are not front to rear."""
+    path = config_path("vehicles", vehicle_id)
+    if not path.is_file() and path.parent.resolve() == config_path("vehicles", "x").parent.resolve():
+        raise ConfigError(path, None, f"a vehicle of config/vehicles ({', '.join(available('vehicles'))}); "
+                                      f"no vehicle {str(vehicle_id)!r}")
+    f = Fields(load_yaml(path), path)
+    xs = [w.number("x_m") for w in f.items("wheelsets")]
+    if len(xs) < 2:
+        raise ConfigError(path, "wheelsets", "at least two wheelsets to estimate a speed from their spacing",
+                          len(xs), has_got=True)
+    if any(b <= a for a, b in zip(xs, xs[1:])):
+        raise ConfigError(path, "wheelsets", "x_m strictly increasing rearwards", xs, has_got=True)
+    vid = str(vehicle_id) if not str(vehicle_id).endswith((".yaml", ".yml")) else path.stem
+    return AxleLayout(vid, str(f.data.get("name", vid)), tuple(x - xs[0] for x in xs))
+
+
+def load_layouts(vehicle_ids=None) -> list[AxleLayout]:
+    """Layouts of the given vehicle ids (default: every file in config/vehicles)."""
+    ids = list(vehicle_ids) if vehicle_ids else available("vehicles")
+    return [load_layout(v) for v in ids]
+
+
+@dataclass
+class SensorSegment:
+    """The buffered samples of one sensor around a passage: t0_s [s] of the first sample,
+    fs_hz [Hz], samples [n_axes, n] m/s (gaps filled with 0)."""
+    sensor_id: str
+    t0_s: float
+    fs_hz: float
+    samples: np.ndarray
+    gap_samples: int = 0
+    truncated: bool = False       # the passage outlasted the buffer: the segment misses its end
+
+
+@dataclass
+class SpeedSettings:
+    """Settings of the estimator (SI units)."""
+    v_min_m_s: float = 10.0 / 3.6          # search range of the speed [m/s]
+    v_max_m_s: float = 160.0 / 3.6
+    coarse_step: float = 0.01              # relative step of the coarse speed grid [-]
+    fine_step: float = 0.002               # ... of the fine grid around each candidate [-]
+    fine_span: float = 0.02                # ± relative span of the fine grid [-]
+    candidates: int = 3                    # coarse peaks refined per vehicle
+    sigma_span: float = 0.06               # ± relative span where each sensor's own peak is sought [-]
+    max_relative_uncertainty: float = 0.05 # above: the speed is not reported as measured [-]
+    max_delay_s: float = 0.3               # largest delay of a sensor's impacts behind the best sensor's [s]
+    bands_hz: tuple = ((10.0, 22.0), (22.0, 45.0), (45.0, 90.0))  # sub-bands of the envelope [Hz]
+    env_rate_hz: float = 100.0             # envelope sample rate [Hz]
+    env_smooth_hz: float = 25.0            # envelope low-pass [Hz]
+    decay_s: tuple = (0.03, 0.07, 0.15)    # decay times of the burst envelope tried [s]
+    rise_s: float = 0.01                   # its rise time [s]
+    min_score: float = 0.7                 # adaptive-fit correlation below which no vehicle matched [-]
+    seen_fraction: float = 0.3             # an axle's burst counts if above this share of the typical one [-]
+    max_missing: float = 0.2               # share of the layout's axles allowed without a burst [-]
+    max_unexplained: float = 0.6           # largest burst outside the layout, share of the typical one [-]
+    unexplained_sigmas: float = 5.0        # ... counted only above this many σ of the noise [-]
+    strong_fraction: float = 0.5           # sensors of at least this share of the top weight decide the checks [-]
+    min_snr: float = 3.0                   # envelope peak over its noise floor for a sensor to count [-]
+    nominal_speed_m_s: float = math.nan    # fallback speed [m/s] (NaN: none; the consumer uses its own)
+
+
+@dataclass
+class SpeedEstimate:
+    """What the axle-impact train says: speed [m/s] and its standard uncertainty [m/s], the method
+    (axle_spacing | nominal), the vehicle id ("" if none matched) and its score [-] (normalised
+    correlation of the impact envelope with the vehicle's template, NaN if not evaluated), a note
+    saying why when there is no estimate, and per vehicle its best (score, speed)."""
+    speed_m_s: float = math.nan
+    speed_uncertainty_m_s: float = math.nan
+    speed_method: str = NOMINAL
+    vehicle: str = ""
+    vehicle_score: float = math.nan
+    note: str = ""
+    first_impact_s: float = math.nan
+    sensors_used: list = field(default_factory=list)
+    candidates: dict = field(default_factory=dict)   # vehicle → {"score", "speed_m_s"}
+
+    def as_dict(self) -> dict:
+        """JSON-friendly (NaN → None), speeds also in km/h."""
+        def num(x, k=1.0):
+            return None if x is None or not math.isfinite(x) else float(x) * k
+        return {"vehicle": self.vehicle, "vehicle_score": num(self.vehicle_score),
+                "speed_kmh": num(self.speed_m_s, 3.6), "speed_uncertainty_kmh": num(self.speed_uncertainty_m_s, 3.6),
+                "speed_method": self.speed_method, "speed_note": self.note,
+                "first_impact_s": num(self.first_impact_s), "sensors_used": list(self.sensors_used),
+                "candidates": {k: {"score": num(v["score"]), "speed_kmh": num(v["speed_m_s"], 3.6)}
+                               for k, v in self.candidates.items()}}
+
+
+def _fallback(s: SpeedSettings, note: str, **kw) -> SpeedEstimate:
+    return SpeedEstimate(speed_m_s=s.nominal_speed_m_s, speed_method=NOMINAL, note=note, **kw)
+
+
+# ---------------------------------------------------------------------------------------------
+def envelope(seg: SensorSegment, s: SpeedSettings) -> tuple[np.ndarray, list, float]:
+    """Amplitude envelopes of the segment at exactly ``env_rate_hz`` [Hz]: of all sub-bands together
+    and of each sub-band [m/s] (√ of the squared Hilbert magnitude summed over axes, low-passed at
+    ``env_smooth_hz``), and that rate. Sub-bands above 0.45 fs are left out."""
+    from scipy import signal
+    x = np.atleast_2d(np.asarray(seg.samples, dtype=float))
+    fs = seg.fs_hz
+    n = x.shape[1]
+    t_out = np.arange(int(math.floor((n - 1) / fs * s.env_rate_hz)) + 1) / s.env_rate_hz
+    smooth = signal.butter(2, min(s.env_smooth_hz, 0.4 * s.env_rate_hz), fs=fs, output="sos")
+    bands = []
+    for lo, hi in s.bands_hz:
+        hi = min(hi, 0.45 * fs)
+        if hi <= lo * 1.2:
+            continue
+        sos = signal.butter(4, [lo, hi], btype="bandpass", fs=fs, output="sos")
+        y = signal.sosfiltfilt(sos, x, axis=1)
+        energy = signal.sosfiltfilt(smooth, (np.abs(signal.hilbert(y, axis=1)) ** 2).sum(axis=0))
+        bands.append(np.maximum(np.interp(t_out, np.arange(n) / fs, energy), 0.0))
+    if not bands:
+        return np.zeros(t_out.size), [], s.env_rate_hz
+    return np.sqrt(sum(bands)), [np.sqrt(b) for b in bands], s.env_rate_hz
+
+
+def _kernel(decay_s: float, rise_s: float, rate: float) -> np.ndarray:
+    """Envelope of one impact burst: (1 − e^(−t/rise)) e^(−t/decay), t ≥ 0, at ``rate`` [Hz]."""
+    n = int(math.ceil(5 * decay_s * rate)) + 1
+    t = np.arange(n) / rate
+    return (1.0 - np.exp(-t / rise_s)) * np.exp(-t / decay_s)
+
+
+class _Templates:
+    """Templates Σ_j g(t − x_j / V) for every speed of a grid [n_speeds, L] (the first impact at
+    sample 0), their lengths [samples], sums, and their spectra per FFT size (computed once)."""
+
+    def __init__(self, x_m, speeds, g, rate):
+        x = np.asarray(x_m, dtype=float)
+        idx = x[None, :] / np.asarray(speeds)[:, None] * rate
+        i0 = np.floor(idx).astype(int)
+        w = idx - i0
+        self.lengths = i0[:, -1] + 2 + g.size
+        L = int(self.lengths.max())
+        imp = np.zeros((idx.shape[0], L))
+        rows = np.broadcast_to(np.arange(idx.shape[0])[:, None], i0.shape)
+        np.add.at(imp, (rows, i0), 1.0 - w)
+        np.add.at(imp, (rows, i0 + 1), w)
+        nfft = 1 << int(math.ceil(math.log2(L + g.size)))
+        m = np.fft.irfft(np.fft.rfft(imp, nfft, axis=1) * np.fft.rfft(g, nfft)[None, :], nfft, axis=1)[:, :L]
+        m[np.arange(L)[None, :] >= self.lengths[:, None]] = 0.0
+        self.m = m
+        self.sum = m.sum(axis=1)
+        self.sum2 = (m ** 2).sum(axis=1)
+        self._spec = {}
+
+    def spectrum(self, nfft: int) -> np.ndarray:
+        """conj(DFT) of every template at size nfft (for the cross-correlation)."""
+        sp = self._spec.get(nfft)
+        if sp is None:
+            sp = self._spec[nfft] = np.conj(np.fft.rfft(self.m, nfft, axis=1))
+        return sp
+
+
+def _correlate(e: np.ndarray, T: _Templates, lo=None, hi=None):
+    """Best Pearson correlation over the placement t0 of each template inside the envelope e, with
+    t0 interpolated [samples]; −inf / NaN where a template does not fit in e. ``lo``, ``hi`` (per
+    template, samples): t0 only within [lo, hi]."""
+    n = e.size
+    nv, L = T.m.shape
+    r_best = np.full(nv, -np.inf)
+    t_best = np.full(nv, np.nan)
+    lengths = T.lengths
+    ok = lengths <= n
+    se = e.std()
+    if not ok.any() or se <= 0:
+        return r_best, t_best
+    nfft = 1 << int(math.ceil(math.log2(n + L)))
+    E = np.fft.rfft(e, nfft)
+    M = T.spectrum(nfft)
+    mm = T.sum / n
+    sm = np.sqrt(np.maximum(T.sum2 / n - mm ** 2, 1e-300))
+    kk = np.arange(n)[None, :]
+    for b in range(0, nv, 64):
+        sl = slice(b, min(b + 64, nv))
+        xc = np.fft.irfft(E[None, :] * M[sl], nfft, axis=1)[:, :n]
+        r = (xc / n - e.mean() * mm[sl, None]) / (se * sm[sl, None])
+        r[kk > (n - lengths[sl])[:, None]] = -np.inf
+        if lo is not None:
+            r[(kk < np.asarray(lo)[sl, None]) | (kk > np.asarray(hi)[sl, None])] = -np.inf
+        k = np.argmax(r, axis=1)
+        rows = np.arange(r.shape[0])
+        rk = r[rows, k]
+        # parabolic refinement in t0
+        km, kp = np.clip(k - 1, 0, n - 1), np.clip(k + 1, 0, n - 1)
+        a, c = r[rows, km], r[rows, kp]
+        fin = np.isfinite(a) & np.isfinite(c) & np.isfinite(rk)
+        a, c, b_ = np.where(fin, a, 0.0), np.where(fin, c, 0.0), np.where(fin, rk, 0.0)
+        den = a - 2 * b_ + c
+        good = fin & (den < 0) & (k > 0) & (k < n - 1)
+        d = np.where(good, 0.5 * (a - c) / np.where(good, den, -1.0), 0.0)
+        r_best[sl] = np.where(np.isfinite(rk), rk - 0.25 * (a - c) * d, -np.inf)
+        t_best[sl] = np.where(np.isfinite(rk), k + d, np.nan)
+    r_best[~ok] = -np.inf
+    t_best[~ok] = np.nan
+    return r_best, t_best
+
+
+def _parabola(y, k):
+    """Vertex offset [grid steps], value and second difference of the parabola through y[k−1..k+1]."""
+    if k <= 0 or k >= y.size - 1 or not np.all(np.isfinite(y[k - 1:k + 2])):
+        return 0.0, float(y[k]), math.nan
+    a, b, c = y[k - 1], y[k], y[k + 1]
+    den = a - 2 * b + c
+    if den >= 0:
+        return 0.0, float(b), math.nan
+    d = 0.5 * (a - c) / den
+    return float(d), float(b - 0.25 * (a - c) * d), float(den)
+
+
+def _n_eff(resid: np.ndarray) -> float:
+    """Independent samples in a residual: n / (1 + 2 Σ ρ_k), ρ summed up to its first zero."""
+    r = resid - resid.mean()
+    n = r.size
+    if n < 4 or not np.any(r):
+        return float(n)
+    f = np.fft.rfft(r, 2 * n)
+    ac = np.fft.irfft(f * np.conj(f))[:n]
+    ac = ac / ac[0]
+    neg = np.flatnonzero(ac <= 0)
+    kmax = int(neg[0]) if neg.size else n
+    return n / max(1.0 + 2.0 * ac[1:kmax].sum(), 1.0)
+
+
+def _model(n, rate, x_m, v, g, t0):
+    """The template placed at t0 [samples] in a record of n samples."""
+    m = np.zeros(n + g.size + 2)
+    idx = t0 + np.asarray(x_m) / v * rate
+    i0 = np.floor(idx).astype(int)
+    w = idx - i0
+    keep = (i0 >= 0) & (i0 + 1 < m.size)
+    np.add.at(m, i0[keep], 1.0 - w[keep])
+    np.add.at(m, i0[keep] + 1, w[keep])
+    return np.convolve(m, g)[:n]
+
+
+#: the burst-envelope family of the adaptive fit: onsets [s] around the impact (the zero-phase
+#: smoothing spreads a burst both ways), rise times [s], decay times [s], and where it ends [s]
+_ONSETS_S = (-0.03, -0.015, 0.0, 0.015, 0.03)
+_RISES_S, _DECAYS_S, _G_END_S = (0.004, 0.015), (0.02, 0.04, 0.08, 0.16, 0.32), 0.8
+
+
+def _basis(t_s: np.ndarray) -> np.ndarray:
+    """Unimodal bumps (1 − e^(−u/rise)) e^(−u/decay), u = t − onset ≥ 0, onsets within ± 30 ms of
+    the impact, [n_basis, len(t)]: their non-negative combinations are burst envelopes that rise
+    and decay once (they cannot take in a neighbouring axle's burst)."""
+    t = np.asarray(t_s, dtype=float)
+    out = []
+    for o in _ONSETS_S:
+        u = t - o
+        pos = (u >= 0) & (t <= _G_END_S)
+        uu = np.where(pos, u, 0.0)
+        out += [np.where(pos, (1.0 - np.exp(-uu / r)) * np.exp(-uu / d), 0.0) for r in _RISES_S for d in _DECAYS_S]
+    return np.array(out)
+
+
+def _adaptive_fit(e, rate, x_m, v, t0, s: SpeedSettings):
+    """The burst envelope g fitted to the envelope e for impacts at t0 + x_j/v [samples]: one
+    shared g ≥ 0 from the unimodal family (non-negative least squares), then one non-negative
+    amplitude per axle. Returns a dict: r (correlation of the shared-g fit), amp (per axle, in
+    units of g), resid (of the per-axle fit), g (sampled from ``g_t0`` samples on)."""
+    from scipy.optimize import nnls
+    n = e.size
+    t = np.arange(n) / rate
+    tau = (t0 + np.asarray(x_m) / v * rate) / rate                   # impact times [s]
+    B = np.stack([_basis(t - tj) for tj in tau])                    # [axle, basis, n]
+    X = np.column_stack([B.sum(axis=0).T, np.ones(n)])
+    c, _ = nnls(X, e)
+    fit = X @ c
+    r = float(np.corrcoef(fit, e)[0, 1]) if fit.std() > 0 else 0.0
+    G = np.einsum("abn,b->an", B, c[:-1])                           # g(t − τ_j) per axle
+    A = np.column_stack([G.T, np.ones(n)])
+    a, _ = nnls(A, e)
+    resid = e - A @ a
+    g_t0 = int(math.floor(min(_ONSETS_S) * rate))
+    tg = np.arange(g_t0, int(math.ceil(_G_END_S * rate)) + 1) / rate
+    g = c[:-1] @ _basis(tg)
+    return {"r": r, "amp": a[:-1], "resid": resid, "g": g, "g_t0": g_t0}
+
+
+def _impact_check(e, rate, x_m, v, t0, s: SpeedSettings) -> dict:
+    """Whether every axle of the layout placed at (v, t0 [samples]) has its burst in the envelope e,
+    and whether bursts are left where the layout has none, from the adaptive fit: {"r": its
+    correlation, "missing": the share of axles whose amplitude is below ``seen_fraction`` of the
+    median axle, "unexplained": the largest matched-filter amplitude of the residual over the
+    median axle (0 unless it stands ``unexplained_sigmas`` above the noise of the quiet parts),
+    "g": the fitted burst envelope (peak 1; None if there is none)}."""
+    f = _adaptive_fit(e, rate, x_m, v, t0, s)
+    amp = f["amp"]
+    ref = float(np.median(amp))
+    g = f["g"]
+    if ref <= 0 or g.max() <= 0:
+        return {"r": f["r"], "missing": 1.0, "unexplained": 0.0, "g": None}
+    ref *= float(g.max())                          # the median axle's envelope peak
+    g = np.maximum(g, 0.0) / g.max()
+    out = {"r": f["r"], "missing": float(np.mean(amp < s.seen_fraction * np.median(amp))), "unexplained": 0.0,
+           "g": g}
+    n = e.size
+    nfft = 1 << int(math.ceil(math.log2(n + g.size)))
+    mf = np.fft.irfft(np.fft.rfft(f["resid"], nfft) * np.conj(np.fft.rfft(g, nfft)), nfft)[:n] / float(g @ g)
+    mf = np.roll(mf, -f["g_t0"])[: n - g.size] if n > g.size else mf[:0]   # amplitude of an extra impact at t
+    if not mf.size:
+        return out
+    full = np.fft.irfft(np.fft.rfft(e - e.mean(), nfft) * np.conj(np.fft.rfft(g, nfft)), nfft)[:n] / float(g @ g)
+    noise = _quiet_sigma(full[: n - g.size], rate)
+    # a burst at an axle's own time is that axle's misfit, not an extra impact
+    tau = t0 + np.asarray(x_m) / v * rate
+    near = np.abs(np.arange(mf.size)[:, None] - tau[None, :]).min(axis=1) <= 0.05 * rate
+    mf = np.where(near, -np.inf, mf)
+    top = float(mf.max())
+    out["unexplained"] = top / ref if top > s.unexplained_sigmas * noise else 0.0   # a burst, not noise
+    return out
+
+
+def _quiet_sigma(x: np.ndarray, rate: float, block_s: float = 0.5) -> float:
+    """Standard deviation of x in its quiet parts: the median of the lowest fifth of the standard
+    deviations of 0.5 s blocks (the noise, as the pre- and post-roll of a passage hold it)."""
+    nb = max(int(block_s * rate), 4)
+    k = x.size // nb
+    if k < 1:
+        return float(np.std(x))
+    sd = np.sort(x[: k * nb].reshape(k, nb).std(axis=1))
+    return float(np.median(sd[: max(k // 5, 1)]))
+
+
+def _count_impacts(e, rate) -> int:
+    """Distinct bursts in an envelope (peaks above 30 % of its range, ≥ 0.1 s apart)."""
+    from scipy.signal import find_peaks
+    floor = float(np.percentile(e, 10))
+    top = float(e.max())
+    if top <= floor:
+        return 0
+    pk, _ = find_peaks(e, height=floor + 0.3 * (top - floor), distance=max(int(0.1 * rate), 1),
+                       prominence=0.15 * (top - floor))
+    return int(pk.size)
+
+
+def _speed_grid(lo: float, hi: float, step: float) -> np.ndarray:
+    n = int(math.ceil(math.log(hi / lo) / math.log1p(step))) + 1
+    return lo * np.exp(np.linspace(0.0, math.log(hi / lo), n))
+
+
+def _envelopes(segments, s: SpeedSettings):
+    """Envelopes of the usable segments (all on ``env_rate_hz``): (envelopes, per-band envelopes of
+    each, sensor ids, start times [s], rate [Hz])."""
+    envs, bands, used, starts = [], [], [], []
+    for seg in segments:
+        x = np.atleast_2d(np.asarray(seg.samples, dtype=float))
+        if x.size == 0 or x.ndim != 2 or not np.isfinite(x).all() or seg.fs_hz < 60.0 or x.shape[1] < seg.fs_hz:
+            continue
+        e, eb, _ = envelope(seg, s)
+        floor = float(np.percentile(e, 10))
+        snr = float(e.max() / floor) if floor > 0 else math.inf
+        if not eb or not np.isfinite(e).all() or snr < s.min_snr:
+            continue
+        envs.append(e)
+        bands.append(eb)
+        used.append(seg.sensor_id)
+        starts.append(seg.t0_s)
+    return envs, bands, used, starts, s.env_rate_hz
+
+
+def _combine(R: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Weighted mean over sensors (rows) of the correlations; −inf where no sensor has one."""
+    fin = np.isfinite(R)
+    ww = w[:, None] * fin
+    tot = ww.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(tot > 0, (np.where(fin, R, 0.0) * ww).sum(axis=0) / np.where(tot > 0, tot, 1.0), -np.inf)
+    return out
+
+
+def _coarse(lay: AxleLayout, envs, rate, s: SpeedSettings, kernels):
+    """The coarse speed grid [m/s] and each sensor's best correlation over t0 and decay there."""
+    coarse = _speed_grid(s.v_min_m_s, s.v_max_m_s, s.coarse_step)
+    R = np.full((len(envs), coarse.size), -np.inf)
+    for g in kernels:
+        T = _Templates(lay.x_m, coarse, g, rate)
+        for j, e in enumerate(envs):
+            R[j] = np.maximum(R[j], _correlate(e, T)[0])
+    return coarse, R
+
+
+def _profiles(lay: AxleLayout, speeds, envs, w, starts, rate, s: SpeedSettings, kernels, kernel_of=None):
+    """Each sensor's correlation and t0 [samples] at every speed [n_sensors, n_speeds], with the decay
+    that fits it best (or ``kernel_of[j]``, an index into kernels), and those decay indices. The
+    sensor of the highest weight places its template freely; the others within ± ``max_delay_s``
+    of it (they hear the same impacts, delayed by the propagation)."""
+    ns = len(envs)
+    ref = int(np.argmax(w))
+    order = [ref] + [j for j in range(ns) if j != ref]
+    R = np.full((ns, speeds.size), -np.inf)
+    T0 = np.full((ns, speeds.size), np.nan)
+    idx = np.zeros(ns, dtype=int)
+    temp = {}
+    for j in order:
+        best = None
+        for ik in ([kernel_of[j]] if kernel_of is not None else range(len(kernels))):
+            if ik not in temp:
+                temp[ik] = _Templates(lay.x_m, speeds, kernels[ik], rate)
+            if j == ref:
+                r, t0 = _correlate(envs[j], temp[ik])
+            else:
+                c = np.where(np.isfinite(T0[ref]), T0[ref] + (starts[ref] - starts[j]) * rate, -1e9)
+                d = s.max_delay_s * rate
+                r, t0 = _correlate(envs[j], temp[ik], c - d, np.where(np.isfinite(T0[ref]), c + d, -2e9))
+            if best is None or np.max(r) > np.max(best[0]):
+                best = (r, t0, ik)
+        R[j], T0[j], idx[j] = best
+    return R, T0, idx
+
+
+def _fit_vehicle(lay: AxleLayout, coarse, R, envs, w, starts, rate, s: SpeedSettings, kernels):
+    """Best speed of one vehicle: the best peaks of the coarse score, each refined on a fine grid.
+    Returns a dict (score, speed index, fine grid, per-sensor fine profiles and t0) or None if no
+    template fits in the segments."""
+    S = _combine(R, w)
+    if not np.isfinite(S).any():
+        return None
+    pad = np.concatenate([[-np.inf], S, [-np.inf]])
+    peaks = np.flatnonzero((pad[1:-1] >= pad[:-2]) & (pad[1:-1] >= pad[2:]) & np.isfinite(S))
+    peaks = peaks[np.argsort(S[peaks])[::-1]][: s.candidates]
+    best = None
+    nf = int(round(s.fine_span / s.fine_step))
+    for k in peaks:
+        fine = coarse[k] * np.exp(np.arange(-nf, nf + 1) * math.log1p(s.fine_step))
+        fine = fine[(fine >= s.v_min_m_s * (1 - 1e-9)) & (fine <= s.v_max_m_s * (1 + 1e-9))]
+        r, t0, ik = _profiles(lay, fine, envs, w, starts, rate, s, kernels)
+        Rf, t0f = r, t0
+        Sf = _combine(Rf, w)
+        if not np.isfinite(Sf).any():
+            continue
+        i = int(np.argmax(Sf))
+        if best is None or Sf[i] > best["score"]:
+            best = {"score": float(Sf[i]), "i": i, "speeds": fine, "S": Sf, "R": Rf,
+                    "t0": t0f, "kernels": [kernels[q] for q in ik], "kernel_idx": ik}
+    return best
+
+
+def estimate_speed(segments, layouts, settings: SpeedSettings | None = None) -> SpeedEstimate:
+    """Speed and vehicle of one passage from its sensors' segments (SensorSegment list) and the
+    candidate vehicles' axle layouts (AxleLayout list). Never raises for bad data: the result's
+    method is then ``nominal`` and its note says why."""
+    s = settings or SpeedSettings()
+    layouts = [lay for lay in layouts if len(lay.x_m) >= 2]
+    if not layouts:
+        return _fallback(s, "no vehicle layouts to match")
+    envs, band_envs, used, starts, rate = _envelopes(segments, s)
+    if not envs:
+        return _fallback(s, "no sensor with a usable impact signal (noise only, too short, NaN or below 60 Hz)")
+    n_imp = max(_count_impacts(e, rate) for e in envs)
+    if n_imp < 2:
+        return _fallback(s, f"too few impacts ({n_imp}) to estimate a speed", sensors_used=used)
+    kernels = [_kernel(d, s.rise_s, rate) for d in s.decay_s]
+    coarse = {lay.vehicle_id: _coarse(lay, envs, rate, s, kernels) for lay in layouts}
+    # sensor weights: how much of its envelope an axle train explains at best, r² / (1 − r²)
+    rbest = np.max([np.where(np.isfinite(R), R, -1.0).max(axis=1) for _, R in coarse.values()], axis=0)
+    rb = np.clip(rbest, 0.0, 0.98)
+    w = rb ** 2 / (1.0 - rb ** 2) + 1e-6
+    fits, cands = {}, {}
+    for lay in layouts:
+        f = _fit_vehicle(lay, *coarse[lay.vehicle_id], envs, w, starts, rate, s, kernels)
+        if f is None:
+            cands[lay.vehicle_id] = {"score": math.nan, "speed_m_s": math.nan}
+            continue
+        v = float(f["speeds"][f["i"]])
+        checks, wj = [], []
+        f["g"] = [None] * len(envs)
+        for j, e in enumerate(envs):
+            if np.isfinite(f["t0"][j, f["i"]]):
+                c = _impact_check(e, rate, lay.x_m, v, f["t0"][j, f["i"]], s)
+                checks.append((c["r"], c["missing"], c["unexplained"]))
+                f["g"][j] = c["g"]
+                wj.append(w[j])
+        ra, miss, unex = (np.array(c) for c in zip(*checks))
+        wj = np.array(wj)
+        strong = wj >= s.strong_fraction * wj.max()
+        f["r_adapt"] = float(np.average(ra, weights=wj))
+        # a missing axle or a burst no axle explains shows in every sensor that hears the impacts;
+        # the cleanest of the strong sensors decides (rolling noise, building modes blur the others)
+        f["missing"] = float(miss[strong].min())
+        f["unexplained"] = float(unex[strong].min())
+        fits[lay.vehicle_id] = (lay, f)
+        cands[lay.vehicle_id] = {"score": f["r_adapt"], "speed_m_s": v, "template_score": f["score"],
+                                 "missing": f["missing"], "unexplained": f["unexplained"]}
+    common = dict(sensors_used=used, candidates=cands)
+    if not fits:
+        return _fallback(s, "passage too short for any vehicle's axle train in the speed range", **common)
+    ok = {k: v for k, v in fits.items() if v[1]["r_adapt"] >= s.min_score and v[1]["missing"] <= s.max_missing
+          and v[1]["unexplained"] <= s.max_unexplained}
+    if not ok:
+        vid, (lay, f) = max(fits.items(), key=lambda kv: kv[1][1]["r_adapt"])
+        why = []
+        if f["r_adapt"] < s.min_score:
+            why.append(f"score {f['r_adapt']:.2f} < {s.min_score:.2f}")
+        if f["missing"] > s.max_missing:
+            why.append(f"{f['missing'] * 100:.0f} % of its axles without an impact")
+        if f["unexplained"] > s.max_unexplained:
+            why.append("impacts its layout does not explain")
+        return _fallback(s, f"{NO_VEHICLE} (best {vid}: {', '.join(why)})", vehicle_score=f["r_adapt"], **common)
+    vid, (lay, f) = max(ok.items(), key=lambda kv: kv[1][1]["r_adapt"])
+    score = f["r_adapt"]
+    speeds, i = f["speeds"], f["i"]
+    lnv = np.log(speeds)
+    dln = math.log1p(s.fine_step)
+    if speeds[i] <= s.v_min_m_s * (1 + s.coarse_step) or speeds[i] >= s.v_max_m_s / (1 + s.coarse_step):
+        return _fallback(s, f"{NO_VEHICLE} (best {vid} at {speeds[i] * 3.6:.1f} km/h, on the edge of the search "
+                            f"range {s.v_min_m_s * 3.6:.0f}-{s.v_max_m_s * 3.6:.0f} km/h)",
+                         vehicle_score=score, **common)
+    if i == 0 or i == speeds.size - 1:
+        return _fallback(s, f"{vid}: no defined peak of the score", vehicle=vid, vehicle_score=score, **common)
+    d, _, _ = _parabola(f["S"], i)
+    v_common = math.exp(lnv[i] + d * dln)
+    # the speed again with each sensor's own burst envelope (the adaptive fit's g): a matched filter
+    gs = [g if g is not None else kernels[f["kernel_idx"][j]] for j, g in enumerate(f["g"])]
+    v_common, ests, var = _final_speed(lay, envs, band_envs, w, starts, rate, v_common, f["t0"][:, i], gs, s)
+    if not ests.size:
+        return _fallback(s, f"{vid}: no sensor shows a defined speed peak", vehicle=vid,
+                         vehicle_score=score, **common)
+    # the speed: the channels' estimates by inverse variance; its uncertainty inflated by their
+    # scatter (Birge ratio) — and never below the distance to the common peak of the sensors
+    wt = 1.0 / var
+    ln_hat = float((wt * ests).sum() / wt.sum())
+    sig2 = 1.0 / wt.sum()
+    if ests.size > 1:
+        sig2 *= max(float((wt * (ests - ln_hat) ** 2).sum() / (ests.size - 1)), 1.0)
+    sig2 = max(sig2, (ln_hat - math.log(v_common)) ** 2)
+    v_hat = math.exp(ln_hat)
+    sigma = v_hat * math.sqrt(sig2 + (0.25 * dln) ** 2)
+    first = [starts[j] + f["t0"][j, i] / rate for j in range(len(envs)) if np.isfinite(f["t0"][j, i])]
+    if sigma > s.max_relative_uncertainty * v_hat:
+        return _fallback(s, f"{vid}: speed too uncertain ({v_hat * 3.6:.1f} ± {sigma * 3.6:.1f} km/h)", vehicle=vid,
+                         vehicle_score=score, first_impact_s=min(first), **common)
+    return SpeedEstimate(speed_m_s=v_hat, speed_uncertainty_m_s=sigma, speed_method=AXLE_SPACING, vehicle=vid,
+                         vehicle_score=score, first_impact_s=min(first), **common)
+
+
+def _final_speed(lay: AxleLayout, envs, band_envs, w, starts, rate, v_c, t0_c, gs, s: SpeedSettings):
+    """The speed near v_c [m/s] and its channels' own estimates: (speed [m/s] where the weighted
+    score of the sensors peaks, each matched with its own burst envelope gs[j]; ln V of every
+    sensor × sub-band channel; their variances).
+
+    The channels are the sub-band envelopes of every sensor, each with its own burst envelope (an
+    adaptive fit at v_c, t0_c [samples] of its sensor): overlapping bursts interfere differently in
+    each band, so the scatter of the channels shows what the model misses."""
+    dln = math.log1p(s.fine_step)
+    nf = int(round(s.sigma_span / s.fine_step))
+    grid = v_c * np.exp(np.arange(-nf, nf + 1) * dln)
+    grid = grid[(grid >= s.v_min_m_s) & (grid <= s.v_max_m_s)]
+    lnv = np.log(grid)
+    ns = len(envs)
+    ref = int(np.argmax(w))
+    R = np.full((ns, grid.size), -np.inf)
+    T0 = np.full((ns, grid.size), np.nan)
+    for j in [ref] + [j for j in range(ns) if j != ref]:
+        T = _Templates(lay.x_m, grid, gs[j], rate)
+        if j == ref:
+            R[j], T0[j] = _correlate(envs[j], T)
+        else:
+            c = np.where(np.isfinite(T0[ref]), T0[ref] + (starts[ref] - starts[j]) * rate, -1e9)
+            d = s.max_delay_s * rate
+            R[j], T0[j] = _correlate(envs[j], T, c - d, np.where(np.isfinite(T0[ref]), c + d, -2e9))
+    S = _combine(R, w)
+    v_best = v_c
+    if np.isfinite(S).any():
+        i = int(np.argmax(S))
+        dd, _, _ = _parabola(S, i)
+        v_best = float(math.exp(lnv[i] + dd * dln))
+    ests, var = [], []
+    tol = 0.1 * rate
+    for j in range(ns):
+        if not np.isfinite(t0_c[j]):
+            continue
+        ok = np.isfinite(T0[j])
+        for eb in band_envs[j]:
+            fit = _adaptive_fit(eb, rate, lay.x_m, v_c, t0_c[j], s)
+            g = fit["g"]
+            if fit["r"] <= 0 or g.max() <= 0:
+                continue
+            g = np.maximum(g, 0.0) / g.max()
+            T = _Templates(lay.x_m, grid, g, rate)
+            r, t0 = _correlate(eb, T, np.where(ok, T0[j] - tol, -1e9), np.where(ok, T0[j] + tol, -2e9))
+            est, v2 = _channel_estimate(eb, r, t0, grid, lnv, dln, g, rate, lay.x_m)
+            if math.isfinite(v2):
+                ests.append(est)
+                var.append(v2)
+    return v_best, np.array(ests), np.array(var)
+
+
+def _channel_estimate(e, r, t0, grid, lnv, dln, g, rate, x_m):
+    """One channel's speed (ln V) and variance from its score r(V) on the grid (t0 [samples] at each).
+
+    The least-squares fit a·template + b has RSS(V) = N var(e) (1 − r(V)²) (t0 profiled out), so its
+    profile-likelihood interval at k σ is where r(V)² ≥ r_max² − k² (1 − r_max²) / N_eff (N_eff the
+    independent residual samples). σ is the half-width of the 2 σ interval over 2 — or, if wider,
+    from the curvature at the peak; (NaN, inf) if the interval does not close on the grid (a flat
+    score: no defined speed)."""
+    h = 3                                         # curvature over ± 3 grid steps
+    k = int(np.argmax(r))
+    if k < h or k > grid.size - 1 - h or not np.all(np.isfinite(r[[k - h, k, k + h]])) or r[k] <= 0:
+        return math.nan, math.inf
+    a, b, c = r[k - h], r[k], r[k + h]
+    den = a - 2 * b + c
+    if den >= 0:
+        return math.nan, math.inf
+    d = 0.5 * (a - c) / den
+    mod = _model(e.size, rate, x_m, grid[k], g, t0[k])
+    A = np.column_stack([mod, np.ones_like(mod)])
+    resid = e - A @ np.linalg.lstsq(A, e, rcond=None)[0]
+    n_eff = _n_eff(resid)
+    rb = min(b, 0.999)
+    thr = rb ** 2 - 4.0 * (1.0 - rb ** 2) / n_eff            # the 2 σ contour of r²
+    rr = np.where(np.isfinite(r), r, -1.0)
+    above = np.sign(rr) * rr ** 2 >= thr
+    lo, hi = k, k
+    while lo > 0 and above[lo - 1]:
+        lo -= 1
+    while hi < grid.size - 1 and above[hi + 1]:
+        hi += 1
+    if lo == 0 or hi == grid.size - 1:
+        return math.nan, math.inf
+    var_profile = ((hi - lo + 1) * dln / 4.0) ** 2
+    var_curv = (1.0 - rb ** 2) / (n_eff * rb * (-den / (h * dln) ** 2))
+    return float(lnv[k] + d * h * dln), max(var_profile, var_curv, (0.25 * dln) ** 2)
