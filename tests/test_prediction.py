@@ -86,7 +86,8 @@ def test_site_and_defects_files_validate_and_resolve(tmp_path):
     site.write_text("site: s\ndefect: {file: defects.yaml, id: J12}\nmobility_file: m.npz\n"
                     "receivers:\n  - {sensor_id: geo, axis: z, location: foundation}\n")
     s = load_site(site)
-    assert s.defect == {"id": "J12", "type": "pulse", "height_m": 1e-3, "length_m": 5e-3, "position_m": 12.5}
+    assert s.defect == {"id": "J12", "type": "pulse", "height_m": 1e-3, "length_m": 5e-3, "position_m": 12.5,
+                        "rails": "both"}
     assert s.mobility_rows() == [0]
     site.write_text("site: s\ndefect: {file: defects.yaml, id: J99}\nmobility_file: m.npz\nreceivers: []\n")
     with pytest.raises(ConfigError, match=r"field 'defect.id'.*J12"):
