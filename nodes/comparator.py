@@ -159,8 +159,11 @@ class ComparatorNode(Node):
                                        + (f"{po.speed_m_s * 3.6:.1f} ± {po.speed_uncertainty_m_s * 3.6:.1f} km/h"
                                           if po.speed_method == axle_speed.AXLE_SPACING else "")
                                        + f" ({po.speed_method}{': ' + po.speed_note if po.speed_note else ''})")
-            except Exception:  # noqa: BLE001 - the node is shutting down
-                pass
+            except Exception as exc:  # noqa: BLE001 - report, keep the worker alive
+                try:
+                    self.get_logger().error(f"passage {po.passage_id}: not published: {exc!r}")
+                except Exception:  # noqa: BLE001 - the node is shutting down
+                    pass
             with self.pending_lock:
                 self.pending -= 1
 

@@ -268,7 +268,8 @@ def _when(t_s: float) -> str:
     return f"t = {t_s:9.3f} s"
 
 
-def print_table(report, out=sys.stdout):
+def print_table(report, out=None):
+    out = out or sys.stdout
     s = report["settings"]
     print(f"{report['input']}: {len(report['channels'])} channels, {report['duration_s']:.2f} s at "
           f"{report['sample_rate_hz'] or 0:g} Hz", file=out)
@@ -289,7 +290,7 @@ def print_table(report, out=sys.stdout):
     for p in report.get("passages", []):
         if p.get("speed_method") == "axle_spacing":
             what = (f"{p['vehicle']} (score {p['vehicle_score']:.2f}) at {p['speed_kmh']:.1f} ± "
-                    f"{p['speed_uncertainty_kmh']:.1f} km/h from the axle spacing")
+                    f"{p['speed_uncertainty_kmh']:.2f} km/h from the axle spacing")
         elif p.get("speed_method"):
             sp = f", nominal {p['speed_kmh']:.1f} km/h" if p.get("speed_kmh") is not None else ""
             what = f"speed {p['speed_method']}{sp}" + (f": {p['speed_note']}" if p.get("speed_note") else "")

@@ -154,3 +154,65 @@ def test_sensors_file_with_a_file_backend_is_analyzed_through_its_calibration(tm
     c = json.loads(capsys.readouterr().out)["channels"]["acc1/z"]
     assert c["ppv_mm_s"] == pytest.approx(3.0, rel=0.03)
     assert c["dominant_frequency_hz"] == pytest.approx(10.0, rel=0.03)
+
+
+def tram_record(fs, v_kmh, at_s=3.0, dur_s=12.0):
+    """Two columns: every axle of a T2006 (axles 0, 1.70, 7.52, 9.22, 15.04, 16.74 m, from
+    config/vehicles/t2006.yaml) hits a joint at at_s + x / V; each a 25 Hz burst decaying in 50 ms."""
+    x = np.array([0.0, 1.70, 7.52, 9.22, 15.04, 16.74])
+    t = np.arange(int(dur_s * fs)) / fs
+    rng = np.random.default_rng(9)
+    cols = []
+    for delay, amp in ((0.0, 3e-3), (0.03, 1e-3)):
+        v = 0.01 * amp * rng.standard_normal(t.size)
+        for tj in at_s + delay + x / (v_kmh / 3.6):
+            u = t - tj
+            v += np.where(u >= 0, amp * np.sin(2 * np.pi * 25.0 * u) * np.exp(-u / 0.05), 0.0)
+        cols.append(v)
+    return t, cols
+
+
+def test_analyze_csv_passages_with_speed_and_vehicle(tmp_path, capsys):
+    """The contract: `analyze REC.csv --vehicles t2006,am96 --json` adds "passages" with start_s, end_s,
+    vehicle, vehicle_score, speed_kmh, speed_uncertainty_kmh, speed_method."""
+    fs = 1024.0
+    t, cols = tram_record(fs, 45.0)
+    path = tmp_path / "rec.csv"
+    write_csv(path, t, cols, ["time", "geo_a_z", "geo_b_z"])
+    assert analyze_main([str(path), "--vehicles", "t2006,am96", "--json"]) == 0
+    (p,) = json.loads(capsys.readouterr().out)["passages"]
+    assert set(p) >= {"start_s", "end_s", "vehicle", "vehicle_score", "speed_kmh", "speed_uncertainty_kmh",
+                      "speed_method"}
+    assert p["vehicle"] == "t2006" and p["speed_method"] == "axle_spacing"
+    assert p["speed_kmh"] == pytest.approx(45.0, rel=0.01) and 0 < p["speed_uncertainty_kmh"] < 0.45
+    assert p["start_s"] < 3.0 + 0.05 and p["end_s"] > 3.0 + 16.74 / (45 / 3.6)
+    assert {tuple(r[:2]) for r in p["sensors"]} == {("geo_a", "z"), ("geo_b", "z")}
+    # the table says it too
+    assert analyze_main([str(path), "--vehicles", "t2006"]) == 0
+    assert "t2006 (score" in capsys.readouterr().out
+
+
+def test_analyze_csv_passage_of_a_vehicle_not_in_the_library(tmp_path, capsys):
+    fs = 1024.0
+    t, cols = tram_record(fs, 45.0)
+    path = tmp_path / "rec.csv"
+    write_csv(path, t, cols, ["time", "a", "b"])
+    assert analyze_main([str(path), "--vehicles", "am96", "--nominal-speed-kmh", "30", "--json"]) == 0
+    (p,) = json.loads(capsys.readouterr().out)["passages"]
+    assert p["vehicle"] == "" and p["speed_method"] == "nominal" and "no vehicle matched" in p["speed_note"]
+    assert p["speed_kmh"] == pytest.approx(30.0) and p["speed_uncertainty_kmh"] is None
+    assert analyze_main([str(path), "--vehicles", "none", "--json"]) == 0
+    (q,) = json.loads(capsys.readouterr().out)["passages"]
+    assert q["speed_method"] == "unknown" and q["speed_kmh"] is None
+
+
+@pytest.mark.parametrize("args, pattern", [(["--vehicles", "tram9"], "no vehicle 'tram9'"),
+                                           (["--vehicles", ","], "expected comma-separated vehicle ids"),
+                                           (["--nominal-speed-kmh", "-5"], "expected a speed > 0")])
+def test_bad_vehicle_options_exit_2_with_one_line(tmp_path, capsys, args, pattern):
+    t, cols = tram_record(1024.0, 45.0, dur_s=6.0)
+    path = tmp_path / "rec.csv"
+    write_csv(path, t, cols[:1], ["time", "z"])
+    assert analyze_main([str(path), "--json", *args]) == 2
+    err = capsys.readouterr().err
+    assert pattern in err and err.count("\n") == 1, err

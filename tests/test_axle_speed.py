@@ -204,33 +204,38 @@ def _world_available():
 world_only = pytest.mark.skipif(not _world_available(), reason="railvib.world (the simulated world) is not there")
 
 
-def world_passages(seed, duration_s, speed_kmh=(20.0, 80.0), vehicles=("t2006", "am96"), interval_s=(30.0, 38.0)):
+def world_passages(seed, duration_s, speed_kmh=(20.0, 80.0), vehicles=("t2006", "am96"), interval_s=(30.0, 38.0),
+                   libraries=(("t2006", "am96"),), **world_changes):
     """The world of config/worlds/tram_line_seed.yaml (its ground, noise, geophones, ADC, payloads,
     irregular track) with the T2006 and the AM96 at random speeds, read as the sensor driver would
-    (ADC codes → velocity, 0.05 s chunks per sensor) through the comparator core. Returns
-    (detected passages, the world's passage truth)."""
+    (ADC codes → velocity, 0.05 s chunks per sensor) through the comparator core, one comparator per
+    vehicle library; ``world_changes`` replace WorldConfig fields (e.g. more noise). Returns
+    (detected passages of the first library, the world's passage truth), or with several libraries
+    ({library: detected passages}, truth)."""
     from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSettings
     from railvib.world import World, load_world, resolve_world_path
     from railvib.world.config import VehicleMix
     cfg = load_world(resolve_world_path("tram_line_seed"))
     mix = tuple(VehicleMix(v, 1.0, (0.0, 8000.0 if v == "t2006" else 20000.0)) for v in vehicles)
     cfg = dataclasses.replace(cfg, vehicles=mix, speed_m_s=(speed_kmh[0] / 3.6, speed_kmh[1] / 3.6),
-                              interval_s=interval_s)
+                              interval_s=interval_s, **world_changes)
     w = World(cfg, seed)
     scale = w.adc.lsb_v / cfg.sensitivity_v_per_m_s     # counts → m/s (the geophone's 4.5 Hz is not corrected)
     rows = {}
     for i, c in enumerate(w.channels):
         sid, axis = c.split("/")
         rows.setdefault(sid, []).append((i, axis))
-    comp = Comparator(ComparatorSettings(vehicles=("t2006", "am96")), emit_metrics=False)
+    comps = {lib: Comparator(ComparatorSettings(vehicles=tuple(lib)), emit_metrics=False) for lib in libraries}
     n = int(round(0.05 * w.fs_hz))
-    out = []
+    out = {lib: [] for lib in libraries}
     for k in range(int(duration_s / 0.05)):
         blk = w.read(n)
-        out += comp.process_many([ChunkIn(sid, blk.t0_s, w.fs_hz, [a for _, a in r], blk.counts[[i for i, _ in r]] * scale, k)
-                                  for sid, r in rows.items()])[2]
+        chunks = [ChunkIn(sid, blk.t0_s, w.fs_hz, [a for _, a in r], blk.counts[[i for i, _ in r]] * scale, k)
+                  for sid, r in rows.items()]
+        for lib, comp in comps.items():
+            out[lib] += comp.process_many(chunks)[2]
     truth = [r for r in w.truth if r["kind"] == "passage" and r["window_s"][1] < blk.t0_s - 3.0]
-    return out, truth
+    return (out[libraries[0]] if len(libraries) == 1 else out), truth
 
 
 def _match(passages, truth):
@@ -243,11 +248,14 @@ def _match(passages, truth):
 def test_world_passages_speed_within_3_percent_and_the_right_vehicle():
     """Done-when of issue 10 item 2: ≥ 20 world passages (T2006 and AM96, 20–80 km/h, payloads,
     noise, geophones, fixed seeds): every passage detected, speed within 3 % of the truth, the right
-    vehicle for ≥ 95 %."""
-    pairs = []
+    vehicle for ≥ 95 %. And with a library that lacks the passing vehicle: "no vehicle matched",
+    method nominal — never the other vehicle at a wrong speed."""
+    both, only_t, only_a = ("t2006", "am96"), ("t2006",), ("am96",)
+    pairs, alone = [], []
     for seed in (1, 2, 3):
-        passages, truth = world_passages(seed, 300.0)
-        pairs += _match(passages, truth)
+        out, truth = world_passages(seed, 300.0, libraries=(both, only_t, only_a))
+        pairs += _match(out[both], truth)
+        alone += [(t, p, lib[0]) for lib in (only_t, only_a) for t, p in _match(out[lib], truth)]
     assert len(pairs) >= 20
     speeds = [t["speed_kmh"] for t, _ in pairs]
     assert min(speeds) < 35 and max(speeds) > 65          # the range is covered
@@ -258,3 +266,48 @@ def test_world_passages_speed_within_3_percent_and_the_right_vehicle():
         assert p.speed_method == "axle_spacing", (t["vehicle"], t["speed_kmh"], p.speed_note)
         assert p.speed_m_s == pytest.approx(t["speed_m_s"], rel=0.03), (t["vehicle"], t["speed_kmh"], p.speed_m_s * 3.6)
         assert p.speed_uncertainty_m_s < 0.03 * p.speed_m_s
+    others = [(t, p) for t, p, lib in alone if t["vehicle"] != lib]
+    assert len(others) >= 20
+    for t, p in others:
+        assert p.vehicle == "" and p.speed_method == "nominal" and ax.NO_VEHICLE in p.speed_note, \
+            (t["vehicle"], t["speed_kmh"], p.vehicle, p.speed_m_s * 3.6)
+
+
+# ------------------------------------------------------------------------------------------------ the node
+def test_comparator_node_publishes_speed_and_vehicle(ros_env, tmp_path):
+    """A T2006 at 40 km/h replayed through a sensor_driver into the comparator node (vehicles and
+    nominal speed as parameters): the PassageEvent carries the measured speed, its uncertainty, the
+    method, the vehicle and its score, and validates against msgs_json/."""
+    import json
+    import pathlib
+    import time
+
+    import jsonschema
+
+    from tests.conftest import start, stop
+    from tests.helpers.records import sensors_yaml, write_csv
+    fs, v_true = 1024.0, 40 / 3.6
+    rng = np.random.default_rng(12)
+    (seg,) = impact_train("t2006", v_true, rng, fs=fs, n_sensors=1, snr=20.0, pre_s=2.5, post_s=4.5)
+    z = seg.samples[0] * (1.5e-3 / np.abs(seg.samples[0]).max())       # 1.5 mm/s peak: a passage
+    rec = write_csv(tmp_path / "rec.csv", np.arange(z.size) / fs, {"z": z})
+    sens = sensors_yaml(tmp_path / "s.yaml", rec, sensor_id="geo1", pace="realtime")
+    comp = start(["-m", "nodes.comparator", "--ros-args", "-p", "vehicles:=['t2006', 'am96']",
+                  "-p", "nominal_speed_kmh:=25.0"], ros_env)
+    echo = start(["-m", "nodes.echo", "/railvib/passages", "--timeout", "40", "--count", "1"], ros_env)
+    time.sleep(1.5)
+    drv = start(["-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"], ros_env)
+    try:
+        out, _ = echo.communicate(timeout=60)
+    finally:
+        stop(drv)
+        c_out, c_err = stop(comp)
+    recs = [json.loads(x) for x in out.splitlines() if x.strip()]
+    assert recs, c_err[-2000:]
+    m = recs[0]["msg"]
+    assert m["vehicle"] == "t2006" and m["speed_method"] == "axle_spacing" and m["speed_source"] == "axle_spacing"
+    assert m["speed"] == pytest.approx(v_true, rel=0.02) and 0 < m["speed_uncertainty"] < 0.02 * v_true
+    assert 0.7 <= m["vehicle_score"] <= 1.0 and m["speed_note"] == ""
+    schema = json.loads((pathlib.Path(__file__).resolve().parents[1] / "msgs_json" /
+                         "railvib_msgs.PassageEvent.schema.json").read_text())
+    jsonschema.validate(m, schema)

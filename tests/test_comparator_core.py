@@ -171,11 +171,95 @@ def test_offline_block_processing_equals_chunk_by_chunk():
     assert len(a1) > 5 and len(p1) == 2
     assert [(a.severity, a.sensor_id, a.axis, a.t_s, a.value, a.passage_id) for a in a1] == \
         [(a.severity, a.sensor_id, a.axis, a.t_s, a.value, a.passage_id) for a in a2]
-    assert [(p.passage_id, p.t_start_s, p.t_end_s, p.sensors) for p in p1] == \
-        [(p.passage_id, p.t_start_s, p.t_end_s, p.sensors) for p in p2]
+    assert [(p.passage_id, p.t_start_s, p.t_end_s, p.sensors, p.speed_method, p.speed_note) for p in p1] == \
+        [(p.passage_id, p.t_start_s, p.t_end_s, p.sensors, p.speed_method, p.speed_note) for p in p2]
     for sid in streams:
         r1, r2 = live.sensors[sid].meter.results(), batch.sensors[sid].meter.results()
         for ax in "xyz":
             assert (r1[ax].ppv_m_s, r1[ax].kb_fmax, r1[ax].vdb_max) == (r2[ax].ppv_m_s, r2[ax].kb_fmax, r2[ax].vdb_max)
     assert live.stats["b"].lost_chunks == batch.stats["b"].lost_chunks == 1
     assert live.stats["c"].invalid_chunks == batch.stats["c"].invalid_chunks == 1
+
+
+# ------------------------------------------------------------------------------------------------ speed
+def t2006_passage(fs, v_m_s, seed=1, pre_s=4.0, post_s=6.0, amp=2e-3):
+    """A T2006 (axles 0, 1.70, 7.52, 9.22, 15.04, 16.74 m, config/vehicles/t2006.yaml) over a defect:
+    each axle's impact at pre_s + x/V a decaying 22 Hz burst (ringing ~0.15 s) of ``amp`` [m/s] peak,
+    on noise 1 % of it; returns (v [m/s], the impact times [s])."""
+    x = np.array([0.0, 1.70, 7.52, 9.22, 15.04, 16.74])
+    n = int((pre_s + x[-1] / v_m_s + post_s) * fs)
+    t = np.arange(n) / fs
+    tau = pre_s + x / v_m_s
+    v = 0.01 * amp * np.random.default_rng(seed).standard_normal(n)
+    for tj in tau:
+        u = t - tj
+        v += np.where(u >= 0, amp * np.sin(2 * np.pi * 22.0 * u) * np.exp(-u / 0.05), 0.0)
+    return v, tau
+
+
+def test_passage_carries_speed_and_vehicle_from_the_axle_spacing():
+    v_true = 40 / 3.6
+    v, tau = t2006_passage(FS, v_true)
+    c, _, _, passages = run(v)
+    (p,) = passages
+    assert p.vehicle == "t2006" and p.speed_method == "axle_spacing" and p.speed_note == ""
+    assert p.speed_m_s == pytest.approx(v_true, rel=0.01)
+    assert 0 < p.speed_uncertainty_m_s < 0.01 * v_true and 0.9 < p.vehicle_score <= 1.0
+    d = p.speed_dict()
+    assert d["speed_kmh"] == pytest.approx(40.0, rel=0.01) and d["start_s"] == p.t_start_s
+    assert set(d) >= {"start_s", "end_s", "vehicle", "vehicle_score", "speed_kmh", "speed_uncertainty_kmh",
+                      "speed_method"}
+    # the buffer is bounded: nothing is kept once the passage is closed, and while idle only the pre-roll
+    ss = c.sensors["geo1"]
+    assert ss.capture is None and ss.pre_n <= (c.s.pre_roll_s + 0.05) * FS
+
+
+def test_passage_without_a_matching_vehicle_or_speed_estimate_says_so():
+    v, _ = t2006_passage(FS, 40 / 3.6)
+    _, _, _, (p,) = run(v, settings=ComparatorSettings(vehicles=("am96",)))
+    assert p.vehicle == "" and p.speed_method == "nominal" and "no vehicle matched" in p.speed_note
+    assert math.isnan(p.speed_m_s) and math.isnan(p.speed_uncertainty_m_s)
+    _, _, _, (q,) = run(v, settings=ComparatorSettings(vehicles=()))       # no estimate asked for
+    assert q.speed_method == "unknown" and q.vehicle == "" and math.isnan(q.speed_m_s)
+
+
+def test_single_burst_passage_gets_the_nominal_speed():
+    from railvib.monitoring.axle_speed import SpeedSettings
+    t, v = burst(FS, 20.0, 2e-3, f_hz=10.0, at_s=8.0)
+    _, _, _, (p,) = run(v, settings=ComparatorSettings(speed=SpeedSettings(nominal_speed_m_s=30 / 3.6)))
+    assert p.speed_method == "nominal" and p.vehicle == "" and p.speed_note
+    assert p.speed_m_s == pytest.approx(30 / 3.6) and math.isnan(p.speed_uncertainty_m_s)
+
+
+def test_passage_longer_than_the_buffer_is_not_estimated():
+    v, _ = t2006_passage(FS, 40 / 3.6)
+    c, _, _, (p,) = run(v, settings=ComparatorSettings(max_passage_s=1.0))
+    assert p.speed_method == "nominal" and "longer than the 1 s buffered" in p.speed_note
+    assert all(ss.capture is None for ss in c.sensors.values())
+
+
+def test_two_sensors_with_gaps_and_delays_offline_equals_live():
+    """Two sensors (the second 40 ms later, a lost chunk in the passage) chunk by chunk and as one
+    offline batch: the same passage, speed and vehicle."""
+    fs, n = 1024.0, 51
+    v1, _ = t2006_passage(fs, 55 / 3.6, seed=2)
+    v2 = np.roll(t2006_passage(fs, 55 / 3.6, seed=3, amp=1e-3)[0], int(0.04 * fs))
+    chunks = []
+    for i in range(0, v1.size - n, n):
+        seq = i // n
+        chunks.append(ChunkIn("a", 10.0 + i / fs, fs, ["z"], v1[None, i:i + n], seq))
+        if seq != 100:
+            chunks.append(ChunkIn("b", 10.0 + i / fs, fs, ["z"], v2[None, i:i + n], seq))
+    live = Comparator(emit_metrics=False)
+    p1 = [p for c in chunks for p in live.process(c)[2]]
+    p2 = Comparator(emit_metrics=False).process_many(chunks)[2]
+    assert len(p1) == len(p2) == 1
+    key = lambda p: (p.passage_id, p.t_start_s, p.t_end_s, p.vehicle, p.speed_method, p.speed_m_s)  # noqa: E731
+    assert key(p1[0]) == key(p2[0])
+    assert p1[0].vehicle == "t2006" and p1[0].speed_m_s == pytest.approx(55 / 3.6, rel=0.01)
+
+
+def test_bad_vehicle_id_is_a_config_error():
+    from railvib.config import ConfigError
+    with pytest.raises(ConfigError, match="no vehicle 'tram9'"):
+        Comparator(ComparatorSettings(vehicles=("tram9",)))

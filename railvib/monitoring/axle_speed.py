@@ -3,25 +3,37 @@
 Every axle that crosses a local defect hits it once; at a receiver beside the track each hit is
 a burst filtered by the ground. The bursts of a passage come at t0 + x_j / V, x_j the axle
 positions of the vehicle (config/vehicles/*.yaml, wheelsets' ``x_m``) and V its speed, and every
-sensor sees the same train up to a common delay. The estimator:
+sensor sees the same train up to its own delay. :func:`estimate_speed`:
 
-1. per sensor, the energy envelope of the band-passed velocity (sum over sub-bands and axes of
-   the squared Hilbert magnitude, so that overlapping bursts do not cancel), square-rooted and
-   resampled to ``env_rate_hz``;
-2. per vehicle and speed V on a logarithmic grid, the template Σ_j g(t − x_j / V) for a decaying
-   burst envelope g (several decay times tried) and its normalised (Pearson) correlation with the
-   envelope at every t0 (FFT), best t0 per sensor (each sensor its own delay);
-3. the score of (vehicle, V) = the mean over sensors of their best correlation; the vehicle and
-   speed with the highest score win, refined by parabolic interpolation in log V;
-4. the standard uncertainty of V from the curvature of each sensor's score curve,
-   σ(ln V)² = (1 − r²) / (N_eff · r · |r''|) (the least-squares covariance of the fit, N_eff the
-   number of independent residual samples), combined over sensors by inverse variance and
-   inflated by their scatter (Birge ratio) when the sensors disagree beyond it.
+1. **Envelopes.** Per sensor and sub-band (10–22, 22–45, 45–90 Hz) the squared Hilbert magnitude
+   of the band-passed velocity, summed over axes, low-passed at 25 Hz and sampled at 100 Hz; their
+   sum (so that overlapping bursts do not cancel) square-rooted is the sensor's envelope.
+2. **Search.** Per vehicle and speed on a logarithmic grid (1 %, 10–160 km/h) the template
+   Σ_j g(t − x_j / V) for a decaying burst g (three decay times) and its normalised (Pearson)
+   correlation with the envelope at every t0 (FFT), each sensor its own t0; the sensors' scores
+   combined with weights r²/(1 − r²) of their best fit. The best coarse peaks are refined on a
+   0.2 % grid; the sensor of the highest weight places its template freely, the others within
+   ± ``max_delay_s`` of it.
+3. **Vehicle.** At each vehicle's best (V, t0) an adaptive fit: one burst envelope g ≥ 0 learned
+   from the data (non-negative sums of unimodal bumps, which cannot take in a neighbouring
+   axle), then one amplitude per axle. The vehicle score is the correlation of that fit [-].
+   A vehicle matches if its score ≥ ``min_score``, at most ``max_missing`` of its axles lack a
+   burst, and no burst its layout does not explain stands above ``max_unexplained`` of a typical
+   axle (and 5 σ of the noise) — in the cleanest of the strong sensors: a missing axle or an extra
+   impact shows in every sensor. That rejects a layout that explains only part of the train (an
+   AM96 against a library of the T2006: the T2006's three bogies fit every other AM96 bogie).
+4. **Speed.** Matched filtering again, each sensor with its own learned g, around the best speed,
+   and per sensor × sub-band channel its own speed with a profile-likelihood interval: the fit
+   a·template + b has RSS = N var(e)(1 − r²), so the k σ interval is where
+   r² ≥ r_max² − k²(1 − r_max²)/N_eff (N_eff independent residual samples); σ = the 2 σ half-width
+   / 2, or the curvature's σ if wider. The speed is the channels' inverse-variance mean, its
+   standard uncertainty inflated by their scatter (Birge ratio): overlapping bursts interfere
+   differently in each band, so the scatter shows what the model misses.
 
-It says so instead of returning a confident wrong number: no usable signal, or a passage with
-too few impacts, or a best score below ``min_score`` → method ``nominal`` (the configured nominal
-speed, NaN if none) and ``vehicle`` "" with the note "no vehicle matched"; a best speed on the
-edge of the search range → ``nominal`` with that note.
+It says so instead of returning a confident wrong number (method ``nominal``: the configured
+nominal speed, NaN if none; the ``note`` says why): no usable signal; too few impacts; no vehicle
+matched ("no vehicle matched (...)"); the best speed on the edge of the search range; no channel
+with a closed interval; an uncertainty above ``max_relative_uncertainty``.
 """
 from __future__ import annotations
 
@@ -97,7 +109,7 @@ class SpeedSettings:
     fine_step: float = 0.002               # ... of the fine grid around each candidate [-]
     fine_span: float = 0.02                # ± relative span of the fine grid [-]
     candidates: int = 3                    # coarse peaks refined per vehicle
-    sigma_span: float = 0.06               # ± relative span where each sensor's own peak is sought [-]
+    sigma_span: float = 0.06               # ± relative span where each channel's own peak is sought [-]
     max_relative_uncertainty: float = 0.05 # above: the speed is not reported as measured [-]
     max_delay_s: float = 0.3               # largest delay of a sensor's impacts behind the best sensor's [s]
     bands_hz: tuple = ((10.0, 22.0), (22.0, 45.0), (45.0, 90.0))  # sub-bands of the envelope [Hz]
@@ -118,9 +130,10 @@ class SpeedSettings:
 @dataclass
 class SpeedEstimate:
     """What the axle-impact train says: speed [m/s] and its standard uncertainty [m/s], the method
-    (axle_spacing | nominal), the vehicle id ("" if none matched) and its score [-] (normalised
-    correlation of the impact envelope with the vehicle's template, NaN if not evaluated), a note
-    saying why when there is no estimate, and per vehicle its best (score, speed)."""
+    (axle_spacing | nominal), the vehicle id ("" if none matched) and its score [-] (correlation of
+    the impact envelope with the vehicle's impact train, NaN if not evaluated), a note saying why
+    when there is no estimate, the first impact [s] (sample clock), and per vehicle its best
+    {"score", "speed_m_s", "template_score", "missing", "unexplained"}."""
     speed_m_s: float = math.nan
     speed_uncertainty_m_s: float = math.nan
     speed_method: str = NOMINAL
@@ -129,7 +142,7 @@ class SpeedEstimate:
     note: str = ""
     first_impact_s: float = math.nan
     sensors_used: list = field(default_factory=list)
-    candidates: dict = field(default_factory=dict)   # vehicle → {"score", "speed_m_s"}
+    candidates: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         """JSON-friendly (NaN → None), speeds also in km/h."""
@@ -439,11 +452,11 @@ def _coarse(lay: AxleLayout, envs, rate, s: SpeedSettings, kernels):
     return coarse, R
 
 
-def _profiles(lay: AxleLayout, speeds, envs, w, starts, rate, s: SpeedSettings, kernels, kernel_of=None):
+def _profiles(lay: AxleLayout, speeds, envs, w, starts, rate, s: SpeedSettings, kernels):
     """Each sensor's correlation and t0 [samples] at every speed [n_sensors, n_speeds], with the decay
-    that fits it best (or ``kernel_of[j]``, an index into kernels), and those decay indices. The
-    sensor of the highest weight places its template freely; the others within ± ``max_delay_s``
-    of it (they hear the same impacts, delayed by the propagation)."""
+    that fits it best, and those decay indices. The sensor of the highest weight places its
+    template freely; the others within ± ``max_delay_s`` of it (they hear the same impacts,
+    delayed by the propagation)."""
     ns = len(envs)
     ref = int(np.argmax(w))
     order = [ref] + [j for j in range(ns) if j != ref]
@@ -453,7 +466,7 @@ def _profiles(lay: AxleLayout, speeds, envs, w, starts, rate, s: SpeedSettings, 
     temp = {}
     for j in order:
         best = None
-        for ik in ([kernel_of[j]] if kernel_of is not None else range(len(kernels))):
+        for ik in range(len(kernels)):
             if ik not in temp:
                 temp[ik] = _Templates(lay.x_m, speeds, kernels[ik], rate)
             if j == ref:
