@@ -58,6 +58,7 @@ COMMANDS = {
     "simulate": (_node_main("railvib.physics.cli"), "predicted wheel/rail forces of a vehicle over a defect"),
     "mobility": (_mobility, "transfer mobility M(f) from a drop-weight test record"),
     "predict": (_predict, "predicted receiver velocity: IDFT(M(f) · DFT(forces))"),
+    "invert": (_node_main("railvib.prediction.invert_cli"), "the defect (height, type) that explains a recording's passages"),
     "study": (_node_main("railvib.prediction.study"), "PPV/VdB/KB_Fmax over speeds × defect sizes × receivers"),
     "repair": (_node_main("railvib.prediction.repair"), "rank a line's repairs by exceedances and KB_FTr removed"),
     "announce": (_node_main("nodes.announce"), "announce a passage; the simulator answers with forces"),
