@@ -180,6 +180,26 @@ def test_speed_outside_the_search_range_is_not_reported_as_measured():
     assert e.speed_method == "nominal" or abs(e.speed_m_s - v) <= 0.03 * v, e
 
 
+def test_a_train_cut_at_its_head_is_never_a_confident_wrong_number():
+    """Records that begin anywhere from before the first impact to the middle of the train (a sensor
+    that started late): either the right vehicle and speed within 3 σ, or nominal with a note."""
+    rng = np.random.default_rng(21)
+    measured = 0
+    for vehicle, v_kmh in (("t2006", 70.0), ("am96", 110.0)):
+        v = v_kmh / 3.6
+        segs = impact_train(vehicle, v, rng)
+        fs = segs[0].fs_hz
+        for cut in np.arange(0.0, 1.0 + AXLES[vehicle][-1] / v, 0.1):
+            cs = [SensorSegment(g.sensor_id, g.t0_s + cut, fs, g.samples[:, int(cut * fs):]) for g in segs]
+            e = estimate_speed(cs, LIBRARY)
+            if e.speed_method == "axle_spacing":
+                measured += 1
+                assert e.vehicle == vehicle and abs(e.speed_m_s - v) <= 3 * e.speed_uncertainty_m_s, (vehicle, cut, e)
+            else:
+                assert e.note and math.isnan(e.speed_m_s)
+    assert measured >= 10        # with a quiet lead of 0.3 s or more the train is measured
+
+
 def test_bad_layouts_are_config_errors(tmp_path):
     with pytest.raises(ConfigError, match="no vehicle 'no_such_tram'.*|am96, t2006"):
         load_layout("no_such_tram")
@@ -288,14 +308,14 @@ def test_comparator_node_publishes_speed_and_vehicle(ros_env, tmp_path):
     from tests.helpers.records import sensors_yaml, write_csv
     fs, v_true = 1024.0, 40 / 3.6
     rng = np.random.default_rng(12)
-    (seg,) = impact_train("t2006", v_true, rng, fs=fs, n_sensors=1, snr=20.0, pre_s=2.5, post_s=4.5)
+    (seg,) = impact_train("t2006", v_true, rng, fs=fs, n_sensors=1, snr=20.0, pre_s=4.0, post_s=4.5)
     z = seg.samples[0] * (1.5e-3 / np.abs(seg.samples[0]).max())       # 1.5 mm/s peak: a passage
     rec = write_csv(tmp_path / "rec.csv", np.arange(z.size) / fs, {"z": z})
     sens = sensors_yaml(tmp_path / "s.yaml", rec, sensor_id="geo1", pace="realtime")
     comp = start(["-m", "nodes.comparator", "--ros-args", "-p", "vehicles:=['t2006', 'am96']",
                   "-p", "nominal_speed_kmh:=25.0"], ros_env)
     echo = start(["-m", "nodes.echo", "/railvib/passages", "--timeout", "40", "--count", "1"], ros_env)
-    time.sleep(1.5)
+    time.sleep(3.0)           # the comparator is up and subscribes within 1 s of the topic appearing
     drv = start(["-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"], ros_env)
     try:
         out, _ = echo.communicate(timeout=60)

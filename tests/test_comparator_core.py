@@ -263,3 +263,21 @@ def test_bad_vehicle_id_is_a_config_error():
     from railvib.config import ConfigError
     with pytest.raises(ConfigError, match="no vehicle 'tram9'"):
         Comparator(ComparatorSettings(vehicles=("tram9",)))
+
+
+def test_passage_not_seen_from_its_start_or_with_lost_samples_is_not_estimated():
+    """A sensor whose stream begins 0.2 s before the first impact (no pre-roll: the head may be
+    missing), or that lost a chunk during the passage: no speed from it, and the note says why."""
+    v, tau = t2006_passage(FS, 40 / 3.6)
+    late = v[int((tau[0] - 0.2) * FS):]
+    _, _, _, (p,) = run(late)
+    assert p.speed_method == "nominal" and "not seen from its start" in p.speed_note and p.vehicle == ""
+    c = Comparator()
+    n = 51
+    out = []
+    for k, i in enumerate(range(0, v.size, n)):
+        if k == int(tau[2] * FS) // n:
+            continue                                   # lost on the way, in the middle of the train
+        out += c.process(ChunkIn("geo1", 1000.0 + i / FS, FS, ["z"], v[None, i:i + n], k))[2]
+    (q,) = out
+    assert q.speed_method == "nominal" and "samples missing" in q.speed_note

@@ -96,8 +96,9 @@ class SensorSegment:
     t0_s: float
     fs_hz: float
     samples: np.ndarray
-    gap_samples: int = 0
+    gap_samples: int = 0          # samples missing inside (lost chunks, invalid data, device gaps)
     truncated: bool = False       # the passage outlasted the buffer: the segment misses its end
+    start_missed: bool = False    # the stream began (or had a gap) just before: the head may be missing
 
 
 @dataclass
@@ -119,7 +120,8 @@ class SpeedSettings:
     rise_s: float = 0.01                   # its rise time [s]
     min_score: float = 0.7                 # adaptive-fit correlation below which no vehicle matched [-]
     seen_fraction: float = 0.3             # an axle's burst counts if above this share of the typical one [-]
-    max_missing: float = 0.2               # share of the layout's axles allowed without a burst [-]
+    max_missing: float = 0.1               # share of the layout's axles allowed without a burst [-]
+    lead_s: float = 0.3                    # the first impact at least this long after the segment's start [s]
     max_unexplained: float = 0.6           # largest burst outside the layout, share of the typical one [-]
     unexplained_sigmas: float = 5.0        # ... counted only above this many σ of the noise [-]
     strong_fraction: float = 0.5           # sensors of at least this share of the top weight decide the checks [-]
@@ -223,10 +225,10 @@ class _Templates:
         return sp
 
 
-def _correlate(e: np.ndarray, T: _Templates, lo=None, hi=None):
+def _correlate(e: np.ndarray, T: _Templates, lo=None, hi=None, first: int = 0):
     """Best Pearson correlation over the placement t0 of each template inside the envelope e, with
     t0 interpolated [samples]; −inf / NaN where a template does not fit in e. ``lo``, ``hi`` (per
-    template, samples): t0 only within [lo, hi]."""
+    template, samples): t0 only within [lo, hi]; never before ``first`` (a quiet lead)."""
     n = e.size
     nv, L = T.m.shape
     r_best = np.full(nv, -np.inf)
@@ -246,7 +248,7 @@ def _correlate(e: np.ndarray, T: _Templates, lo=None, hi=None):
         sl = slice(b, min(b + 64, nv))
         xc = np.fft.irfft(E[None, :] * M[sl], nfft, axis=1)[:, :n]
         r = (xc / n - e.mean() * mm[sl, None]) / (se * sm[sl, None])
-        r[kk > (n - lengths[sl])[:, None]] = -np.inf
+        r[(kk > (n - lengths[sl])[:, None]) | (kk < first)] = -np.inf
         if lo is not None:
             r[(kk < np.asarray(lo)[sl, None]) | (kk > np.asarray(hi)[sl, None])] = -np.inf
         k = np.argmax(r, axis=1)
@@ -265,6 +267,12 @@ def _correlate(e: np.ndarray, T: _Templates, lo=None, hi=None):
     r_best[~ok] = -np.inf
     t_best[~ok] = np.nan
     return r_best, t_best
+
+
+def _lead(s: SpeedSettings, rate: float) -> int:
+    """Samples of quiet lead before the first impact a template may be placed at (a train whose head
+    is cut off must not fit)."""
+    return int(round(s.lead_s * rate))
 
 
 def _parabola(y, k):
@@ -413,10 +421,17 @@ def _speed_grid(lo: float, hi: float, step: float) -> np.ndarray:
 
 def _envelopes(segments, s: SpeedSettings):
     """Envelopes of the usable segments (all on ``env_rate_hz``): (envelopes, per-band envelopes of
-    each, sensor ids, start times [s], rate [Hz])."""
-    envs, bands, used, starts = [], [], [], []
+    each, sensor ids, start times [s], rate [Hz], why segments were left out). A segment that may
+    miss impacts (a gap, a missed head or end, or loud from its first samples on) is left out: a
+    train with a missing axle fits another speed."""
+    envs, bands, used, starts, skipped = [], [], [], [], []
     for seg in segments:
         x = np.atleast_2d(np.asarray(seg.samples, dtype=float))
+        if seg.gap_samples or seg.truncated or seg.start_missed:
+            skipped.append(f"{seg.sensor_id}: " + ("samples missing" if seg.gap_samples else
+                                                   "passage longer than the buffer" if seg.truncated else
+                                                   "not seen from its start"))
+            continue
         if x.size == 0 or x.ndim != 2 or not np.isfinite(x).all() or seg.fs_hz < 60.0 or x.shape[1] < seg.fs_hz:
             continue
         e, eb, _ = envelope(seg, s)
@@ -424,11 +439,15 @@ def _envelopes(segments, s: SpeedSettings):
         snr = float(e.max() / floor) if floor > 0 else math.inf
         if not eb or not np.isfinite(e).all() or snr < s.min_snr:
             continue
+        head = e[: max(int(0.25 * s.env_rate_hz), 1)]
+        if head.mean() - floor > 0.25 * (e.max() - floor):
+            skipped.append(f"{seg.sensor_id}: loud from its first samples (not seen from its start)")
+            continue
         envs.append(e)
         bands.append(eb)
         used.append(seg.sensor_id)
         starts.append(seg.t0_s)
-    return envs, bands, used, starts, s.env_rate_hz
+    return envs, bands, used, starts, s.env_rate_hz, skipped
 
 
 def _combine(R: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -448,7 +467,7 @@ def _coarse(lay: AxleLayout, envs, rate, s: SpeedSettings, kernels):
     for g in kernels:
         T = _Templates(lay.x_m, coarse, g, rate)
         for j, e in enumerate(envs):
-            R[j] = np.maximum(R[j], _correlate(e, T)[0])
+            R[j] = np.maximum(R[j], _correlate(e, T, first=_lead(s, rate))[0])
     return coarse, R
 
 
@@ -470,11 +489,12 @@ def _profiles(lay: AxleLayout, speeds, envs, w, starts, rate, s: SpeedSettings, 
             if ik not in temp:
                 temp[ik] = _Templates(lay.x_m, speeds, kernels[ik], rate)
             if j == ref:
-                r, t0 = _correlate(envs[j], temp[ik])
+                r, t0 = _correlate(envs[j], temp[ik], first=_lead(s, rate))
             else:
                 c = np.where(np.isfinite(T0[ref]), T0[ref] + (starts[ref] - starts[j]) * rate, -1e9)
                 d = s.max_delay_s * rate
-                r, t0 = _correlate(envs[j], temp[ik], c - d, np.where(np.isfinite(T0[ref]), c + d, -2e9))
+                r, t0 = _correlate(envs[j], temp[ik], c - d, np.where(np.isfinite(T0[ref]), c + d, -2e9),
+                                   first=_lead(s, rate))
             if best is None or np.max(r) > np.max(best[0]):
                 best = (r, t0, ik)
         R[j], T0[j], idx[j] = best
@@ -516,9 +536,10 @@ def estimate_speed(segments, layouts, settings: SpeedSettings | None = None) -> 
     layouts = [lay for lay in layouts if len(lay.x_m) >= 2]
     if not layouts:
         return _fallback(s, "no vehicle layouts to match")
-    envs, band_envs, used, starts, rate = _envelopes(segments, s)
+    envs, band_envs, used, starts, rate, skipped = _envelopes(segments, s)
     if not envs:
-        return _fallback(s, "no sensor with a usable impact signal (noise only, too short, NaN or below 60 Hz)")
+        why = "; ".join(skipped) if skipped else "noise only, too short, NaN or below 60 Hz"
+        return _fallback(s, f"no sensor with a usable impact signal ({why})")
     n_imp = max(_count_impacts(e, rate) for e in envs)
     if n_imp < 2:
         return _fallback(s, f"too few impacts ({n_imp}) to estimate a speed", sensors_used=used)
@@ -572,6 +593,10 @@ def estimate_speed(segments, layouts, settings: SpeedSettings | None = None) -> 
     vid, (lay, f) = max(ok.items(), key=lambda kv: kv[1][1]["r_adapt"])
     score = f["r_adapt"]
     speeds, i = f["speeds"], f["i"]
+    t0s = f["t0"][:, i]
+    if np.nanmin(t0s) < _lead(s, rate) + 0.05 * rate:
+        return _fallback(s, f"{vid}: the train's first impact is at the start of the record (not seen from its "
+                            f"start)", vehicle_score=score, **common)
     lnv = np.log(speeds)
     dln = math.log1p(s.fine_step)
     if speeds[i] <= s.v_min_m_s * (1 + s.coarse_step) or speeds[i] >= s.v_max_m_s / (1 + s.coarse_step):
@@ -626,11 +651,12 @@ def _final_speed(lay: AxleLayout, envs, band_envs, w, starts, rate, v_c, t0_c, g
     for j in [ref] + [j for j in range(ns) if j != ref]:
         T = _Templates(lay.x_m, grid, gs[j], rate)
         if j == ref:
-            R[j], T0[j] = _correlate(envs[j], T)
+            R[j], T0[j] = _correlate(envs[j], T, first=_lead(s, rate))
         else:
             c = np.where(np.isfinite(T0[ref]), T0[ref] + (starts[ref] - starts[j]) * rate, -1e9)
             d = s.max_delay_s * rate
-            R[j], T0[j] = _correlate(envs[j], T, c - d, np.where(np.isfinite(T0[ref]), c + d, -2e9))
+            R[j], T0[j] = _correlate(envs[j], T, c - d, np.where(np.isfinite(T0[ref]), c + d, -2e9),
+                                     first=_lead(s, rate))
     S = _combine(R, w)
     v_best = v_c
     if np.isfinite(S).any():
@@ -650,7 +676,8 @@ def _final_speed(lay: AxleLayout, envs, band_envs, w, starts, rate, v_c, t0_c, g
                 continue
             g = np.maximum(g, 0.0) / g.max()
             T = _Templates(lay.x_m, grid, g, rate)
-            r, t0 = _correlate(eb, T, np.where(ok, T0[j] - tol, -1e9), np.where(ok, T0[j] + tol, -2e9))
+            r, t0 = _correlate(eb, T, np.where(ok, T0[j] - tol, -1e9), np.where(ok, T0[j] + tol, -2e9),
+                               first=_lead(s, rate))
             est, v2 = _channel_estimate(eb, r, t0, grid, lnv, dln, g, rate, lay.x_m)
             if math.isfinite(v2):
                 ests.append(est)

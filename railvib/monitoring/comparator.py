@@ -210,7 +210,9 @@ class _SensorState:
         self.pre_n = 0
         self.capture = None                               # (t0, samples) since pre_roll_s before active
         self.capture_n = 0
-        self.capture_truncated = False
+        self.capture_truncated = False                    # the passage outlasted max_passage_s
+        self.capture_gap = False                          # samples missing (lost, invalid, device gap)
+        self.capture_start_missed = False                 # too little clean stream before the onset
 
     def history(self) -> np.ndarray:
         """Samples of the recent chunks [n_axes, n] (up to about 1 s)."""
@@ -225,7 +227,12 @@ class _SensorState:
             self.recent_n -= self.recent.pop(0).shape[1]
 
     def forget(self):
+        """A hole in the stream: no frequency history, no pre-roll; a passage being buffered has a gap."""
         self.recent, self.recent_n = [], 0
+        self.pre.clear()
+        self.pre_n = 0
+        if self.capture is not None:
+            self.capture_gap = True
 
 
 class Comparator:
@@ -425,9 +432,13 @@ class Comparator:
         item = (d.t0_s, d.samples)
         if ss.capture is None:
             if trans is not None and trans[0] == "on":
+                # the first impacts may precede the onset chunk: without (half) the pre-roll of clean
+                # stream before it (a sensor that just started, a gap) the train may miss its head
+                ss.capture_start_missed = ss.pre_n < 0.5 * self.s.pre_roll_s * ss.fs_hz
                 ss.capture = list(ss.pre) + [item]
                 ss.capture_n = ss.pre_n + n
                 ss.capture_truncated = False
+                ss.capture_gap = bool(d.flags & FLAG_GAP)
                 ss.pre.clear()
                 ss.pre_n = 0
             else:
@@ -441,9 +452,14 @@ class Comparator:
             ss.capture_n += n
         else:
             ss.capture_truncated = True
+        if d.flags & FLAG_GAP:
+            ss.capture_gap = True
         if trans is not None and trans[0] == "off":
             seg = _segment(ss, ss.capture)
             seg.truncated = ss.capture_truncated
+            seg.start_missed = ss.capture_start_missed
+            if ss.capture_gap:
+                seg.gap_samples = max(seg.gap_samples, 1)
             ss.capture, ss.capture_n = None, 0
             return (*trans, seg)
         return trans
