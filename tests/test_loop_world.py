@@ -84,3 +84,27 @@ def test_a_drop_test_on_one_rail_taken_for_both_is_biased(world_files, capsys):
     d = _invert(rec, str(mobs["near"]), capsys)["defect"]
     assert d["height_mm"] < 0.7 * TRUE_HEIGHT_MM
     assert d["height_mm_high"] < TRUE_HEIGHT_MM
+
+
+def test_measured_vs_predicted_per_passage_is_reported(world_files):
+    """railvib.prediction.loop.compare_record: every world passage predicted at its measured speed
+    and compared per receiver; the dB errors are reported (not asserted small: that is the
+    finding), consistent with the measured and predicted values, and gathered per receiver."""
+    import math
+    from railvib.io.tabular import read_csv
+    from railvib.physics import Defect
+    from railvib.prediction.loop import compare_record
+    from railvib.prediction.mobility import load_mobility
+    from railvib.prediction.predict import RailMobilities
+    rec, mobs, truth = world_files
+    mob = RailMobilities(load_mobility(mobs["near"]), load_mobility(mobs["far"]))
+    out = compare_record(read_csv(rec), mob, Defect("step_up", 1e-3), vehicles=["t2006"])
+    compared = [p for p in out["passages"] if "receivers" in p]
+    assert len(compared) == len(truth)
+    for p in compared:
+        assert p["speed_method"] == "axle_spacing"
+        for r in p["receivers"]:
+            m, pr, e = r["measured"]["ppv"], r["predicted"]["ppv"], r["error_db"]["ppv"]
+            assert e == pytest.approx(20 * math.log10(pr / m), abs=1e-9)
+    st = out["error_stats"]["foundation/z"]["ppv"]
+    assert st["n"] == len(truth) and math.isfinite(st["mean_db"]) and math.isfinite(st["std_db"])

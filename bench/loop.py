@@ -1,0 +1,87 @@
+"""The loop end to end, offline, on the simulated world: detection → speed and vehicle → forces →
+prediction → comparison, and the defect inversion; passages per second and the errors.
+
+    ./run python bench/loop.py [--seconds 330] [--seed 1]
+
+The world (config/worlds/tram_line_seed.yaml: a T2006 line over a 1 mm step-up on both rails)
+makes the record and two virtual drop-weight tests (one per rail; not timed); the loop is timed
+(railvib.prediction.loop.compare_record, then railvib.prediction.inversion on the same passages).
+Prints the figures and ends with one JSON line {"passages_per_s", "speed_error_pct_p95",
+"inversion_error_pct", ...}. About 1 min for the default 330 s (8 passages) on 2 cores.
+"""
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import numpy as np  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=330.0)
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args()
+    from railvib.io.tabular import read_csv
+    from railvib.physics import Defect
+    from railvib.prediction.cli import mobility_main
+    from railvib.prediction.inversion import ForwardModel, invert_height
+    from railvib.prediction.invert_cli import fit_receivers, observations_of_record
+    from railvib.prediction.loop import compare_record, error_table
+    from railvib.prediction.mobility import load_mobility
+    from railvib.prediction.predict import RailMobilities
+    from railvib.world import World, load_world, resolve_world_path, run_drop_test
+    cfg = load_world(resolve_world_path("tram_line_seed"))
+    tmp = tempfile.mkdtemp(prefix="railvib-loop-")
+    w = World(cfg, seed=args.seed)
+    v = w.read(int(round(args.seconds * w.fs_hz))).counts * (cfg.volts_per_count / cfg.sensitivity_v_per_m_s)
+    path = os.path.join(tmp, "rec.csv")
+    with open(path, "w") as fh:
+        fh.write(",".join(["time"] + w.channels) + "\n")
+        np.savetxt(fh, np.column_stack([np.arange(v.shape[1]) / w.fs_hz, v.T]), delimiter=",",
+                   fmt=["%.6f"] + ["%.6e"] * len(w.channels))
+    truth = [r for r in w.truth if r.get("kind") == "passage"]
+    mobs = []
+    for rail in ("near", "far"):
+        res = run_drop_test(World(cfg, seed=args.seed), os.path.join(tmp, f"drop_{rail}.csv"), rail=rail)
+        out = os.path.join(tmp, f"drop_{rail}.npz")
+        mobility_main([str(res.path), "--force-column", "force", "--force-full-scale", f"{res.force_full_scale_n:g}",
+                       "--out", out])
+        mobs.append(load_mobility(out))
+    mob = RailMobilities(*mobs)
+    record = read_csv(path)
+    t = time.perf_counter()
+    # the site defect the predictor assumes: the type and a nominal 1 mm (the inversion below finds the height)
+    loop = compare_record(record, mob, Defect(cfg.defect.kind, 1e-3), vehicles=["t2006", "am96"])
+    t_loop = time.perf_counter() - t
+    compared = [p for p in loop["passages"] if "receivers" in p]
+    errs = []
+    for p, tr in zip(compared, truth):
+        errs.append(100 * abs(p["speed_kmh"] - tr["speed_kmh"]) / tr["speed_kmh"])
+    t = time.perf_counter()
+    obs, skipped = observations_of_record(record, fit_receivers(mobs), "t2006")
+    est = invert_height(obs, mob, "step_up", ForwardModel(mob))
+    t_inv = time.perf_counter() - t
+    true_h = cfg.defect.height_m * 1e3
+    inv_err = 100 * abs(est.height_m * 1e3 - true_h) / true_h
+    print(f"world: {args.seconds:g} s, {len(truth)} passages (truth); loop found and compared {len(compared)}")
+    print(f"loop (detection, speed, forces, prediction, comparison): {t_loop:.2f} s = "
+          f"{len(compared) / t_loop:.2f} passages/s; stages {', '.join(f'{k} {v:.2f}' for k, v in loop['timing_s'].items())}")
+    print(f"speed error: p50 {np.percentile(errs, 50):.2f} %, p95 {np.percentile(errs, 95):.2f} %, max {max(errs):.2f} %")
+    print("PPV error predicted vs measured [dB] per receiver:")
+    print("\n".join("  " + line for line in error_table(loop["error_stats"])))
+    print(f"inversion from {est.passages} passages: {est.height_m * 1e3:.3f} mm ({est.low_m * 1e3:.3f}–"
+          f"{est.high_m * 1e3:.3f}) vs {true_h:g} mm true: {inv_err:.1f} %, in {t_inv:.1f} s")
+    print(json.dumps({"passages_per_s": round(len(compared) / t_loop, 3),
+                      "speed_error_pct_p95": round(float(np.percentile(errs, 95)), 3),
+                      "inversion_error_pct": round(inv_err, 2), "passages": len(compared),
+                      "inversion_s": round(t_inv, 2), "loop_s": round(t_loop, 2),
+                      "ppv_error_db": {r: s["ppv"] for r, s in loop["error_stats"].items()}}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,89 @@
+"""Monitoring and prediction as one loop, offline: the passages of a record, each predicted at its
+measured speed and vehicle, compared with what was measured.
+
+For every passage the comparator's core finds (railvib.analyze.record_passages: detection, speed
+and vehicle from the axle impacts), the wheel/rail forces of that vehicle at that speed over the
+site's defect are simulated (railvib.physics) and turned into velocities at the site's receivers
+(railvib.prediction.predict.predict_passage); PPV, KB_Fmax and VdB measured in the passage's
+window and predicted are compared in dB (railvib.monitoring.passage_compare) with running
+statistics per receiver. Passages without a measured speed are predicted at ``nominal_speed_m_s``
+if given, and say so (speed_method "nominal"), else skipped.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from railvib.monitoring.passage_compare import ErrorStats, compare, metrics_of
+
+
+def compare_record(record, mob, defect, vehicles=None, track: str = "ballasted", nominal_speed_m_s=math.nan,
+                   nominal_vehicle: str = "t2006", receivers=None, fs_out_hz: float = 2048.0,
+                   pad_s: float = 1.0) -> dict:
+    """{"passages": [...], "error_stats": {...}, "timing_s": {...}} for a record (railvib.io
+    .tabular Record: channels named like the mobility's receivers, m/s) and a Defect ``defect``."""
+    from railvib.analyze import comparator_settings, record_passages
+    from railvib.evaluation import EvaluationSettings
+    from railvib.physics import simulate_passage
+    from railvib.prediction.predict import predict_passage
+    names = [r for r in (receivers or mob.receivers) if r in record.channels]
+    if not names:
+        raise ValueError(f"no channel of the record is a receiver of the mobility ({', '.join(mob.receivers)})")
+    rows = [record.channels.index(r) for r in names]
+    timing = {"detection_speed_s": 0.0, "forces_s": 0.0, "prediction_s": 0.0, "comparison_s": 0.0}
+    t = time.perf_counter()
+    passages = record_passages(record, comparator_settings(EvaluationSettings(), vehicles=vehicles))
+    timing["detection_speed_s"] = time.perf_counter() - t
+    stats = ErrorStats()
+    out = []
+    cache: dict = {}
+    for p in passages:
+        measured_speed = p["speed_method"] == "axle_spacing" and p["speed_kmh"] is not None
+        if measured_speed:
+            speed, vehicle, method = p["speed_kmh"] / 3.6, p["vehicle"], "axle_spacing"
+        elif math.isfinite(nominal_speed_m_s):
+            speed, vehicle, method = nominal_speed_m_s, p["vehicle"] or nominal_vehicle, "nominal"
+        else:
+            out.append({**_head(p), "skipped": f"no measured speed ({p['speed_note'] or p['speed_method']})"})
+            continue
+        t = time.perf_counter()
+        key = (vehicle, round(speed, 3))
+        if key not in cache:
+            cache[key] = simulate_passage(vehicle, track, defect, speed)
+        res = cache[key]
+        timing["forces_s"] += time.perf_counter() - t
+        t = time.perf_counter()
+        _, v_pred = predict_passage(res, mob, fs_out=fs_out_hz)
+        timing["prediction_s"] += time.perf_counter() - t
+        t = time.perf_counter()
+        i0 = max(int((p["start_s"] - record.t0_s - pad_s) * record.fs_hz), 0)
+        i1 = min(int((p["end_s"] - record.t0_s + pad_s) * record.fs_hz), record.v_m_s.shape[1])
+        measured = metrics_of(record.v_m_s[rows, i0:i1], record.fs_hz, names)
+        pred_rows = [list(mob.receivers).index(r) for r in names]
+        predicted = metrics_of(v_pred[pred_rows], fs_out_hz, names)
+        comps = compare(measured, predicted)
+        stats.add(comps)
+        timing["comparison_s"] += time.perf_counter() - t
+        out.append({**_head(p), "vehicle": vehicle, "speed_kmh": speed * 3.6, "speed_method": method,
+                    "receivers": [c.as_dict() for c in comps]})
+    return {"passages": out, "error_stats": stats.as_dict(), "timing_s": timing}
+
+
+def _head(p: dict) -> dict:
+    return {"passage_id": p["passage_id"], "start_s": p["start_s"], "end_s": p["end_s"],
+            "vehicle": p["vehicle"], "vehicle_score": p["vehicle_score"], "speed_kmh": p["speed_kmh"],
+            "speed_uncertainty_kmh": p["speed_uncertainty_kmh"], "speed_method": p["speed_method"]}
+
+
+def error_table(stats: dict, metric: str = "ppv") -> list[str]:
+    """Lines of a table: receiver, passages, mean, std, min, max of the dB error of ``metric``."""
+    lines = [f"{'receiver':<16} {'n':>3} {'mean dB':>8} {'std dB':>7} {'min':>6} {'max':>6}"]
+    for r, by in stats.items():
+        s = by.get(metric)
+        if not s:
+            continue
+        std = "" if s["std_db"] is None or not np.isfinite(s["std_db"]) else f"{s['std_db']:7.2f}"
+        lines.append(f"{r:<16} {s['n']:>3} {s['mean_db']:8.2f} {std:>7} {s['min_db']:6.2f} {s['max_db']:6.2f}")
+    return lines
