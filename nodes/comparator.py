@@ -39,14 +39,7 @@ from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSetting
 from nodes import qos
 from nodes.ros_util import ERROR, OK, WARN, declare, diagnostic_array, from_stamp, spin_node, status, to_stamp
 
-#: parameters of the speed estimate, until railvib.node_specs lists them (its entries win)
-SPEED_PARAMETERS = {
-    "vehicles": (list, [], "vehicle ids (config/vehicles) to identify passages by their axle layout "
-                           "(empty: every vehicle in config/vehicles)"),
-    "estimate_speed": (bool, True, "estimate speed and vehicle of each passage from its axle-impact train"),
-    "nominal_speed_kmh": (float, 0.0, "fallback speed when there is no estimate [km/h] (0: none, NaN in the event)"),
-}
-PARAMETERS = {**SPEED_PARAMETERS, **NODE_PARAMETERS["comparator"]}
+PARAMETERS = NODE_PARAMETERS["comparator"]
 
 
 class ComparatorNode(Node):

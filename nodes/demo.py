@@ -1,19 +1,24 @@
-"""``railvib demo``: the main job end to end on this machine, in about half a minute.
+"""``railvib demo``: the main job end to end, on the simulated world, in about two minutes.
 
-1. makes a demo site: the wheel/rail forces of a T2006 tram at 30 km/h over a 1 mm × 5 mm pulse
-   joint (railvib.physics) pass through a modal model of ground and building (below) into a 16 s
-   two-geophone "recording" at 2048 Hz (foundation z, top floor x); a drop-weight test at the joint
-   through the same model gives railvib the data to estimate the transfer mobilities
-   (``railvib mobility``) — the model itself stays hidden from railvib, as a real site would;
-2. starts the campaign graph with ``railvib up``: a ``sensor_driver`` replaying the file at real-time
-   pace over DDS, the ``comparator``, the ``simulator`` (for each detected passage the predicted
-   wheel/rail forces and, through the measured mobilities, the predicted PPV and KB_Fmax at the
-   receivers: the hybrid method) and the ``recorder`` (MCAP bag), while an
-   alarm subscriber records /railvib/alarms, /railvib/passages and /railvib/forces as JSON lines;
-3. shows the bag (``railvib bag info``), analyzes it offline, analyzes the recording file and draws
-   the figures.
+The world (config/worlds/tram_line_seed.yaml, railvib/world) is a T2006 tram line over a joint the
+demo does not tell railvib about; its ground, building, loads and noise are not railvib's model.
 
-Everything lands in ``bags/demo/``.
+1. **Site survey**: a virtual drop-weight test at the joint on each rail (``railvib mobility``:
+   rejected hits counted) gives the transfer mobilities; the site file assumes the joint is a 1.5 mm
+   step-up (a guess from a visual inspection — the truth is for the world to know);
+2. **Live campaign** (``railvib up``): a ``sensor_driver`` whose device is the world (``sim`` backend,
+   real-time pace, geophones on a 24-bit ADC), the ``comparator`` (DIN 4150 alarms; passages with the
+   speed and vehicle estimated from the axle impacts), the ``simulator`` (forces for each detected
+   passage at its estimated speed and vehicle, the prediction at the receivers) and the ``recorder``
+   (MCAP bag), while an alarm subscriber records /railvib/alarms, /railvib/passages and
+   /railvib/forces as JSON lines; the speed estimates are shown beside the world's truth;
+3. the bag (``railvib bag info``) and its offline analysis;
+4. **After the campaign**: 330 s of the same world (8 trams) as a record: every passage predicted at
+   its measured speed and compared with what was measured (dB errors per receiver), the defect
+   inverted from the passages (``railvib invert``) beside the true one, the comparison repeated with
+   the inverted defect, and the record analyzed with its figures.
+
+Everything lands in ``bags/demo/``. No model of the site lives here: the world makes the data.
 """
 from __future__ import annotations
 
@@ -28,112 +33,59 @@ import time
 import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-FS_HZ = 2048.0
-
-# The demo site's ground and building, as modal sums of the velocity mobility (velocity per unit force
-# at the defect): M(s) = Σ a s / (s² + 2ζωs + ω²) [(m/s)/N, a in 1/kg]. The foundation peaks near
-# 21–23 Hz as the sites of seed 001 (fig. 4); the top floor adds an 18 Hz floor mode. This stands in
-# for the real site: it makes both the "measured" records and the drop-weight test, and railvib never
-# sees it — it estimates the mobility from the drop test, as in the field.
-GROUND = {
-    "geo_found/z": [(22.0, 0.12, 7.0e-5), (12.0, 0.2, 2.3e-5)],
-    "geo_top/x": [(18.0, 0.05, 0.9e-5), (22.0, 0.12, 0.6e-5)],
-}
+WORLD = "tram_line_seed"
+SEED = 1
+LIVE_S = 50.0          # world time of the live part: two trams (at 8 s and 43 s)
+CAMPAIGN_S = 330.0     # world time of the "recorded campaign" part: eight trams
+ASSUMED_DEFECT = {"type": "step_up", "height_mm": 1.5}
 
 
-def ground_response(force_n, fs_hz):
-    """Velocity [m/s] at every demo receiver for a force [N] at the defect (time domain, scipy lsim)."""
-    from scipy import signal
-    t = np.arange(force_n.size) / fs_hz
-    out = {}
-    for name, modes in GROUND.items():
-        v = np.zeros_like(t)
-        for f0, zeta, a in modes:
-            w = 2 * np.pi * f0
-            sysd = signal.cont2discrete(([a, 0.0], [1.0, 2 * zeta * w, w * w]), 1.0 / fs_hz, method="bilinear")
-            v += signal.lfilter(np.ravel(sysd[0]), np.ravel(sysd[1]), force_n)
-        out[name] = v
-    return out
-
-
-def drop_test(path: pathlib.Path, rng):
-    """A drop-weight test at the joint: 6 hits of a 50 kg mass from 1 m on an elastomer pad (3 MN/m:
-    a 13 ms half-sine of about 54 kN), 3 s apart; force and receiver velocities with sensor noise."""
-    n = int(20 * FS_HZ)
-    t = np.arange(n) / FS_HZ
-    force = np.zeros(n)
-    m, k, h = 50.0, 3e6, 1.0
-    dur = np.pi * np.sqrt(m / k)
-    for i, t0 in enumerate(np.arange(1.0, 19.0, 3.0)):
-        peak = np.sqrt(2 * 9.81 * h * rng.uniform(0.9, 1.1)) * np.sqrt(k * m)
-        on = (t >= t0) & (t < t0 + dur)
-        force[on] += peak * np.sin(np.pi * (t[on] - t0) / dur)
-    vel = ground_response(force, FS_HZ)
-    cols = [t, force + 30.0 * rng.standard_normal(n)]
-    for name in GROUND:
-        cols.append(vel[name] + 2e-6 * rng.standard_normal(n))
-    np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(["time", "force", *GROUND]),
-               comments="", fmt="%.9g")
-    return path
-
-
-def demo_record(path: pathlib.Path, duration_s=16.0, t_lead_s=4.0, seed=2026):
-    """The "measured" recording: a T2006 at 30 km/h over the 1 mm × 5 mm pulse joint (the physics model),
-    its dynamic wheel/rail force through the demo ground, plus sensor noise. Columns in m/s."""
-    from railvib.prediction.predict import force_record
-    from railvib.physics import Defect, simulate_passage
-    res = simulate_passage("t2006", "ballasted", Defect("pulse", 1e-3, 5e-3), 30 / 3.6)
-    dyn = force_record(res, FS_HZ).total_dynamic_force_n()  # both rails
-    n = int(duration_s * FS_HZ)
-    force = np.zeros(n)
-    i0 = int(t_lead_s * FS_HZ)
-    force[i0:i0 + dyn.size] = dyn[: n - i0]
-    vel = ground_response(force, FS_HZ)
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) / FS_HZ
-    data = np.column_stack([t] + [vel[k] + 3e-6 * rng.standard_normal(n) for k in GROUND])
-    np.savetxt(path, data, delimiter=",", header="time,geo_found_z,geo_top_x", comments="", fmt="%.9g")
-    return path
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="railvib demo", description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=pathlib.Path, default=ROOT / "bags" / "demo")
-    args = ap.parse_args(argv)
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    print("railvib demo: simulating the passage (T2006, 30 km/h, 1 mm x 5 mm pulse joint) and the site ...", flush=True)
-    rec = demo_record(out / "demo_recording.csv")
-    drop = drop_test(out / "drop_test.csv", np.random.default_rng(7))
+def site_survey(out: pathlib.Path, cfg) -> dict:
+    """Drop tests on both rails → mobilities → site.yaml; returns {rail: mobility path}."""
     from railvib.prediction.cli import mobility_main
-    print("railvib demo: transfer mobility from the drop-weight test (railvib mobility):", flush=True)
-    if mobility_main([str(drop), "--force-column", "force", "--out", str(out / "mobility.npz"),
-                      "--plot", str(out / "mobility.png")]):
-        return 1
-    (out / "site.yaml").write_text("""site: demo_joint
-description: demo site - a pulse joint in a ballasted tram track, a dwelling beside it
+    from railvib.world import World, run_drop_test
+    mobs = {}
+    for rail, side in (("near", "left"), ("far", "right")):
+        res = run_drop_test(World(cfg, seed=SEED), out / f"drop_{rail}.csv", rail=rail)
+        print(f"railvib demo: drop-weight test on the {rail} rail: {len(res.hits)} hits "
+              f"({', '.join(h['kind'] for h in res.hits if h['kind'] != 'good') or 'all good'}); railvib mobility:",
+              flush=True)
+        if mobility_main([str(res.path), "--force-column", "force", "--force-full-scale",
+                          f"{res.force_full_scale_n:g}", "--out", str(out / f"mobility_{rail}.npz")]
+                         + (["--plot", str(out / "mobility.png")] if rail == "near" else [])):
+            raise RuntimeError("railvib mobility failed")
+        mobs[side] = out / f"mobility_{rail}.npz"
+    receivers = "\n".join(
+        f"  - {{sensor_id: {r['id']}, axis: {a}, location: {'top_floor' if r['location'] == 'top_floor' else 'foundation'}}}"
+        for r in cfg_receivers(cfg) for a in r["axes"])
+    (out / "site.yaml").write_text(f"""site: demo_joint
+description: the world's joint as surveyed - drop tests on both rails; the defect ASSUMED (not measured)
 din4150_3_line: 2
-defect: {id: joint_demo, type: pulse, height_mm: 1.0, length_mm: 5.0}
-mobility_file: mobility.npz
+defect: {{id: joint_demo, type: {ASSUMED_DEFECT['type']}, height_mm: {ASSUMED_DEFECT['height_mm']}}}
+mobility_files: {{left: {mobs['left'].name}, right: {mobs['right'].name}}}
 receivers:
-  - {sensor_id: geo_found, axis: z, location: foundation}
-  - {sensor_id: geo_top, axis: x, location: top_floor}
+{receivers}
 """)
-    (out / "sensors.yaml").write_text(f"""device: demo_daq
-chunk_s: 0.05
-backend: {{type: file, path: {rec.name}, pace: realtime, epoch_s: {time.time():.3f}}}
-sensors:
-  - id: geo_found
-    kind: geophone
-    location: foundation
-    axes: [{{axis: z, channel: geo_found_z, calibration: {{input: velocity, unit: m/s}}}}]
-  - id: geo_top
-    kind: geophone
-    location: top_floor
-    axes: [{{axis: x, channel: geo_top_x, calibration: {{input: velocity, unit: m/s}}}}]
-""")
+    return mobs
+
+
+def cfg_receivers(cfg) -> list:
+    return [{"id": r.id, "location": r.location, "axes": list(r.axes)} for r in cfg.receivers]
+
+
+def live_campaign(out: pathlib.Path, env) -> tuple[int, list]:
+    """railvib up over the world for LIVE_S; returns (exit code, the subscriber's messages)."""
+    sensors = (ROOT / "config" / "sensors" / "world_tram_line.yaml").read_text()
+    world_path = ROOT / "config" / "worlds" / f"{WORLD}.yaml"
+    sensors = sensors.replace("backend: {type: sim, world: config/worlds/tram_line_seed.yaml, seed: 1, pace: realtime}",
+                              f"backend: {{type: sim, world: {world_path}, seed: {SEED}, pace: realtime, "
+                              f"duration_s: {LIVE_S:g}, epoch_s: {time.time():.3f}, "
+                              f"truth_path: {out / 'live_truth.jsonl'}}}")
+    if "truth_path" not in sensors:
+        raise RuntimeError("config/sensors/world_tram_line.yaml: its backend line changed; update nodes/demo.py")
+    (out / "sensors.yaml").write_text(sensors)
     (out / "campaign.yaml").write_text(f"""campaign: demo
-description: railvib demo - replay of a synthetic T2006 passage over a joint
+description: railvib demo - live monitoring and prediction on the simulated world
 nodes:
   - {{name: recorder, node: recorder, params: {{campaign: demo, bags_dir: {out}}}}}
   - {{name: daq1, node: sensor_driver, params: {{sensors_file: sensors.yaml}}}}
@@ -142,41 +94,125 @@ nodes:
   - {{name: simulator, node: simulator, params: {{vehicle: t2006, track: ballasted, speed_kmh: 30.0,
      site_file: site.yaml}}}}
 """)
-    env = dict(os.environ)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     alarms_path = out / "alarms.jsonl"
-    print(f"railvib demo: recording {rec} (16 s), campaign {out / 'campaign.yaml'}", flush=True)
-    with open(alarms_path, "w") as alarms_fh:
+    print(f"\nrailvib demo: live campaign {out / 'campaign.yaml'} on the world ({LIVE_S:g} s, real time) ...",
+          flush=True)
+    with open(alarms_path, "w") as fh:
         sub = subprocess.Popen([sys.executable, "-m", "nodes.echo", "/railvib/alarms", "/railvib/passages",
-                                "/railvib/forces"],
-                               stdout=alarms_fh, cwd=ROOT, env=env)
+                                "/railvib/forces"], stdout=fh, cwd=ROOT, env=env)
         up = subprocess.run([sys.executable, "-m", "railvib.cli", "up", str(out / "campaign.yaml"),
-                             "--duration", "22"], cwd=ROOT, env=env)
+                             "--duration", f"{LIVE_S + 12:g}"], cwd=ROOT, env=env)
         time.sleep(1.0)
         sub.terminate()
         sub.wait(10)
-    if up.returncode != 0:
-        print(f"railvib demo: railvib up failed with exit code {up.returncode}", file=sys.stderr)
-        return up.returncode
     events = [json.loads(x) for x in alarms_path.read_text().splitlines() if x.strip()]
-    print(f"\nrailvib demo: {len(events)} messages received by the alarm subscriber ({alarms_path}):")
+    return up.returncode, events
+
+
+def _mm(x):
+    return "-" if x is None else f"{x * 1e3:.2f}"
+
+
+def show_live(events, truth_path: pathlib.Path):
+    truth = [json.loads(x) for x in truth_path.read_text().splitlines() if x.strip()] if truth_path.exists() else []
+    truth = [t for t in truth if t.get("kind") == "passage"]
+    print(f"\nrailvib demo: {len(events)} messages received by the alarm subscriber:")
     for e in events:
+        m = e["msg"]
         if e["topic"] == "/railvib/alarms":
-            print(f"  {e['msg']['text']}")
+            print(f"  {m['text']}")
         elif e["topic"] == "/railvib/forces":
-            m = e["msg"]
             peaks = ", ".join(f"{w['peak_force'] / 1e3:.0f}" for w in m["wheelsets"])
-            print(f"  FORCES {m['passage_id']}: {m['vehicle']} at {m['speed'] * 3.6:.0f} km/h over "
-                  f"{m['defect']['type']} {m['defect']['height'] * 1e3:g} mm: wheelset peaks {peaks} kN "
-                  f"(static {m['static_wheel_load'] / 1e3:.1f} kN)")
+            print(f"  FORCES {m['passage_id']}: {m['vehicle']} at {m['speed'] * 3.6:.1f} km/h over "
+                  f"{m['defect']['type']} {m['defect']['height'] * 1e3:g} mm: wheelset peaks {peaks} kN")
         else:
-            m = e["msg"]
-            fmt = lambda x: "-" if x is None else f"{x * 1e3:.2f}"  # noqa: E731
-            peaks = ", ".join(f"{s['sensor_id']}/{s['axis']} PPV measured {fmt(s['measured_ppv'])} / predicted "
-                              f"{fmt(s['predicted_ppv'])} mm/s" for s in m["sensors"])
-            what = "predicted and measured" if any(x["predicted_ppv"] is not None for x in m["sensors"]) else "measured"
-            print(f"  PASSAGE ({what}) {m['passage_id']}: {peaks}")
-    bags = sorted((out / "demo").iterdir())
+            rows = "; ".join(f"{s['sensor_id']}/{s['axis']} {_mm(s['measured_ppv'])} measured / "
+                             f"{_mm(s['predicted_ppv'])} predicted" for s in m["sensors"])
+            print(f"  PASSAGE {m['passage_id']}: {m['vehicle'] or '?'} at {m['speed'] * 3.6:.1f} km/h "
+                  f"({m.get('speed_method') or m.get('speed_source')}); PPV mm/s {rows}")
+    passages = {}
+    for e in events:
+        if e["topic"] == "/railvib/passages":
+            passages[e["msg"]["passage_id"]] = e["msg"]
+    if truth:
+        print("\nrailvib demo: speed from the axle impacts beside the world's truth:")
+        for p, t in zip(sorted(passages.values(), key=lambda m: m["start"]["sec"] + m["start"]["nanosec"] * 1e-9), truth):
+            est = p["speed"] * 3.6
+            print(f"  {p['passage_id']}: {p['vehicle'] or '?'} {est:.2f} km/h estimated, {t['speed_kmh']:.2f} km/h "
+                  f"true ({100 * (est - t['speed_kmh']) / t['speed_kmh']:+.2f} %), payload {t['payload_kg'] / 1e3:.1f} t")
+    return truth
+
+
+def campaign_after(out: pathlib.Path, cfg, mobs) -> dict:
+    """The world's 330 s as a record: compare, invert, compare again; returns the figures."""
+    from railvib.io.tabular import read_csv
+    from railvib.physics import Defect
+    from railvib.prediction.invert_cli import main as invert
+    from railvib.prediction.loop import compare_record, error_table
+    from railvib.prediction.mobility import load_mobility
+    from railvib.prediction.predict import RailMobilities
+    from railvib.world import World
+    w = World(cfg, seed=SEED)
+    print(f"\nrailvib demo: after the campaign: {CAMPAIGN_S:g} s of the world as a record ...", flush=True)
+    v = w.read(int(round(CAMPAIGN_S * w.fs_hz))).counts * (cfg.volts_per_count / cfg.sensitivity_v_per_m_s)
+    rec_path = out / "campaign_record.csv"
+    with open(rec_path, "w") as fh:
+        fh.write(",".join(["time"] + w.channels) + "\n")
+        np.savetxt(fh, np.column_stack([np.arange(v.shape[1]) / w.fs_hz, v.T]), delimiter=",",
+                   fmt=["%.6f"] + ["%.6e"] * len(w.channels))
+    truth = [r for r in w.truth if r.get("kind") == "passage"]
+    mob = RailMobilities(load_mobility(mobs["left"]), load_mobility(mobs["right"]))
+    record = read_csv(rec_path)
+    assumed = Defect(ASSUMED_DEFECT["type"], ASSUMED_DEFECT["height_mm"] * 1e-3)
+    first = compare_record(record, mob, assumed, vehicles=["t2006", "am96"])
+    print(f"railvib demo: predicted with the ASSUMED defect ({ASSUMED_DEFECT['type']} {ASSUMED_DEFECT['height_mm']} mm) "
+          "vs measured, PPV error [dB] per receiver:")
+    print("\n".join("  " + x for x in error_table(first["error_stats"])))
+    print("\nrailvib demo: the defect from the passages (railvib invert):", flush=True)
+    inv_json = out / "invert.json"
+    import contextlib
+    import io
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = invert([str(rec_path), "--mobility", f"{mobs['left']},{mobs['right']}", "--vehicle", "t2006",
+                       "--defect-type", ASSUMED_DEFECT["type"], "--json"])
+    if code:
+        raise RuntimeError("railvib invert failed")
+    inv = json.loads(buf.getvalue().strip().splitlines()[-1])
+    inv_json.write_text(json.dumps(inv, indent=1))
+    d, true = inv["defect"], cfg.defect
+    print(f"  inferred: {d['type']} {d['height_mm']:.2f} mm (95 % interval {d['height_mm_low']} to "
+          f"{d['height_mm_high']} mm) from {inv['passages']} passages")
+    print(f"  true:     {true.kind} {true.height_m * 1e3:.2f} mm on {true.rails} rails (the world's file)")
+    second = compare_record(record, mob, Defect(d["type"], d["height_mm"] * 1e-3), vehicles=["t2006", "am96"])
+    print("\nrailvib demo: predicted with the INFERRED defect vs measured, PPV error [dB] per receiver:")
+    print("\n".join("  " + x for x in error_table(second["error_stats"])))
+    speeds = [(p["speed_kmh"], t["speed_kmh"]) for p, t in zip([p for p in second["passages"] if "receivers" in p], truth)]
+    errs = [100 * abs(a - b) / b for a, b in speeds]
+    print(f"\nrailvib demo: speed errors over the {len(errs)} passages: max {max(errs):.2f} %")
+    (out / "comparison.json").write_text(json.dumps({"assumed": first, "inferred": second}, indent=1, default=str))
+    return {"record": rec_path, "invert": inv, "truth": truth, "speed_errors_pct": errs}
+
+
+def main(argv=None) -> int:
+    from railvib.world import load_world, resolve_world_path
+    ap = argparse.ArgumentParser(prog="railvib demo", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=pathlib.Path, default=ROOT / "bags" / "demo")
+    args = ap.parse_args(argv)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = load_world(resolve_world_path(WORLD))
+    print(f"railvib demo: the world {WORLD} (config/worlds/{WORLD}.yaml, seed {SEED}): its defect, ground and "
+          "loads are not told to railvib", flush=True)
+    mobs = site_survey(out, cfg)
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    code, events = live_campaign(out, env)
+    if code != 0:
+        print(f"railvib demo: railvib up failed with exit code {code}", file=sys.stderr)
+        return code
+    show_live(events, out / "live_truth.jsonl")
+    bags = sorted((out / "demo").iterdir()) if (out / "demo").is_dir() else []
     if bags:
         print(f"\nrailvib demo: the campaign's bag ({bags[-1]}):")
         from railvib.bag_cli import main as bag
@@ -184,10 +220,12 @@ nodes:
         print("\nrailvib demo: the bag analyzed offline (the live comparator's core, no DDS)")
         from railvib.analyze import main as analyze
         analyze([str(bags[-1])])
-    print("\nrailvib demo: the recording file analyzed (DIN 4150-2 with one cycle per passage, 12 trams/h)")
+    after = campaign_after(out, cfg, mobs)
+    print("\nrailvib demo: the campaign record analyzed (DIN 4150-2 with one cycle per passage, 12 trams/h)")
     from railvib.analyze import main as analyze
-    code = analyze([str(rec), "--cycles", "passage", "--trains-per-hour", "12", "--plot", str(out / "analysis.png")])
-    print(f"\nrailvib demo: figures in {out / 'analysis.png'}")
+    code = analyze([str(after["record"]), "--cycles", "passage", "--trains-per-hour", "12",
+                    "--plot", str(out / "analysis.png")])
+    print(f"\nrailvib demo: figures in {out / 'analysis.png'}, {out / 'mobility.png'}")
     return code
 
 

@@ -4,8 +4,9 @@ Subscribes to /railvib/passages. For each PassageEvent it simulates the vehicle 
 defect (railvib.physics.simulate_passage) and publishes a WheelRailForce: one force history per
 wheelset, front first, resampled to ``output_rate_hz`` (railvib.signal.resample: exact rate,
 anti-aliased; the true peak of each wheelset is in ``peak_force``). What the event does not say
-is taken from the parameters (a detected passage carries no vehicle or speed: the line's vehicle
-and nominal speed are used, and the message says which values were used). Results are cached by
+is taken from the parameters: a detected passage carries the speed and vehicle the comparator
+estimated from its axle impacts (speed_method axle_spacing); where it has none (nominal, NaN) the
+line's vehicle and nominal speed are used, and the message says which values were used. Results are cached by
 (vehicle, track, speed, defect); compute time and cache use are on /diagnostics. The simulation
 runs in a worker thread, so the node keeps answering while it computes.
 
@@ -195,7 +196,14 @@ class Simulator(Node):
         else:
             out.header.stamp = out.start = out.end = to_stamp(time.time())
         out.passage_id, out.vehicle, out.speed = pid, vehicle, float(speed)
-        out.speed_source = src.speed_source if src is not None and math.isfinite(src.speed) else "nominal"
+        measured = src is not None and math.isfinite(src.speed)
+        out.speed_source = src.speed_source if measured else "nominal"
+        out.speed_method = (src.speed_method or src.speed_source) if measured else "nominal"
+        if src is not None:
+            out.speed_uncertainty, out.vehicle_score, out.speed_note = (src.speed_uncertainty, src.vehicle_score,
+                                                                        src.speed_note)
+        else:
+            out.speed_uncertainty = out.vehicle_score = math.nan
         out.defect.type, out.defect.height, out.defect.length, out.defect.id = d[0], float(d[1]), float(d[2]), d[3]
         out.defect.rails = d[5]
         measured = {(s.sensor_id, s.axis): s for s in (src.sensors if src is not None else [])}

@@ -308,7 +308,7 @@ def test_comparator_node_publishes_speed_and_vehicle(ros_env, tmp_path):
     from tests.helpers.records import sensors_yaml, write_csv
     fs, v_true = 1024.0, 40 / 3.6
     rng = np.random.default_rng(12)
-    (seg,) = impact_train("t2006", v_true, rng, fs=fs, n_sensors=1, snr=20.0, pre_s=4.0, post_s=4.5)
+    (seg,) = impact_train("t2006", v_true, rng, fs=fs, n_sensors=1, snr=20.0, pre_s=8.0, post_s=4.5)
     z = seg.samples[0] * (1.5e-3 / np.abs(seg.samples[0]).max())       # 1.5 mm/s peak: a passage
     rec = write_csv(tmp_path / "rec.csv", np.arange(z.size) / fs, {"z": z})
     sens = sensors_yaml(tmp_path / "s.yaml", rec, sensor_id="geo1", pace="realtime")

@@ -1,6 +1,8 @@
-"""The README's main job end to end: five processes over DDS, a bag, and the hybrid prediction
-agreeing with the 'measured' site (the demo site is a modal ground model that railvib only sees
-through a drop-weight test)."""
+"""The README's main job end to end on the simulated world: five processes over DDS, a bag, the
+speed of each tram from its axle impacts beside the world's truth, the prediction beside the
+measurement (errors reported, not asserted small), and the defect inferred beside the true one.
+railvib is told nothing of the world's defect, ground or loads: the site file's defect is a guess
+(1.5 mm), the world's is 1 mm (config/worlds/tram_line_seed.yaml)."""
 import json
 import subprocess
 import sys
@@ -12,28 +14,47 @@ from tests.conftest import ROOT
 
 def test_railvib_demo_end_to_end(ros_env, tmp_path):
     out = subprocess.run([sys.executable, "-m", "railvib.cli", "demo", "--out", str(tmp_path / "demo")], env=ros_env,
-                         cwd=ROOT, capture_output=True, text=True, timeout=240)
+                         cwd=ROOT, capture_output=True, text=True, timeout=480)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
-    events = [json.loads(x) for x in (tmp_path / "demo" / "alarms.jsonl").read_text().splitlines()]
+    d = tmp_path / "demo"
+    events = [json.loads(x) for x in (d / "alarms.jsonl").read_text().splitlines()]
+    truth = [json.loads(x) for x in (d / "live_truth.jsonl").read_text().splitlines()]
+    truth = [t for t in truth if t.get("kind") == "passage"]
+    # alarms: DIN 4150-2 warnings for each tram at the track edge, each episode cleared
     alarms = [e["msg"] for e in events if e["topic"] == "/railvib/alarms"]
-    measured = [a for a in alarms if a["standard"] == "DIN 4150-3" and a["source"] == 0]
-    assert [a["severity"] for a in measured] == [2, 3]                 # one ALARM, one CLEAR
-    assert any(a["source"] == 1 and a["severity"] == 2 for a in alarms)  # and a PREDICTED alarm
-    passages = [e["msg"] for e in events if e["topic"] == "/railvib/passages"]
-    final = passages[-1]
-    for s in final["sensors"]:
-        assert s["predicted_ppv"] == pytest.approx(s["measured_ppv"], rel=0.10), s
-        assert s["predicted_kb_fmax"] == pytest.approx(s["measured_kb_fmax"], rel=0.15), s
+    edge = [a for a in alarms if a["standard"] == "DIN 4150-2" and a["sensor_id"] == "track_edge" and a["source"] == 0]
+    assert [a["severity"] for a in edge] == [1, 3] * len(truth)   # WARNING, CLEAR per tram
+    # passages: the speed from the axle impacts within 3 % of the world's, the vehicle identified
+    final = {}
+    for e in events:
+        if e["topic"] == "/railvib/passages":
+            final[e["msg"]["passage_id"]] = e["msg"]
+    passages = sorted(final.values(), key=lambda m: m["start"]["sec"] + 1e-9 * m["start"]["nanosec"])
+    assert len(truth) == 2 and len(passages) == len(truth)
+    for p, t in zip(passages, truth):
+        assert p["speed_method"] == "axle_spacing" and p["vehicle"] == "t2006"
+        assert p["speed"] * 3.6 == pytest.approx(t["speed_kmh"], rel=0.03)
+        # predicted beside measured at every receiver (the site's guessed 1.5 mm over-predicts)
+        assert all(s["predicted_ppv"] is not None and s["measured_ppv"] is not None for s in p["sensors"])
     forces = [e["msg"] for e in events if e["topic"] == "/railvib/forces"]
-    assert len(forces) == 1 and len(forces[0]["wheelsets"]) == 6
-    assert (tmp_path / "demo" / "analysis.png").stat().st_size > 50_000
-    assert "100.000 %" in out.stdout   # bag completeness of both sensors
-    # the bag analyzed offline finds the same passage (same id: the bag names its campaign) and peaks
+    assert len(forces) == len(truth) and all(len(f["wheelsets"]) == 6 and f["rails"] == "both" for f in forces)
+    assert [round(f["speed"], 6) for f in forces] == [round(p["speed"], 6) for p in passages]  # predicted at the estimate
+    assert out.stdout.count("100.000 %") == 4   # bag completeness of the four sensors
+    # after the campaign: the defect inferred from 8 passages beside the true 1 mm
+    inv = json.loads((d / "invert.json").read_text())
+    assert inv["passages"] >= 5
+    assert inv["defect"]["height_mm"] == pytest.approx(1.0, rel=0.15)
+    assert inv["defect"]["height_mm_low"] <= 1.0 <= inv["defect"]["height_mm_high"]
+    cmp_ = json.loads((d / "comparison.json").read_text())
+    assert set(cmp_) == {"assumed", "inferred"} and "foundation/z" in cmp_["inferred"]["error_stats"]
+    assert "dB" in out.stdout and "inferred:" in out.stdout and "true:" in out.stdout
+    assert (d / "analysis.png").stat().st_size > 50_000 and (d / "mobility.png").stat().st_size > 20_000
+    # the bag analyzed offline finds the same passages (same ids: the bag names its campaign) and peaks
     from railvib.analyze import analyze_bag
     from railvib.evaluation import EvaluationSettings
-    bag = next((tmp_path / "demo" / "demo").iterdir())
+    bag = next((d / "demo").iterdir())
     offline = analyze_bag(bag, EvaluationSettings())
-    assert [p["passage_id"] for p in offline["passages"]] == [passages[0]["passage_id"]]
+    assert [p["passage_id"] for p in offline["passages"]] == [p["passage_id"] for p in passages]
     live_rows = {(s["sensor_id"], s["axis"]): s["measured_ppv"] for s in passages[0]["sensors"]}
     for sid, axis, ppv, _kb in offline["passages"][0]["sensors"]:
         assert ppv == pytest.approx(live_rows[(sid, axis)], rel=1e-9)
