@@ -38,13 +38,8 @@ def main():
     cfg = load_world(resolve_world_path("tram_line_seed"))
     tmp = tempfile.mkdtemp(prefix="railvib-loop-")
     w = World(cfg, seed=args.seed)
-    v = w.read(int(round(args.seconds * w.fs_hz))).counts * (cfg.volts_per_count / cfg.sensitivity_v_per_m_s)
     path = os.path.join(tmp, "rec.csv")
-    with open(path, "w") as fh:
-        fh.write(",".join(["time"] + w.channels) + "\n")
-        np.savetxt(fh, np.column_stack([np.arange(v.shape[1]) / w.fs_hz, v.T]), delimiter=",",
-                   fmt=["%.6f"] + ["%.6e"] * len(w.channels))
-    truth = [r for r in w.truth if r.get("kind") == "passage"]
+    truth = w.write_record_csv(path, args.seconds)
     mobs = []
     for rail in ("near", "far"):
         res = run_drop_test(World(cfg, seed=args.seed), os.path.join(tmp, f"drop_{rail}.csv"), rail=rail)

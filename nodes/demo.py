@@ -30,7 +30,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 WORLD = "tram_line_seed"
@@ -154,13 +153,8 @@ def campaign_after(out: pathlib.Path, cfg, mobs) -> dict:
     from railvib.world import World
     w = World(cfg, seed=SEED)
     print(f"\nrailvib demo: after the campaign: {CAMPAIGN_S:g} s of the world as a record ...", flush=True)
-    v = w.read(int(round(CAMPAIGN_S * w.fs_hz))).counts * (cfg.volts_per_count / cfg.sensitivity_v_per_m_s)
     rec_path = out / "campaign_record.csv"
-    with open(rec_path, "w") as fh:
-        fh.write(",".join(["time"] + w.channels) + "\n")
-        np.savetxt(fh, np.column_stack([np.arange(v.shape[1]) / w.fs_hz, v.T]), delimiter=",",
-                   fmt=["%.6f"] + ["%.6e"] * len(w.channels))
-    truth = [r for r in w.truth if r.get("kind") == "passage"]
+    truth = w.write_record_csv(rec_path, CAMPAIGN_S)
     mob = RailMobilities(load_mobility(mobs["left"]), load_mobility(mobs["right"]))
     record = read_csv(rec_path)
     assumed = Defect(ASSUMED_DEFECT["type"], ASSUMED_DEFECT["height_mm"] * 1e-3)

@@ -9,7 +9,6 @@ interval containing the truth".
 """
 import json
 
-import numpy as np
 import pytest
 
 from railvib.world import World, load_world, resolve_world_path, run_drop_test
@@ -25,15 +24,8 @@ def world_files(tmp_path_factory):
     d = tmp_path_factory.mktemp("world")
     cfg = load_world(resolve_world_path("tram_line_seed"))
     w = World(cfg, seed=1)
-    scale = cfg.volts_per_count / cfg.sensitivity_v_per_m_s
-    blk = w.read(int(round(SECONDS * w.fs_hz)))
-    v = blk.counts * scale
-    t = np.arange(v.shape[1]) / w.fs_hz
     rec = d / "rec.csv"
-    with open(rec, "w") as fh:
-        fh.write(",".join(["time"] + w.channels) + "\n")
-        np.savetxt(fh, np.column_stack([t, v.T]), delimiter=",", fmt=["%.6f"] + ["%.6e"] * len(w.channels))
-    truth = [r for r in w.truth if r.get("kind") == "passage"]
+    truth = w.write_record_csv(rec, SECONDS)
     mobs = {}
     for rail in ("near", "far"):
         dw = World(cfg, seed=1)

@@ -237,3 +237,18 @@ def test_world_file_errors_name_file_and_field(tmp_path, changes, field):
         load_world(p)
     assert exc.value.path == str(p) and exc.value.field == field
     assert str(p) in str(exc.value) and f"'{field}'" in str(exc.value)
+
+
+def test_record_csv_holds_the_calibrated_samples_and_the_truth_of_its_stretch(tmp_path):
+    """World.write_record_csv: read back by the project's CSV reader, the record equals the ADC
+    codes times the calibration (volts per count / sensitivity) of a second world with the same seed."""
+    import numpy as np
+    from railvib.io.tabular import read_csv
+    from railvib.world import World, load_world, resolve_world_path
+    cfg = load_world(resolve_world_path("tram_line_seed"))
+    truth = World(cfg, seed=3).write_record_csv(tmp_path / "r.csv", 12.0, block_s=2.5)
+    rec = read_csv(tmp_path / "r.csv")
+    ref = World(cfg, seed=3).read(int(12.0 * cfg.sample_rate_hz)).counts * (cfg.volts_per_count / cfg.sensitivity_v_per_m_s)
+    assert rec.fs_hz == pytest.approx(cfg.sample_rate_hz, rel=1e-9) and rec.v_m_s.shape == ref.shape
+    np.testing.assert_allclose(rec.v_m_s, ref, rtol=1e-6, atol=1e-12)
+    assert len(truth) == 1 and truth[0]["kind"] == "passage"   # the first tram reaches the defect at 8 s

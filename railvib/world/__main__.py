@@ -50,23 +50,18 @@ def main(argv=None) -> int:
         print(f"next: railvib mobility {res.path} --force-column force --force-full-scale {res.force_full_scale_n:g} "
               f"--out {res.path.with_suffix('.npz')}")
         return 0
+    if args.csv:
+        w.write_record_csv(args.csv, args.seconds)
+        for rec in w.truth:
+            print(json.dumps(rec))
+        return 0
     n = int(round(args.seconds * w.fs_hz))
-    scale = cfg.volts_per_count / cfg.sensitivity_v_per_m_s
-    parts, step = [], int(w.fs_hz * 10)
-    printed = 0
+    printed, step = 0, int(w.fs_hz * 10)
     for i0 in range(0, n, step):
-        blk = w.read(min(step, n - i0))
-        if args.csv:
-            parts.append(blk.counts * scale)
+        w.read(min(step, n - i0))
         for rec in w.truth[printed:]:
             print(json.dumps(rec))
         printed = len(w.truth)
-    if args.csv:
-        v = np.concatenate(parts, axis=1)
-        t = np.arange(v.shape[1]) / w.fs_hz
-        with open(args.csv, "w") as fh:
-            fh.write(",".join(["time"] + w.channels) + "\n")
-            np.savetxt(fh, np.column_stack([t, v.T]), delimiter=",", fmt=["%.6f"] + ["%.6e"] * len(w.channels))
     return 0
 
 

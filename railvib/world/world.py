@@ -326,6 +326,23 @@ class World:
     def read_seconds(self, seconds: float) -> Block:
         return self.read(int(round(seconds * self.fs_hz)))
 
+    def write_record_csv(self, path, seconds: float, block_s: float = 10.0) -> list:
+        """The next ``seconds`` of every channel as a calibrated record (``time`` [s] from 0, then
+        ``<receiver>/<axis>`` in m/s; the geophone's response not corrected, as a field logger's
+        export) that ``railvib analyze`` and ``railvib invert`` read, block by block; returns the
+        passages' ground truth (dicts of the truth log) of that stretch."""
+        scale = self.cfg.volts_per_count / self.cfg.sensitivity_v_per_m_s
+        n, step = int(round(seconds * self.fs_hz)), max(int(round(block_s * self.fs_hz)), 1)
+        start = len(self.truth)
+        with open(path, "w") as fh:
+            fh.write(",".join(["time"] + self.channels) + "\n")
+            for i0 in range(0, n, step):
+                v = self.read(min(step, n - i0)).counts * scale
+                t = (i0 + np.arange(v.shape[1])) / self.fs_hz
+                np.savetxt(fh, np.column_stack([t, v.T]), delimiter=",",
+                           fmt=["%.9f"] + ["%.7e"] * len(self.channels))
+        return [r for r in self.truth[start:] if r.get("kind") == "passage"]
+
     # ------------------------------------------------------------------ what the predictor could measure
     def point_mobility(self, f, rail: str = "near") -> dict:
         """{channel: the true transfer mobility [(m/s)/N] from a vertical force on the rail head at the
