@@ -11,6 +11,15 @@ Parameters (DIN 4150 classes as in ``railvib analyze``):
   silence_timeout_s (2.0), campaign ("railvib")
   vehicles (string[], empty = every vehicle in config/vehicles)          speed and vehicle of a passage
   estimate_speed (true), nominal_speed_kmh (0.0 = none)                  ... from its axle-impact train
+  site_file (""), prediction_rate_hz (2048)                              measured vs predicted per passage
+
+With a site file (config/sites/*.yaml: receivers, their DIN 4150-3 location, the mobilities) it
+subscribes to /railvib/forces: the forces the simulator predicted for a passage (at the speed and
+vehicle estimated here) go through the site's mobilities (railvib.prediction.predict, the one
+pipeline) and the passage is published again with measured and predicted PPV, KB_Fmax and VdB and
+their errors in dB (railvib.monitoring.passage_compare); the running statistics of the PPV error
+per axis are on /railvib/metrics; a predicted DIN 4150-3 exceedance is a VibrationAlarm with source
+PREDICTED.
 
 The work is in railvib.monitoring.comparator; this node converts messages and owns QoS,
 discovery of sensor topics and diagnostics. The speed estimate of a closed passage
@@ -29,13 +38,16 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from railvib_msgs.msg import (AxisMetrics, PassageEvent, SensorPassageResult, VibrationAlarm,
-                              VibrationChunk, VibrationMetrics)
+                              VibrationChunk, VibrationMetrics, WheelRailForce)
 
 from railvib import topics
 from railvib.node_specs import NODE_PARAMETERS
 from railvib.evaluation import EvaluationSettings
 from railvib.monitoring import axle_speed
+from railvib.evaluation import ppv_limit_m_s
 from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSettings
+from railvib.monitoring.passage_compare import (ErrorStats, compare, force_record_of_histories, measured_of_passage,
+                                                predicted_of_forces)
 from nodes import qos
 from nodes.ros_util import ERROR, OK, WARN, declare, diagnostic_array, from_stamp, spin_node, status, to_stamp
 
@@ -74,6 +86,17 @@ class ComparatorNode(Node):
         self.lag_s = {}
         self.proc_s = []
         self.received = 0
+        self.site, self.prediction_rate_hz = None, p["prediction_rate_hz"]
+        self.closed = {}            # passage_id → PassageOut, the last 50 published
+        self.compared = {}          # passage_id → comparisons (published again with the prediction)
+        self.stats_db = ErrorStats()
+        self.prediction_jobs = queue.Queue()
+        self.predictions = {"compared": 0, "failed": 0, "unknown_passage": 0, "last_error": ""}
+        if p["site_file"]:
+            from railvib.prediction.site import load_site
+            self.site = load_site(p["site_file"])
+            self.create_subscription(WheelRailForce, topics.FORCES, self.on_forces, qos.FORCES)
+            threading.Thread(target=self._prediction_worker, daemon=True).start()
         self.create_timer(1.0, self.discover)
         self.create_timer(0.5, self.publish_diagnostics)
         for sid in p["sensors"]:
@@ -147,6 +170,9 @@ class ComparatorNode(Node):
                 po.speed_m_s = self.nominal_m_s
             self.estimate_s.append(time.perf_counter() - t)
             try:
+                self.closed[po.passage_id] = po
+                while len(self.closed) > 50:
+                    self.closed.pop(next(iter(self.closed)))
                 self.pub_passage.publish(self.passage_msg(po))
                 self.get_logger().info(f"passage {po.passage_id}: {po.vehicle or '-'} "
                                        + (f"{po.speed_m_s * 3.6:.1f} ± {po.speed_uncertainty_m_s * 3.6:.1f} km/h"
@@ -159,6 +185,64 @@ class ComparatorNode(Node):
                     pass
             with self.pending_lock:
                 self.pending -= 1
+
+    def on_forces(self, m: WheelRailForce):
+        self.prediction_jobs.put(m)
+
+    def _prediction_worker(self):
+        """Forces of a passage → predicted metrics at the site's receivers → the comparison."""
+        while True:
+            m = self.prediction_jobs.get()
+            if m is None:
+                return
+            po = self.closed.get(m.passage_id)
+            if po is None or m.passage_id in self.compared:
+                self.predictions["unknown_passage"] += po is None
+                continue
+            try:
+                rec = force_record_of_histories([np.asarray(w.force, dtype=float) for w in m.wheelsets],
+                                                m.sample_rate, from_stamp(m.header.stamp), m.rails,
+                                                [w.name for w in m.wheelsets], [w.rail or "both" for w in m.wheelsets])
+                names = [r.name for r in self.site.receivers]
+                predicted = predicted_of_forces(rec, self.site.prediction_mobility, names, self.prediction_rate_hz)
+                comps = compare(measured_of_passage(po), predicted)
+                self.stats_db.add(comps)
+                self.compared[m.passage_id] = comps
+                while len(self.compared) > 50:
+                    self.compared.pop(next(iter(self.compared)))
+                self.predictions["compared"] += 1
+                for c in comps:
+                    self._predicted_alarm(po, m, c)
+                self.pub_passage.publish(self.passage_msg(po, comps, m))
+                self.get_logger().info(f"passage {po.passage_id}: predicted vs measured PPV " + ", ".join(
+                    f"{c.receiver} {c.error_db['ppv']:+.1f} dB" for c in comps))
+            except Exception as exc:  # noqa: BLE001 - a bad force message must not stop the node
+                self.predictions["failed"] += 1
+                self.predictions["last_error"] = f"passage {m.passage_id}: {exc}"
+                try:
+                    self.get_logger().error(self.predictions["last_error"])
+                except Exception:  # noqa: BLE001
+                    pass
+
+    def _predicted_alarm(self, po, m, c):
+        """A predicted DIN 4150-3 exceedance at a site receiver: a VibrationAlarm, source PREDICTED."""
+        r = next(x for x in self.site.receivers if x.name == c.receiver)
+        ev = EvaluationSettings(line=self.site.line, location=r.location)
+        ppv, f = c.predicted["ppv"], c.predicted.get("dominant_frequency_hz", math.nan)
+        limit = ppv_limit_m_s(f, ev)
+        if not ppv > limit:
+            return
+        a = VibrationAlarm()
+        a.header.stamp = to_stamp(po.t_start_s)
+        a.header.frame_id = r.sensor_id
+        a.severity, a.source = VibrationAlarm.SEVERITY_ALARM, VibrationAlarm.SOURCE_PREDICTED
+        a.standard, a.clause = "DIN 4150-3", ev.din4150_3_class
+        a.sensor_id, a.axis, a.quantity = r.sensor_id, r.axis, "ppv"
+        a.value, a.limit, a.frequency, a.passage_id = float(ppv), float(limit), float(f), po.passage_id
+        a.text = (f"PREDICTED ALARM DIN 4150-3 {ev.din4150_3_class}: {c.receiver} PPV {ppv * 1e3:.2f} mm/s at "
+                  f"{f:.1f} Hz, limit {limit * 1e3:.2f} mm/s ({m.vehicle} at {m.speed * 3.6:.0f} km/h over "
+                  f"{m.defect.type} {m.defect.height * 1e3:g} mm)")
+        self.pub_alarm.publish(a)
 
     def close(self):
         """Publish the passages still being estimated (up to 10 s), then stop the worker."""
@@ -187,9 +271,13 @@ class ComparatorNode(Node):
         m.din4150_2_class = self.settings.evaluation.din4150_2_class
         m.axes = [AxisMetrics(**{k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in ax.items()})
                   for ax in mo.axes]
+        for ax in m.axes:
+            st = self.stats_db.get(f"{mo.sensor_id}/{ax.axis}", "ppv")
+            ax.compared_passages = int(st["n"])
+            ax.ppv_error_db_mean, ax.ppv_error_db_std = float(st["mean_db"]), float(st["std_db"])
         return m
 
-    def passage_msg(self, po) -> PassageEvent:
+    def passage_msg(self, po, comps=(), forces=None) -> PassageEvent:
         m = PassageEvent()
         m.header.stamp = to_stamp(po.t_start_s)
         m.passage_id, m.origin = po.passage_id, PassageEvent.ORIGIN_DETECTED
@@ -199,9 +287,20 @@ class ComparatorNode(Node):
         m.speed_source = po.speed_method  # deprecated alias for older readers
         m.defect.type = "none"
         m.start, m.end = to_stamp(po.t_start_s), to_stamp(po.t_end_s)
-        m.sensors = [SensorPassageResult(sensor_id=s, axis=a, measured_ppv=ppv, predicted_ppv=math.nan,
-                                         measured_kb_fmax=kb, predicted_kb_fmax=math.nan)
-                     for s, a, ppv, kb in po.sensors]
+        by = {c.receiver: c for c in comps}
+        nan = math.nan
+        m.sensors = []
+        for s, a, ppv, kb in po.sensors:
+            c = by.get(f"{s}/{a}")
+            pred, err = (c.predicted, c.error_db) if c else ({}, {})
+            m.sensors.append(SensorPassageResult(
+                sensor_id=s, axis=a, measured_ppv=ppv, predicted_ppv=float(pred.get("ppv", nan)),
+                measured_kb_fmax=kb, predicted_kb_fmax=float(pred.get("kb_fmax", nan)),
+                measured_vdb=float(po.vdb.get(f"{s}/{a}", nan)), predicted_vdb=float(pred.get("vdb", nan)),
+                ppv_error_db=float(err.get("ppv", nan)), kb_fmax_error_db=float(err.get("kb_fmax", nan)),
+                vdb_error_db=float(err.get("vdb", nan))))
+        if forces is not None:
+            m.defect = forces.defect
         return m
 
     def publish_diagnostics(self):
@@ -234,6 +333,11 @@ class ComparatorNode(Node):
                           speed_estimates=len(self.estimate_s), speed_estimate_max_ms=float(est.max() * 1e3),
                           speed_vehicles=",".join(lay.vehicle_id for lay in self.core.layouts),
                           unknown_sensor_chunks=sum(unknown.values())))
+        if self.site is not None:
+            pr = self.predictions
+            sts.append(status("railvib comparator: prediction", WARN if pr["failed"] else OK,
+                              pr["last_error"] or f"site {self.site.name}", passages_compared=pr["compared"],
+                              failures=pr["failed"], forces_of_unknown_passages=pr["unknown_passage"]))
         self.proc_s = self.proc_s[-1000:]
         self.pub_diag.publish(diagnostic_array(self, sts))
 

@@ -89,9 +89,9 @@ nodes:
   - {{name: recorder, node: recorder, params: {{campaign: demo, bags_dir: {out}}}}}
   - {{name: daq1, node: sensor_driver, params: {{sensors_file: sensors.yaml}}}}
   - {{name: comparator, node: comparator, params: {{line: 2, location: foundation, area: residential,
-     period: day, source: surface_tram, campaign: demo}}}}
+     period: day, source: surface_tram, campaign: demo, site_file: site.yaml}}}}
   - {{name: simulator, node: simulator, params: {{vehicle: t2006, track: ballasted, speed_kmh: 30.0,
-     site_file: site.yaml}}}}
+     defect_type: step_up, defect_height_mm: {ASSUMED_DEFECT['height_mm']}}}}}
 """)
     alarms_path = out / "alarms.jsonl"
     print(f"\nrailvib demo: live campaign {out / 'campaign.yaml'} on the world ({LIVE_S:g} s, real time) ...",
@@ -126,7 +126,9 @@ def show_live(events, truth_path: pathlib.Path):
                   f"{m['defect']['type']} {m['defect']['height'] * 1e3:g} mm: wheelset peaks {peaks} kN")
         else:
             rows = "; ".join(f"{s['sensor_id']}/{s['axis']} {_mm(s['measured_ppv'])} measured / "
-                             f"{_mm(s['predicted_ppv'])} predicted" for s in m["sensors"])
+                             f"{_mm(s['predicted_ppv'])} predicted"
+                             + ("" if s.get("ppv_error_db") is None else f" ({s['ppv_error_db']:+.1f} dB)")
+                             for s in m["sensors"])
             print(f"  PASSAGE {m['passage_id']}: {m['vehicle'] or '?'} at {m['speed'] * 3.6:.1f} km/h "
                   f"({m.get('speed_method') or m.get('speed_source')}); PPV mm/s {rows}")
     passages = {}

@@ -39,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "speed from the axle-impact train (default: all; 'none': no estimate)")
     ap.add_argument("--nominal-speed-kmh", type=float, default=None,
                     help="speed reported (method nominal) for a passage without an estimate [km/h]")
+    ap.add_argument("--site", type=pathlib.Path, default=None,
+                    help="a bag: compare each passage with its prediction from the recorded /railvib/forces through "
+                         "this site's mobilities (config/sites/*.yaml), as the live comparator does")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--plot", type=pathlib.Path, help="write velocity, KB_F, spectrum and DIN 4150-3 chart (PNG)")
     return ap
@@ -151,7 +154,7 @@ def record_passages(record, comp_settings, chunk_s: float = 0.05) -> list[dict]:
     return [p.speed_dict() for p in out]
 
 
-def analyze_bag(path, settings: EvaluationSettings, comp_settings=None) -> dict:
+def analyze_bag(path, settings: EvaluationSettings, comp_settings=None, site=None) -> dict:
     """The live comparator's core run over a bag's sensor chunks, without DDS.
 
     Chunks are fed in the bag's order (the order the recorder received them), so the alarms,
@@ -175,8 +178,45 @@ def analyze_bag(path, settings: EvaluationSettings, comp_settings=None) -> dict:
                           list(m.axes), np.asarray(m.samples, dtype=np.float64).reshape(len(m.axes), n),
                           int(m.sequence), int(m.flags), int(m.gap_samples), m.header.frame_id)
     # the campaign names the passages, as the live comparator of that campaign did
-    return analyze_chunks(chunks(), settings, str(path), info.problems, info.custom_data.get("campaign", "railvib"),
-                          comp_settings)
+    report = analyze_chunks(chunks(), settings, str(path), info.problems, info.custom_data.get("campaign", "railvib"),
+                            comp_settings)
+    if site is not None:
+        report["comparison"] = bag_comparison(path, info, dec, report["passages"], site)
+    return report
+
+
+def bag_comparison(path, info, dec, passages, site) -> dict:
+    """Measured vs predicted for the passages of a bag from its recorded /railvib/forces, through
+    the site's mobilities: the comparator node's computation (railvib.monitoring.passage_compare)."""
+    import numpy as np
+    from railvib.monitoring.passage_compare import (ErrorStats, compare, force_record_of_histories,
+                                                    measured_of_passage, predicted_of_forces)
+    from railvib.topics import FORCES
+    by_id = {p["passage_id"]: p for p in passages}
+    stats, out, unknown = ErrorStats(), [], 0
+    if FORCES not in info.topics:
+        return {"passages": [], "error_stats": {}, "note": f"{path}: no {FORCES} in the bag"}
+    names = [r.name for r in site.receivers]
+    for _topic, type_name, _t, data in iter_forces(path, info):
+        m = dec.decode(type_name, data)
+        p = by_id.get(m.passage_id)
+        if p is None or any(o["passage_id"] == m.passage_id for o in out):
+            unknown += p is None
+            continue
+        rec = force_record_of_histories([np.asarray(w.force, dtype=float) for w in m.wheelsets], m.sample_rate,
+                                        m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.rails,
+                                        [w.name for w in m.wheelsets], [w.rail or "both" for w in m.wheelsets])
+        comps = compare(measured_of_passage(p), predicted_of_forces(rec, site.prediction_mobility, names))
+        stats.add(comps)
+        out.append({"passage_id": m.passage_id, "vehicle": m.vehicle, "speed_kmh": m.speed * 3.6,
+                    "receivers": [c.as_dict() for c in comps]})
+    return {"site": site.name, "passages": out, "error_stats": stats.as_dict(), "forces_of_unknown_passages": unknown}
+
+
+def iter_forces(path, info):
+    from railvib.io.bags import iter_raw
+    from railvib.topics import FORCES
+    return iter_raw(path, [FORCES], info)
 
 
 def analyze_device_file(path, settings: EvaluationSettings, comp_settings=None) -> dict:
@@ -228,7 +268,11 @@ def run(args) -> dict:
             raise RecordError(f"{args.input}: {', '.join(ignored)} apply to CSV and WAV records, not to bags or "
                               "sensors files")
         if args.input.is_dir():
-            return _refuse_low_rate(analyze_bag(args.input, settings, cs), args)
+            site = None
+            if args.site is not None:
+                from railvib.prediction.site import load_site
+                site = load_site(args.site)
+            return _refuse_low_rate(analyze_bag(args.input, settings, cs, site), args)
         return _refuse_low_rate(analyze_device_file(args.input, settings, cs), args)
     record = read_record(args.input, args.unit, args.scale)
     groups = triaxial_groups(record.channels)

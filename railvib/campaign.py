@@ -114,6 +114,9 @@ def _check_node(path, p: Fields, kind: str, params: dict) -> None:
             from railvib.prediction.site import load_site
             load_site(params["site_file"])
     elif kind == "comparator":
+        if params.get("site_file"):
+            from railvib.prediction.site import load_site
+            load_site(params["site_file"])
         from railvib.evaluation import EvaluationSettings
         try:
             EvaluationSettings(**{k: params[k] for k in ("line", "location", "duration", "area", "period", "source")

@@ -30,6 +30,8 @@ NODE_PARAMETERS = MappingProxyType({
         "vehicles": (list, [], "vehicle ids (config/vehicles) to identify passages by their axle layout (empty: all)"),
         "estimate_speed": (bool, True, "estimate speed and vehicle of each passage from its axle-impact train"),
         "nominal_speed_kmh": (float, 0.0, "fallback speed when there is no estimate [km/h] (0: none, NaN in the event)"),
+        "site_file": (str, "", "site YAML (config/sites): compare each passage with its prediction from /railvib/forces"),
+        "prediction_rate_hz": (float, 2048.0, "rate the predicted velocity is evaluated at [Hz]"),
         "silence_timeout_s": (float, 1.0, "a sensor without chunks for this long is reported [s]"),
         "campaign": (str, "railvib", "campaign name, prefix of passage ids"),
     },

@@ -4,6 +4,7 @@ measurement (errors reported, not asserted small), and the defect inferred besid
 railvib is told nothing of the world's defect, ground or loads: the site file's defect is a guess
 (1.5 mm), the world's is 1 mm (config/worlds/tram_line_seed.yaml)."""
 import json
+import math
 import subprocess
 import sys
 
@@ -34,8 +35,12 @@ def test_railvib_demo_end_to_end(ros_env, tmp_path):
     for p, t in zip(passages, truth):
         assert p["speed_method"] == "axle_spacing" and p["vehicle"] == "t2006"
         assert p["speed"] * 3.6 == pytest.approx(t["speed_kmh"], rel=0.03)
-        # predicted beside measured at every receiver (the site's guessed 1.5 mm over-predicts)
-        assert all(s["predicted_ppv"] is not None and s["measured_ppv"] is not None for s in p["sensors"])
+        # predicted beside measured at every receiver by the comparator (the site's guessed 1.5 mm
+        # over-predicts: the errors are reported, not asserted small), consistent with the values
+        for s in p["sensors"]:
+            assert s["predicted_ppv"] is not None and s["measured_ppv"] is not None
+            assert s["ppv_error_db"] == pytest.approx(20 * math.log10(s["predicted_ppv"] / s["measured_ppv"]), abs=1e-6)
+            assert s["measured_vdb"] is not None and s["vdb_error_db"] is not None
     forces = [e["msg"] for e in events if e["topic"] == "/railvib/forces"]
     assert len(forces) == len(truth) and all(len(f["wheelsets"]) == 6 and f["rails"] == "both" for f in forces)
     assert [round(f["speed"], 6) for f in forces] == [round(p["speed"], 6) for p in passages]  # predicted at the estimate
@@ -58,3 +63,12 @@ def test_railvib_demo_end_to_end(ros_env, tmp_path):
     live_rows = {(s["sensor_id"], s["axis"]): s["measured_ppv"] for s in passages[0]["sensors"]}
     for sid, axis, ppv, _kb in offline["passages"][0]["sensors"]:
         assert ppv == pytest.approx(live_rows[(sid, axis)], rel=1e-9)
+    # ... and reproduces the live comparison from the recorded forces (railvib analyze BAG --site)
+    from railvib.prediction.site import load_site
+    offline = analyze_bag(bag, EvaluationSettings(), site=load_site(d / "site.yaml"))
+    comp = {c["passage_id"]: c for c in offline["comparison"]["passages"]}
+    assert set(comp) == {p["passage_id"] for p in passages}
+    for p in passages:
+        live = {f"{s['sensor_id']}/{s['axis']}": s["ppv_error_db"] for s in p["sensors"]}
+        for r in comp[p["passage_id"]]["receivers"]:
+            assert r["error_db"]["ppv"] == pytest.approx(live[r["receiver"]], abs=1e-6)

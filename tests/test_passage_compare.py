@@ -47,3 +47,25 @@ def test_metrics_of_a_sine():
     assert m["a/z"]["dominant_frequency_hz"] == pytest.approx(20, abs=0.5)
     (c,) = compare(m, m)
     assert c.error_db["ppv"] == 0.0
+
+
+def test_published_histories_give_the_prediction_of_the_passage_itself():
+    """The comparator's path: a passage's forces as the simulator publishes them (resampled, each
+    history starting in the static equilibrium), rebuilt by force_record_of_histories, predict what
+    the pipeline predicts from the simulation itself (the static load taken from the first sample
+    equals the equilibrium load the simulation reports)."""
+    from railvib.config import CONFIG_DIR
+    from railvib.monitoring.passage_compare import force_record_of_histories, predicted_of_forces
+    from railvib.physics import Defect, simulate_passage
+    from railvib.prediction.predict import force_record
+    from railvib.prediction.site import load_site
+    mob = load_site(CONFIG_DIR / "sites" / "seed001_like.yaml").mobility
+    res = simulate_passage("t2006", "ballasted", Defect("step_up", 1e-3), 30 / 3.6)
+    pub = force_record(res, 2048.0)
+    rec = force_record_of_histories(pub.force_n.astype(np.float32), 2048.0, 0.0, "both", pub.names, pub.rails)
+    np.testing.assert_allclose(rec.static_n, res.static_wheel_load_n, rtol=1e-3)  # + the sleeper-passing ripple
+    a = predicted_of_forces(rec, mob, mob.receivers)
+    b = predicted_of_forces(res, mob, mob.receivers)
+    for r in mob.receivers:
+        assert a[r]["ppv"] == pytest.approx(b[r]["ppv"], rel=1e-4)
+        assert a[r]["vdb"] == pytest.approx(b[r]["vdb"], abs=1e-3)

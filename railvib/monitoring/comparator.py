@@ -94,6 +94,7 @@ class PassageOut:
     speed_uncertainty_m_s: float = math.nan
     speed_method: str = axle_speed.UNKNOWN
     speed_note: str = ""
+    vdb: dict = field(default_factory=dict)   # "<sensor>/<axis>" → VdB of the passage's buffered samples [dB]
 
     def speed_dict(self) -> dict:
         """The passage as JSON (NaN → None; speeds also in km/h): the ``analyze --json`` form."""
@@ -104,7 +105,8 @@ class PassageOut:
                 "vehicle": self.vehicle, "vehicle_score": num(self.vehicle_score),
                 "speed_kmh": num(self.speed_m_s, 3.6), "speed_uncertainty_kmh": num(self.speed_uncertainty_m_s, 3.6),
                 "speed_method": self.speed_method, "speed_note": self.speed_note,
-                "sensors": [list(r) for r in self.sensors]}
+                "sensors": [list(r) for r in self.sensors],
+                "vdb": {k: num(v) for k, v in self.vdb.items()}}
 
 
 @dataclass
@@ -470,6 +472,7 @@ class Comparator:
         if segs is None:
             return p
         p._segments = None
+        p.vdb = self._segment_vdb(segs)
         if not segs:
             p.speed_method, p.speed_note = axle_speed.NOMINAL, "no sensor segment buffered"
             p.speed_m_s = self.s.speed.nominal_speed_m_s
@@ -483,6 +486,21 @@ class Comparator:
         p.vehicle, p.vehicle_score, p.speed_m_s = e.vehicle, e.vehicle_score, e.speed_m_s
         p.speed_uncertainty_m_s, p.speed_method, p.speed_note = e.speed_uncertainty_m_s, e.speed_method, e.note
         return p
+
+    def _segment_vdb(self, segs) -> dict:
+        """VdB of each axis of the passage's buffered segments, by the same meter as every other
+        metric (railvib.monitoring.passage_compare.metrics_of: 1 s r.m.s. re 1 µin/s, the maximum
+        over complete windows); NaN for a segment shorter than 1 s."""
+        from railvib.monitoring.passage_compare import metrics_of
+        out = {}
+        for sg in segs:
+            axes = self.sensors[sg.sensor_id].axes if sg.sensor_id in self.sensors else []
+            names = [f"{sg.sensor_id}/{a}" for a in axes]
+            if not names or sg.samples.shape[-1] < 2:
+                continue
+            for name, m in metrics_of(sg.samples, sg.fs_hz, names).items():
+                out[name] = m["vdb"]
+        return out
 
     def _apply_transition(self, kind, sensor_id, t, *peaks) -> list[PassageOut]:
         """The passages of all sensors together: open at the first sensor that becomes active, end

@@ -104,3 +104,38 @@ class ErrorStats:
         for (r, k), s in sorted(self._s.items()):
             out.setdefault(r, {})[k] = s.as_dict()
         return out
+
+
+def measured_of_passage(passage) -> dict:
+    """{"<sensor>/<axis>": {"ppv" [m/s], "kb_fmax", "vdb"}} of a closed passage (monitoring
+    .comparator.PassageOut: its sensors' peaks and the VdB of its buffered samples)."""
+    if isinstance(passage, dict):  # its JSON form (PassageOut.speed_dict, railvib analyze)
+        sensors, vdb = passage["sensors"], passage.get("vdb") or {}
+    else:
+        sensors, vdb = passage.sensors, getattr(passage, "vdb", {}) or {}
+
+    def num(x):
+        return math.nan if x is None else float(x)
+    return {f"{s}/{a}": {"ppv": num(ppv), "kb_fmax": num(kb), "vdb": num(vdb.get(f"{s}/{a}"))}
+            for s, a, ppv, kb in sensors}
+
+
+def predicted_of_forces(forces, mob, names, fs_out_hz: float = 2048.0) -> dict:
+    """{name: metrics} predicted at the receivers ``names`` of ``mob`` (a Mobility or
+    RailMobilities) from a passage's forces (a PassageResult or a ForceRecord): the one pipeline
+    (railvib.prediction.predict.predict_passage), the same meter as the measured side."""
+    from railvib.prediction.predict import predict_passage
+    rows = [list(mob.receivers).index(n) for n in names]
+    fs = min(fs_out_hz, forces.fs_hz if hasattr(forces, "fs_hz") else forces.sample_rate_hz)
+    _, v = predict_passage(forces, mob, fs_out=fs)
+    return metrics_of(v[rows], fs, names)
+
+
+def force_record_of_histories(forces_n, fs_hz: float, t0_s: float, rails: str, names, row_rails) -> "ForceRecord":
+    """A ForceRecord from published force histories (WheelRailForce): rows [n_rows, n] [N] at fs_hz
+    [Hz]; each history starts in the static equilibrium of the passage's simulation, so its first
+    sample is its static load; ``rails`` "both" (each row stands for the two rails) or one rail."""
+    from railvib.prediction.predict import ForceRecord
+    f = np.asarray(forces_n, dtype=float)
+    return ForceRecord(t0_s + np.arange(f.shape[1]) / fs_hz, f, float(fs_hz), f[:, 0].copy(),
+                       2 if (rails or "both") == "both" else 1, list(names), list(row_rails))

@@ -24,3 +24,8 @@ float64 a_u
 float64 a_o
 # DIN 4150-2 Table 1 value A_r for KB_FTr in force (rail rules applied) [-].
 float64 a_r
+# Passages of this axis compared with their prediction so far, and the running mean and standard
+# deviation of the PPV error 20 log10(predicted/measured) [dB] (NaN until there are some).
+uint32 compared_passages
+float64 ppv_error_db_mean
+float64 ppv_error_db_std
