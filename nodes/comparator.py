@@ -12,6 +12,8 @@ Parameters (DIN 4150 classes as in ``railvib analyze``):
   vehicles (string[], empty = every vehicle in config/vehicles)          speed and vehicle of a passage
   estimate_speed (true), nominal_speed_kmh (0.0 = none)                  ... from its axle-impact train
   site_file (""), prediction_rate_hz (2048)                              measured vs predicted per passage
+  defect_watch_passages (0 = off), defect_action_height_mm (0 = none),   the site's defect height every N
+  defect_state_path ("")                                                 passages, a warning if it grows
 
 With a site file (config/sites/*.yaml: receivers, their DIN 4150-3 location, the mobilities) it
 subscribes to /railvib/forces: the forces the simulator predicted for a passage (at the speed and
@@ -96,6 +98,15 @@ class ComparatorNode(Node):
             from railvib.prediction.site import load_site
             self.site = load_site(p["site_file"])
             self.create_subscription(WheelRailForce, topics.FORCES, self.on_forces, qos.FORCES)
+            self.watch = None
+            if p["defect_watch_passages"] > 0:
+                from railvib.prediction.defect_watch import DefectWatch
+                from railvib.prediction.invert_cli import fit_receivers
+                mob = self.site.prediction_mobility
+                self.watch_receivers = fit_receivers([mob.left, mob.right] if hasattr(mob, "left") else [mob])
+                self.watch = DefectWatch(mob, self.site.defect["type"], p["defect_watch_passages"],
+                                         action_height_m=p["defect_action_height_mm"] * 1e-3 or None,
+                                         state_path=p["defect_state_path"] or None)
             threading.Thread(target=self._prediction_worker, daemon=True).start()
         self.create_timer(1.0, self.discover)
         self.create_timer(0.5, self.publish_diagnostics)
@@ -214,6 +225,8 @@ class ComparatorNode(Node):
                 for c in comps:
                     self._predicted_alarm(po, m, c)
                 self.pub_passage.publish(self.passage_msg(po, comps, m))
+                if self.watch is not None and po.speed_method == axle_speed.AXLE_SPACING:
+                    self._watch(po)
                 self.get_logger().info(f"passage {po.passage_id}: predicted vs measured PPV " + ", ".join(
                     f"{c.receiver} {c.error_db['ppv']:+.1f} dB" for c in comps))
             except Exception as exc:  # noqa: BLE001 - a bad force message must not stop the node
@@ -223,6 +236,28 @@ class ComparatorNode(Node):
                     self.get_logger().error(self.predictions["last_error"])
                 except Exception:  # noqa: BLE001
                     pass
+
+    def _watch(self, po):
+        """The passage into the defect watch; an estimate is logged, a new growth warning alarmed."""
+        from railvib.prediction.inversion import Observation
+        ppv = {k: v["ppv"] for k, v in measured_of_passage(po).items() if k in self.watch_receivers}
+        res = self.watch.add(Observation(po.speed_m_s, po.vehicle, ppv, po.t_start_s))
+        if res.estimate is not None:
+            e = res.estimate
+            self.get_logger().info(f"defect {self.site.defect['type']} at {self.site.name}: {e.height_m * 1e3:.2f} mm "
+                                   f"({e.low_m * 1e3:.2f}-{e.high_m * 1e3:.2f}) from {e.passages} passages")
+        if res.new_warning:
+            a = VibrationAlarm()
+            a.header.stamp = to_stamp(po.t_start_s)
+            a.header.frame_id = self.site.name
+            a.severity, a.source = VibrationAlarm.SEVERITY_WARNING, VibrationAlarm.SOURCE_PREDICTED
+            a.standard, a.clause = "maintenance", "defect growth"
+            a.sensor_id, a.quantity = self.site.name, "defect_height"
+            a.value = float(res.trend.latest_height_m)
+            a.limit = float(self.watch.action_height_m) if self.watch.action_height_m else math.nan
+            a.frequency, a.passage_id = math.nan, po.passage_id
+            a.text = f"MAINTENANCE WARNING {self.site.name}: {self.site.defect['type']} {res.warning}"
+            self.pub_alarm.publish(a)
 
     def _predicted_alarm(self, po, m, c):
         """A predicted DIN 4150-3 exceedance at a site receiver: a VibrationAlarm, source PREDICTED."""

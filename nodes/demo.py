@@ -89,7 +89,8 @@ nodes:
   - {{name: recorder, node: recorder, params: {{campaign: demo, bags_dir: {out}}}}}
   - {{name: daq1, node: sensor_driver, params: {{sensors_file: sensors.yaml}}}}
   - {{name: comparator, node: comparator, params: {{line: 2, location: foundation, area: residential,
-     period: day, source: surface_tram, campaign: demo, site_file: site.yaml}}}}
+     period: day, source: surface_tram, campaign: demo, site_file: site.yaml,
+     defect_watch_passages: 2, defect_state_path: {out / 'defect_estimates.jsonl'}}}}}
   - {{name: simulator, node: simulator, params: {{vehicle: t2006, track: ballasted, speed_kmh: 30.0,
      defect_type: step_up, defect_height_mm: {ASSUMED_DEFECT['height_mm']}}}}}
 """)
@@ -100,7 +101,7 @@ nodes:
         sub = subprocess.Popen([sys.executable, "-m", "nodes.echo", "/railvib/alarms", "/railvib/passages",
                                 "/railvib/forces"], stdout=fh, cwd=ROOT, env=env)
         up = subprocess.run([sys.executable, "-m", "railvib.cli", "up", str(out / "campaign.yaml"),
-                             "--duration", f"{LIVE_S + 12:g}"], cwd=ROOT, env=env)
+                             "--duration", f"{LIVE_S + 25:g}"], cwd=ROOT, env=env)
         time.sleep(1.0)
         sub.terminate()
         sub.wait(10)

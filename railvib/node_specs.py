@@ -32,6 +32,10 @@ NODE_PARAMETERS = MappingProxyType({
         "nominal_speed_kmh": (float, 0.0, "fallback speed when there is no estimate [km/h] (0: none, NaN in the event)"),
         "site_file": (str, "", "site YAML (config/sites): compare each passage with its prediction from /railvib/forces"),
         "prediction_rate_hz": (float, 2048.0, "rate the predicted velocity is evaluated at [Hz]"),
+        "defect_watch_passages": (int, 0, "with a site: invert the defect height every N measured passages of a "
+                                          "day and warn when it grows (0: off)"),
+        "defect_action_height_mm": (float, 0.0, "... and when it exceeds this height [mm] (0: none)"),
+        "defect_state_path": (str, "", "... keeping the dated estimates in this JSON-lines file (empty: memory)"),
         "silence_timeout_s": (float, 1.0, "a sensor without chunks for this long is reported [s]"),
         "campaign": (str, "railvib", "campaign name, prefix of passage ids"),
     },

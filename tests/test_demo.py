@@ -45,6 +45,9 @@ def test_railvib_demo_end_to_end(ros_env, tmp_path):
     assert len(forces) == len(truth) and all(len(f["wheelsets"]) == 6 and f["rails"] == "both" for f in forces)
     assert [round(f["speed"], 6) for f in forces] == [round(p["speed"], 6) for p in passages]  # predicted at the estimate
     assert out.stdout.count("100.000 %") == 4   # bag completeness of the four sensors
+    # the live defect watch (every 2 passages) made one estimate of the world's 1 mm, kept on disk
+    (live_est,) = [json.loads(x) for x in (d / "defect_estimates.jsonl").read_text().splitlines()]
+    assert live_est["passages"] == 2 and live_est["height_m"] == pytest.approx(1e-3, rel=0.25)
     # after the campaign: the defect inferred from 8 passages beside the true 1 mm
     inv = json.loads((d / "invert.json").read_text())
     assert inv["passages"] >= 5

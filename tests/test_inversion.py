@@ -91,3 +91,29 @@ def test_trend_recovers_a_known_growth_rate_and_warns():
     assert "action height" in defect_trend([(0, _est(3e-3)), (day, _est(3e-3))], action_height_m=2e-3).warning
     with pytest.raises(ValueError, match="at least 2"):
         defect_trend([(0, _est(1e-3))])
+
+
+def test_defect_watch_estimates_each_day_and_warns_when_the_defect_grows(model, tmp_path):
+    """Five passages a day of a defect growing 5 %/day (data of the forward model itself: an
+    algorithmic check of the bookkeeping, not of the physics); from the second day the growth is
+    significant (weighed by the passages' scatter, the common model uncertainty cancelling in a
+    change) and a maintenance warning is raised once; the state file keeps the estimates for
+    a restarted watch."""
+    from railvib.prediction.defect_watch import DefectWatch
+    state = tmp_path / "defect.jsonl"
+    w = DefectWatch(model.mob, "step_up", passages_per_estimate=5, state_path=state, model=model)
+    rng = np.random.default_rng(9)
+    day = 86400.0
+    warnings = []
+    for k in range(5):
+        h = 1e-3 * 1.05 ** k
+        for o in _observations(model, h, (25, 30, 35, 40, 45), 0.03, int(rng.integers(1 << 30))):
+            o.start_s = k * day + 3600.0 * (1 + len(warnings))
+            r = w.add(o)
+            if r.new_warning:
+                warnings.append((k, r.warning))
+    assert len(w.dated) == 5
+    for k, (_t, est) in enumerate(w.dated):
+        assert est.height_m == pytest.approx(1e-3 * 1.05 ** k, rel=0.05)
+    assert len(warnings) == 1 and "growing" in warnings[0][1] and warnings[0][0] >= 1
+    assert len(DefectWatch(model.mob, "step_up", state_path=state, model=model).dated) == 5

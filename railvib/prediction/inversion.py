@@ -55,6 +55,10 @@ class HeightEstimate:
     rms_residual_db: float
     open_low: bool = False
     open_high: bool = False
+    #: standard error of ln h from the passages' scatter alone [-] (inf for one passage): what a
+    #: trend over days weighs by — the systematic model uncertainty is common to every estimate
+    #: of one site and cancels in a change
+    sigma_ln_stat: float = math.inf
 
     def as_dict(self) -> dict:
         def mm(x):
@@ -143,14 +147,15 @@ def invert_height(observations: list, mob: Mobility, defect_type: str, model: Fo
         se = float(lnh.std(ddof=1)) / math.sqrt(n)
         half = float(stats.t.ppf(0.5 + confidence / 2, n - 1)) * se
     else:
-        half = float("inf")  # one passage: no scatter to judge by
+        se = half = float("inf")  # one passage: no scatter to judge by
     sys_half = float(stats.norm.ppf(0.5 + confidence / 2)) * model_uncertainty
     half = math.hypot(half, sys_half) if math.isfinite(half) else half
     edges = [f[2] for f in fits]
     lo_edge, hi_edge = model.heights[0], model.heights[-1]
     est = HeightEstimate(defect_type, math.exp(mean), math.exp(mean - half) if math.isfinite(half) else 0.0,
                          math.exp(mean + half) if math.isfinite(half) else float("inf"), n,
-                         [math.exp(x) for x in lnh], float(20 / math.log(10) * math.sqrt(np.mean(resid ** 2))))
+                         [math.exp(x) for x in lnh], float(20 / math.log(10) * math.sqrt(np.mean(resid ** 2))),
+                         sigma_ln_stat=se)
     est.open_low = bool(-1 in edges or est.low_m <= lo_edge)
     est.open_high = bool(1 in edges or est.high_m >= hi_edge or not math.isfinite(half))
     if est.open_low:
@@ -192,8 +197,10 @@ class Trend:
 def defect_trend(dated: list, min_rate_per_day: float = math.log(1.1) / 30, action_height_m: float | None = None,
                  confidence: float = 0.95) -> Trend:
     """Weighted least squares of ln h against time over ``dated`` = [(time_s, HeightEstimate)];
-    each estimate weighted by its interval (σ = ln(high/low) / (2 z)). Needs ≥ 2 estimates with
-    closed intervals on ≥ 2 distinct days; a growth of 10 % per 30 days is the default warning rate."""
+    each estimate weighted by its statistical standard error (HeightEstimate.sigma_ln_stat; the
+    systematic model uncertainty, common to all, does not blur a change), or by its interval
+    (σ = ln(high/low) / (2 z)) where that is unknown. Needs ≥ 2 estimates with closed intervals on
+    ≥ 2 distinct days; a growth of 10 % per 30 days is the default warning rate."""
     from scipy import stats
     pts = [(t, e) for t, e in dated if not (e.open_low or e.open_high) and e.height_m > 0]
     if len(pts) < 2:
@@ -203,7 +210,8 @@ def defect_trend(dated: list, min_rate_per_day: float = math.log(1.1) / 30, acti
     if np.ptp(t) < 1.0:
         raise ValueError(f"the estimates span {np.ptp(t):.2f} days; a trend needs at least one day")
     y = np.log([p[1].height_m for p in pts])
-    sig = np.array([math.log(p[1].high_m / p[1].low_m) / (2 * z) for p in pts])
+    sig = np.array([p[1].sigma_ln_stat if math.isfinite(p[1].sigma_ln_stat) and p[1].sigma_ln_stat > 0
+                    else math.log(p[1].high_m / p[1].low_m) / (2 * z) for p in pts])
     w = 1.0 / sig ** 2
     tm = (w * t).sum() / w.sum()
     slope = float((w * (t - tm) * (y - (w * y).sum() / w.sum())).sum() / (w * (t - tm) ** 2).sum())
