@@ -18,6 +18,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from railvib.physics import solver
+
 
 def table_value(x, x0, dx, tab, before, after):
     """The kernel's table interpolation (solver._interp), vectorised over x."""
@@ -58,28 +60,9 @@ def geometry(s, x_rel):
     return dofs, N, flex
 
 
-def contact_force(a, h, k_h, d_guess):
-    """solver._contact_force in plain Python: root of d − a + h K_H d^1.5 = 0 on (0, a]."""
-    if a <= 0.0:
-        return 0.0, a, True
-    lo, hi = 0.0, a
-    d = d_guess
-    if d >= hi or d <= 0.0:
-        d = hi
-    for _ in range(200):
-        sq = math.sqrt(d)
-        g = d - a + h * k_h * d * sq
-        if g > 0.0:
-            hi = d
-        else:
-            lo = d
-        dn = d - g / (1.0 + 1.5 * h * k_h * sq)
-        if dn <= lo or dn >= hi:
-            dn = 0.5 * (lo + hi)
-        if abs(dn - d) <= 1e-16 + 1e-13 * d:
-            return k_h * dn * math.sqrt(dn), dn, True
-        d = dn
-    return k_h * d * math.sqrt(d), d, False
+#: the kernel's safeguarded Newton for one wheel's Hertz contact, as plain Python (numba keeps the
+#: undecorated function as ``py_func``): the same arithmetic, interpreted
+contact_force = solver._contact_force.py_func
 
 
 def run(s, *, tol_m=1e-13, max_sweeps=50):
