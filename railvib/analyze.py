@@ -53,7 +53,7 @@ def triaxial_groups(names) -> list[tuple]:
     import re
     by_prefix = {}
     for n in names:
-        m = re.match(r"^(.*?)[_.\-]?([xyzXYZ])$", n)
+        m = re.match(r"^(.*?)[_.\-/]?([xyzXYZ])$", n)
         if m:
             by_prefix.setdefault(m.group(1), {})[m.group(2).lower()] = n
     return [tuple(d[a] for a in "xyz") for d in by_prefix.values() if set(d) == {"x", "y", "z"}]
@@ -135,7 +135,7 @@ def record_passages(record, comp_settings, chunk_s: float = 0.05) -> list[dict]:
     from railvib.monitoring.comparator import ChunkIn, Comparator
     groups: dict[str, list] = {}
     for i, name in enumerate(record.channels):
-        m = re.match(r"^(.+?)[_.\-]([xyzXYZ])$", name)
+        m = re.match(r"^(.+?)[_.\-/]([xyzXYZ])$", name)   # geo_z, geo.z, geo-z, geo/z (railvib's own)
         sid, axis = (m.group(1), m.group(2).lower()) if m else (name, "z")
         if axis in [a for a, _ in groups.get(sid, [])]:
             sid, axis = name, "z"
