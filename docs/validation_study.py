@@ -99,6 +99,9 @@ def ingredients(v0, t0):
         ("primary damping x4", susp(v0, "primary", 1.0, 4.0), t0, None),
         ("secondary stiffness x2", susp(v0, "secondary", 2.0), t0, None),
         ("bogie pitch inertia x3 (bounce and pitch apart)", bogie_pitch(v0, 3.0), t0, None),
+        ("stiff track (pads and ballast x10, no foundation) + rigid wheels: a near-rigid interface",
+         no_rubber(v0), dc.replace(t0, pad_stiffness_n_m=t0.pad_stiffness_n_m * 10,
+                                   ballast_stiffness_n_m=t0.ballast_stiffness_n_m * 10, foundation=None), None),
         ("force sampled at 1 kHz without anti-alias filter", v0, t0, 1000.0),
         ("force sampled at 500 Hz without anti-alias filter", v0, t0, 500.0),
     ]
@@ -273,10 +276,14 @@ def main(argv=None):
     siz = "\n".join(f"| {h:g} | {sizes['step_up'][i][0]:.3f} | {sizes['step_up'][i][1]:.1f} | "
                     f"{sizes['step_down'][i][0]:.3f} | {sizes['step_down'][i][1]:.1f} |" for i, h in enumerate(heights))
     pul = "\n".join(f"| {k} | {p:.2f} |" for k, p in pulse.items())
+    others = [p for k, (p, _v) in types.items() if k != "negative_pulse"]
+    neg_ratio = min(others) / types["negative_pulse"][0] if types["negative_pulse"][0] > 0 else float("inf")
+    ramp_sd = f"ramp {types['ramp'][0]:.3f}, step-down {types['step_down'][0]:.3f} mm/s"
     text = (ROOT / "docs" / "validation.template.md").read_text()
     text = (text.replace("{{INGREDIENTS}}", "\n".join(ing)).replace("{{TABLE1}}", t1)
             .replace("{{FIG5_PEAK}}", f"{peak:.1f}").replace("{{FIG5_SHARE}}", f"{100 * share:.0f}")
-            .replace("{{TYPES}}", typ).replace("{{SIZES}}", siz).replace("{{PULSE}}", pul))
+            .replace("{{TYPES}}", typ).replace("{{SIZES}}", siz).replace("{{PULSE}}", pul)
+            .replace("{{NEG_RATIO}}", f"{neg_ratio:.0f}").replace("{{RAMP_STEPDOWN}}", ramp_sd))
     (ROOT / "docs" / "validation.md").write_text(text)
     (FIG / "ingredients.json").write_text(json.dumps(ingr, indent=1))
     print("wrote docs/validation.md and docs/figures/*.png")
