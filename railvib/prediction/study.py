@@ -37,16 +37,21 @@ def parse_grid(text: str, option: str) -> list[float]:
     try:
         if ":" in text:
             a, b, s = (float(x) for x in text.split(":"))
-            if not (s > 0 and b >= a):
-                raise ValueError
-            n = int(math.floor((b - a) / s + 1e-9)) + 1
-            vals = [a + i * s for i in range(n)]
         else:
             vals = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise ValueError(f"{option}: expected start:stop:step with step > 0 or a comma list, got {text!r}") from None
-    if not vals or not all(math.isfinite(v) and v > 0 for v in vals):
-        raise ValueError(f"{option}: no positive grid points in {text!r}")
+        raise ValueError(f"{option}: expected start:stop:step or a comma list of numbers, got {text!r}") from None
+    if ":" in text:
+        if not s > 0:
+            raise ValueError(f"{option}: the step of {text!r} must be > 0")
+        if b < a:
+            raise ValueError(f"{option}: the stop of {text!r} is below its start")
+        vals = [a + i * s for i in range(int(math.floor((b - a) / s + 1e-9)) + 1)]
+    if not vals:
+        raise ValueError(f"{option}: no grid points in {text!r}")
+    bad = [v for v in vals if not (math.isfinite(v) and v > 0)]
+    if bad:
+        raise ValueError(f"{option}: every grid point must be > 0, got {bad[0]:g} in {text!r}")
     return vals
 
 
