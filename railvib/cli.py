@@ -78,7 +78,12 @@ def main(argv=None) -> int:
             return 2
         return 0
     func, _ = COMMANDS[argv[0]]
-    return func(argv[1:]) or 0
+    try:
+        return func(argv[1:]) or 0
+    except BrokenPipeError:  # the reader went away (`railvib ... | head`): not an error of the command
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

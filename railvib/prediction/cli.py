@@ -78,8 +78,9 @@ def mobility_report(mob, out=None) -> dict:
 def mobility_main(argv=None) -> int:
     from railvib.prediction.mobility import estimate_mobility, format_rejected
     ap = argparse.ArgumentParser(prog="railvib mobility", description="transfer mobility from a drop-weight test")
-    ap.add_argument("record", type=pathlib.Path)
-    ap.add_argument("--force-column", default="force")
+    ap.add_argument("record", type=pathlib.Path, help="drop-weight CSV: time [s], the impact force [N], one "
+                    "velocity column per receiver (named <sensor>/<axis>)")
+    ap.add_argument("--force-column", default="force", help="name of the force column (default force)")
     ap.add_argument("--unit", default="m/s", choices=["m/s", "mm/s"], help="unit of the response columns")
     ap.add_argument("--window-s", type=_number(0), default=2.0, help="record window per hit [s]")
     ap.add_argument("--pre-s", type=_number(0), default=0.1, help="window start before the force peak [s]")
@@ -87,7 +88,8 @@ def mobility_main(argv=None) -> int:
     ap.add_argument("--force-drop-db", type=_number(0), default=20.0,
                     help="trusted where the force autospectrum is within this of its low-frequency level [dB]")
     ap.add_argument("--threshold-n", type=_number(0), help="hit detection level above the median force [N]")
-    ap.add_argument("--double-hit-ratio", type=_number(0, 1, hi_open=True), default=0.1)
+    ap.add_argument("--double-hit-ratio", type=_number(0, 1, hi_open=True), default=0.1,
+                    help="a second force pulse above this fraction of the peak rejects the hit (default 0.1)")
     ap.add_argument("--decay-max", type=_number(0, 1, hi_open=True), default=0.01,
                     help="energy check: largest energy fraction in the last 10 %% of the window")
     ap.add_argument("--exp-tau-s", type=_number(0, allow=("auto", "off")), default="auto",
@@ -95,9 +97,9 @@ def mobility_main(argv=None) -> int:
     ap.add_argument("--no-force-window", action="store_true", help="do not window the force (noise-biased H1)")
     ap.add_argument("--force-full-scale", type=_number(0), help="ADC full scale of the force channel [N]")
     ap.add_argument("--full-scale", type=_number(0), help="ADC full scale of the response channels (in --unit)")
-    ap.add_argument("--out", type=pathlib.Path, required=True)
+    ap.add_argument("--out", type=pathlib.Path, required=True, help="the mobility file to write (.npz)")
     ap.add_argument("--json", action="store_true", help="print the report as JSON")
-    ap.add_argument("--plot", type=pathlib.Path)
+    ap.add_argument("--plot", type=pathlib.Path, help="write |M|, phase and coherence per receiver (PNG)")
     args = ap.parse_args(argv)
     scale = 1e-3 if args.unit == "mm/s" else 1.0
     tau = {"auto": None, "off": float("inf")}.get(args.exp_tau_s, args.exp_tau_s)
@@ -173,11 +175,13 @@ def predict_main(argv=None) -> int:
     ap.add_argument("--sample-rate-hz", type=float, default=None,
                     help="resample the forces to this rate [Hz] first, anti-aliased (at most their rate; "
                     "default: their rate)")
-    ap.add_argument("--line", type=int, default=2, choices=[1, 2, 3])
-    ap.add_argument("--location", default="foundation", choices=["foundation", "top_floor", "floor_slab"])
-    ap.add_argument("--json", action="store_true")
-    ap.add_argument("--out", type=pathlib.Path)
-    ap.add_argument("--plot", type=pathlib.Path)
+    ap.add_argument("--line", type=int, default=2, choices=[1, 2, 3],
+                    help="DIN 4150-3 building line of the verdict (default 2)")
+    ap.add_argument("--location", default="foundation", choices=["foundation", "top_floor", "floor_slab"],
+                    help="DIN 4150-3 location of the receivers (default foundation)")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--out", type=pathlib.Path, help="write the predicted velocities [m/s] to this CSV")
+    ap.add_argument("--plot", type=pathlib.Path, help="write the predicted velocities and spectra (PNG)")
     args = ap.parse_args(argv)
     try:
         rec, warnings = read_forces_csv(args.forces)

@@ -47,7 +47,7 @@ def main(argv=None) -> int:
         bad = [f"{h['kind']} at {h['time_s']:.2f} s" for h in res.hits if h["kind"] != "good"]
         print(f"{res.path}: {len(res.hits)} hits ({', '.join(bad) or 'all good'}), {res.fs_hz:g} Hz, "
               f"columns force + {', '.join(res.columns)}; truth in {res.truth_path}")
-        print(f"next: railvib mobility {res.path} --force-column force --force-full-scale {res.force_full_scale_n:g} "
+        print(f"next: ./run railvib mobility {res.path} --force-column force --force-full-scale {res.force_full_scale_n:g} "
               f"--out {res.path.with_suffix('.npz')}")
         return 0
     if args.csv:
