@@ -43,13 +43,6 @@ from nodes.ros_util import ERROR, OK, WARN, declare, diagnostic_array, from_stam
 PARAMETERS = NODE_PARAMETERS["simulator"]
 
 
-def resample_forces(force_n: np.ndarray, fs_in: float, fs_out: float) -> np.ndarray:
-    """Force histories [n_wheelsets, n] from fs_in to fs_out [Hz]: railvib.signal.resample (kept for
-    callers of the old name)."""
-    from railvib.signal.resample import resample
-    return resample(force_n, fs_in, fs_out)[1]
-
-
 def site_prediction(forces, site, fs_hz: float):
     """(ForceRecord at fs_hz [Hz], receiver names, velocity [m/s] [n_site_receivers, n]) of a
     PassageResult (or its ForceRecord) at a site's receivers: the node's prediction, no DDS — the

@@ -395,17 +395,8 @@ def _worker(case, needs):
 
 
 def _progress(done: int, total: int, stream):
-    """A bar on a terminal; a line at every tenth of the work elsewhere (logs, CI)."""
-    if stream is None:
-        return
-    if getattr(stream, "isatty", lambda: False)():
-        k = int(30 * done / max(total, 1))
-        stream.write(f"\rrepair [{'#' * k}{'.' * (30 - k)}] {done}/{total} passages simulated")
-        if done == total:
-            stream.write("\n")
-    elif done == total or (done * 10) // max(total, 1) > ((done - 1) * 10) // max(total, 1):
-        stream.write(f"repair: {done}/{total} passages simulated\n")
-    stream.flush()
+    from railvib.prediction.study import progress_line
+    progress_line(done, total, stream, "repair", "passages simulated")
 
 
 def plan(line: Line) -> dict:

@@ -87,18 +87,17 @@ def _predict(res, mob):
     return t, v, STUDY_RATE_HZ
 
 
-def _progress(done: int, total: int, stream=sys.stderr):
+def progress_line(done: int, total: int, stream=sys.stderr, label: str = "study", what: str = "passages"):
     """A bar on a terminal; a line at every tenth of the work elsewhere (logs, CI)."""
     if stream is None:
         return
     if getattr(stream, "isatty", lambda: False)():
-        width = 30
-        k = int(width * done / max(total, 1))
-        stream.write(f"\rstudy [{'#' * k}{'.' * (width - k)}] {done}/{total} passages")
+        k = int(30 * done / max(total, 1))
+        stream.write(f"\r{label} [{'#' * k}{'.' * (30 - k)}] {done}/{total} {what}")
         if done == total:
             stream.write("\n")
     elif done == total or (done * 10) // max(total, 1) > ((done - 1) * 10) // max(total, 1):
-        stream.write(f"study: {done}/{total} passages\n")
+        stream.write(f"{label}: {done}/{total} {what}\n")
     stream.flush()
 
 
@@ -111,7 +110,7 @@ def run_study(cases: list[Case], mob: Mobility, workers: int | None = None, prog
     workers = workers or os.cpu_count() or 1
     rows = []
     done = 0
-    _progress(0, len(cases), progress)
+    progress_line(0, len(cases), progress)
 
     def collect(case, res):
         metrics, _, _ = receiver_metrics(mob, res)
@@ -123,14 +122,14 @@ def run_study(cases: list[Case], mob: Mobility, workers: int | None = None, prog
         for c in cases:
             collect(*simulate_case(c))
             done += 1
-            _progress(done, len(cases), progress)
+            progress_line(done, len(cases), progress)
     else:
         with cf.ProcessPoolExecutor(max_workers=workers) as ex:
             futures = [ex.submit(simulate_case, c) for c in cases]
             for fut in cf.as_completed(futures):
                 collect(*fut.result())
                 done += 1
-                _progress(done, len(cases), progress)
+                progress_line(done, len(cases), progress)
     order = {n: i for i, n in enumerate(mob.receivers)}
     rows.sort(key=lambda r: (r["defect_type"], r["height_mm"], r["speed_kmh"], order[r["receiver"]]))
     return rows
