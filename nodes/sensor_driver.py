@@ -10,6 +10,7 @@ chunks to messages and reports health on /diagnostics.
 """
 from __future__ import annotations
 
+import secrets
 import sys
 
 import numpy as np
@@ -37,6 +38,7 @@ class SensorDriver(Node):
         self.cfg = load_device_config(p["sensors_file"])
         self.exit_when_done = p["exit_when_done"]
         self.acq = Acquisition(self.cfg)
+        self.run_id = secrets.randbits(63) | 1    # VibrationChunk.run_id: one per process
         self.pubs = {s.id: self.create_publisher(VibrationChunk, topics.sensor_topic(s.id), qos.SENSOR)
                      for s in self.cfg.sensors}
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
@@ -68,6 +70,7 @@ class SensorDriver(Node):
         m.axes = [a.axis for a in s.axes]
         m.sample_rate = float(c.fs_hz)
         m.sequence = c.sequence
+        m.run_id = self.run_id
         m.samples_per_axis = c.samples.shape[1]
         m.samples = np.ascontiguousarray(c.samples, dtype=np.float32).ravel()
         m.flags = c.flags

@@ -29,8 +29,14 @@ string unit
 string[] axes
 # Sample rate [Hz].
 float64 sample_rate
-# Chunk counter of this sensor, +1 per chunk; a jump means chunks were lost in transport.
+# Chunk counter of this sensor within one driver run, +1 per chunk; a jump means chunks were lost
+# in transport. It starts at 0 again when run_id changes.
 uint64 sequence
+# Identifier of the driver run that produced the chunk: random and non-zero, fixed for the life of
+# one sensor_driver process (0: unknown, e.g. a bag recorded before run_id existed). A new value is a
+# restart; the chunks lost while the driver was down follow from the sample clock (the gap between
+# the last chunk of the old run and the first of the new one).
+uint64 run_id
 # Number of samples per axis in this chunk.
 uint32 samples_per_axis
 # Samples, axis-major: samples[a * samples_per_axis + i] is sample i of axis a [unit].
