@@ -187,3 +187,20 @@ def test_kb_ftr_from_exposure_and_trains_per_hour():
     assert din4150_2.kb_ftr([k], [8 * 12 * 30.0], "night") == pytest.approx(k * math.sqrt(12 / 120))
     with pytest.raises(ValueError):
         din4150_2.kb_ftr([k], [17 * 3600.0], "day")
+
+
+@pytest.mark.parametrize("f_c_hz, fs_hz", [(0.8, 2048.0), (1.0, 200.0), (4.0, 1000.0)])
+def test_one_highpass_design_is_scipys_digital_butterworth(f_c_hz, fs_hz):
+    """The pre-warped bilinear Butterworth equals scipy's own digital design (which pre-warps at the
+    corner too), and is -3.01 dB at the corner: the PPV high-pass, the band limit and the calibration
+    chains share this one design."""
+    from scipy import signal
+    ours = din45669_1.butterworth_highpass_sos(f_c_hz, fs_hz)
+    ref = signal.butter(2, f_c_hz, "highpass", fs=fs_hz, output="sos")
+    f = np.array([0.1, 0.5, 1.0, 2.0, 10.0]) * f_c_hz
+    _, h1 = signal.sosfreqz(ours, worN=f, fs=fs_hz)
+    _, h2 = signal.sosfreqz(ref, worN=f, fs=fs_hz)
+    assert np.allclose(h1, h2, rtol=1e-9, atol=1e-12)
+    assert 20 * np.log10(abs(h1[2])) == pytest.approx(-10 * np.log10(2), abs=1e-6)
+    with pytest.raises(ValueError, match="high-pass corner"):
+        din45669_1.butterworth_highpass_sos(-3.0, fs_hz)

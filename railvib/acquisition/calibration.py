@@ -14,7 +14,8 @@ Chains (each a small IIR filter with carried state, so chunking does not matter)
   H(s) = s / (s² + √2 ω_c s + ω_c²) = (1/s) · Butterworth 2-pole high-pass at f_c
   (default 0.5 Hz), which removes offset and drift that a plain integrator would accumulate.
 
-Analogue sections are mapped with the bilinear transform pre-warped at their corner.
+Analogue sections are mapped with the bilinear transform pre-warped at their corner
+(:func:`railvib.standards.din45669_1.prewarped_bilinear`, the project's one design).
 """
 from __future__ import annotations
 
@@ -23,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import signal
+
+from railvib.standards.din45669_1 import prewarped_bilinear
 
 G_M_S2 = 9.80665  #: standard gravity [m/s²]
 
@@ -59,18 +62,12 @@ class Calibration:
             w0, w1 = 2 * math.pi * self.natural_frequency_hz, 2 * math.pi * self.corrected_corner_hz
             b = [1.0, 2 * self.damping * w0, w0 * w0]
             a = [1.0, 2 * 0.70710678 * w1, w1 * w1]
-            return _bilinear_sos(b, a, fs_hz, self.natural_frequency_hz)
+            return prewarped_bilinear(b, a, fs_hz, self.natural_frequency_hz)
         if self.input in ("accelerometer", "acceleration"):
             wc = 2 * math.pi * self.integration_highpass_hz
-            return _bilinear_sos([1.0, 0.0], [1.0, math.sqrt(2) * wc, wc * wc], fs_hz, self.integration_highpass_hz)
+            return prewarped_bilinear([1.0, 0.0], [1.0, math.sqrt(2) * wc, wc * wc], fs_hz,
+                                      self.integration_highpass_hz)
         return np.zeros((0, 6))
-
-
-def _bilinear_sos(b, a, fs_hz, f_match_hz):
-    w = 2 * math.pi * f_match_hz
-    k = w / math.tan(w / (2 * fs_hz))
-    bz, az = signal.bilinear(b, a, fs=k / 2)
-    return signal.tf2sos(bz, az)
 
 
 class ChannelCalibrator:

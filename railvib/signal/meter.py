@@ -138,7 +138,7 @@ class VibrationMeter:
         self._groups = [[idx[c] for c in g] for g in self.vector_groups]
         self._pvs2 = np.zeros(len(self._groups))
         if ppv_highpass_hz:
-            self._hp_sos = signal.butter(2, ppv_highpass_hz, "highpass", fs=self.fs_hz, output="sos")
+            self._hp_sos = din45669_1.butterworth_highpass_sos(ppv_highpass_hz, self.fs_hz)
         else:
             self._hp_sos = np.zeros((0, 6))
         self._hp_zi = np.zeros((n, self._hp_sos.shape[0], 2))
@@ -218,11 +218,6 @@ class VibrationMeter:
     def pvs_m_s(self) -> dict:
         """Peak vector sum of each vector group [m/s], keyed by the group's channel names joined with '+'."""
         return {"+".join(g): float(np.sqrt(x)) for g, x in zip(self.vector_groups, self._pvs2)}
-
-    @property
-    def chunk_kb_fmax(self) -> np.ndarray:
-        """KB_Fmax of the last feed, per channel [-] (NaN without the KB chain)."""
-        return self.segment_kb_fmax.max(axis=0)
 
     @property
     def segment_kb_fmax(self) -> np.ndarray:

@@ -41,13 +41,24 @@ def analogue_response(f_hz, *, band_limit: bool = True, kb: bool = True) -> np.n
     return h
 
 
-def _prewarped_bilinear(b, a, fs_hz: float, f_match_hz: float) -> np.ndarray:
-    """Bilinear map of analogue (b, a) exact at f_match_hz, as second-order sections."""
+def prewarped_bilinear(b, a, fs_hz: float, f_match_hz: float) -> np.ndarray:
+    """Bilinear map of analogue (b, a) [s in rad/s] exact at ``f_match_hz`` [Hz], as second-order
+    sections at ``fs_hz`` [Hz]: the one digital design of every analogue section in railvib (this
+    chain, the PPV high-pass, the calibration chains)."""
     # s = K (z - 1)/(z + 1) with K = ω_m / tan(ω_m / (2 fs)); scipy's bilinear uses K = 2 fs_eff.
     w_m = 2 * np.pi * f_match_hz
     k = w_m / np.tan(w_m / (2 * fs_hz))
     bz, az = signal.bilinear(b, a, fs=k / 2)
     return signal.tf2sos(bz, az)
+
+
+def butterworth_highpass_sos(f_c_hz: float, fs_hz: float) -> np.ndarray:
+    """2-pole Butterworth high-pass at ``f_c_hz`` [Hz], pre-warped at its corner (exact -3 dB there)."""
+    if not (np.isfinite(f_c_hz) and 0 < f_c_hz < 0.5 * fs_hz):
+        raise ValueError(f"high-pass corner {f_c_hz} Hz: expected above 0 and below half the sample rate "
+                         f"({0.5 * fs_hz:g} Hz)")
+    b, a = signal.butter(2, 2 * np.pi * f_c_hz, "highpass", analog=True)
+    return prewarped_bilinear(b, a, fs_hz, f_c_hz)
 
 
 def weighting_sos(fs_hz: float, *, band_limit: bool = True, kb: bool = True) -> np.ndarray:
@@ -60,13 +71,12 @@ def weighting_sos(fs_hz: float, *, band_limit: bool = True, kb: bool = True) -> 
                          "for the 1–80 Hz band of DIN 45669-1")
     sections = []
     if band_limit:
-        b, a = signal.butter(2, 2 * np.pi * HIGHPASS_HZ, "highpass", analog=True)
-        sections.append(_prewarped_bilinear(b, a, fs_hz, HIGHPASS_HZ))
+        sections.append(butterworth_highpass_sos(HIGHPASS_HZ, fs_hz))
         b, a = signal.butter(2, 2 * np.pi * LOWPASS_HZ, "lowpass", analog=True)
-        sections.append(_prewarped_bilinear(b, a, fs_hz, min(LOWPASS_HZ, 0.45 * fs_hz)))
+        sections.append(prewarped_bilinear(b, a, fs_hz, min(LOWPASS_HZ, 0.45 * fs_hz)))
     if kb:
         w0 = 2 * np.pi * KB_CORNER_HZ
-        sections.append(_prewarped_bilinear([1.0, 0.0], [1.0, w0], fs_hz, KB_CORNER_HZ))
+        sections.append(prewarped_bilinear([1.0, 0.0], [1.0, w0], fs_hz, KB_CORNER_HZ))
     return np.vstack(sections)
 
 
