@@ -6,10 +6,93 @@ lazily, so ``railvib analyze`` works without a ROS graph.
 from __future__ import annotations
 
 import argparse
+import math
 import pathlib
 import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+# ------------------------------------------------------------------------------------------------
+# the argument types and parser every railvib command uses: bad input is one line naming the option
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-line error on stderr (``PROG: argument --x: expected ...``) and exit code 2;
+    ``--help`` is unchanged (exit 0)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def number(lo=None, hi=None, *, lo_open=True, hi_open=False, allow=(), integer=False):
+    """argparse type: a finite number in the range lo..hi (open or closed ends as given; None: no
+    bound), or one of the words ``allow`` (returned as text); ``integer``: an int."""
+    def parse(text):
+        if text in allow:
+            return text
+        try:
+            x = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if integer else 'a number'}"
+                                             f"{' or ' + ' / '.join(allow) if allow else ''}, got {text!r}") from None
+        ok = math.isfinite(x) and (lo is None or (x > lo if lo_open else x >= lo)) and \
+            (hi is None or (x < hi if hi_open else x <= hi))
+        if not ok:
+            rng = (f"{'(' if lo_open or lo is None else '['}{'-inf' if lo is None else f'{lo:g}'}, "
+                   f"{'inf' if hi is None else f'{hi:g}'}{')' if hi_open or hi is None else ']'}")
+            extra = f" or {' / '.join(allow)}" if allow else ""
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if integer else 'a number'} in {rng}{extra}, "
+                                             f"got {text}")
+        return x
+    return parse
+
+
+#: a number > 0 (a rate [Hz], a duration [s], a speed, a length)
+positive_float = number(0)
+#: a number >= 0
+nonnegative_float = number(0, lo_open=False)
+#: a fraction in [0, 1]
+fraction = number(0, 1, lo_open=False)
+#: an integer >= 1 (workers, counts)
+positive_int = number(0, integer=True)
+
+
+def output_file(*suffixes):
+    """argparse type: a file to write (``suffixes``: the endings allowed, e.g. ".png"); its folder is
+    created (parents too), a directory or an unwritable folder is refused."""
+    def parse(text):
+        path = pathlib.Path(text)
+        if suffixes and path.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(f"{text}: expected a file name ending in {' or '.join(suffixes)}")
+        if path.is_dir():
+            raise argparse.ArgumentTypeError(f"{text} is a directory: expected a file name")
+        _make_folder(path.parent, text)
+        return path
+    return parse
+
+
+def output_dir(text):
+    """argparse type: a folder to write into, created (parents too) if missing; a file is refused."""
+    path = pathlib.Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a file: expected a folder")
+    _make_folder(path, text)
+    return path
+
+
+def _make_folder(folder: pathlib.Path, text: str):
+    import os
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"{text}: cannot create the folder {folder}: {exc.strerror}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{text}: the folder {folder} is not writable")
+
+
+#: the figure formats --plot writes
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def _msgs_json(argv) -> int:
@@ -69,14 +152,15 @@ COMMANDS = {
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+        out = sys.stdout if argv and argv[0] in ("-h", "--help") else sys.stderr
         width = max(len(c) for c in COMMANDS)
-        print("usage: railvib COMMAND [ARGS...]\n\ncommands:", file=sys.stderr if argv else sys.stdout)
+        print("usage: railvib COMMAND [ARGS...]  (railvib COMMAND --help for its options)\n\ncommands:", file=out)
         for name, (_, help_) in COMMANDS.items():
-            print(f"  {name.ljust(width)}  {help_}", file=sys.stderr if argv else sys.stdout)
-        if argv and argv[0] not in ("-h", "--help"):
-            print(f"railvib: unknown command {argv[0]!r}", file=sys.stderr)
-            return 2
-        return 0
+            print(f"  {name.ljust(width)}  {help_}", file=out)
+        if out is sys.stdout:
+            return 0
+        print(f"railvib: unknown command {argv[0]!r}" if argv else "railvib: expected a command", file=sys.stderr)
+        return 2
     func, _ = COMMANDS[argv[0]]
     try:
         return func(argv[1:]) or 0
@@ -84,6 +168,11 @@ def main(argv=None) -> int:
         import os
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:  # a file the command could not read or write (disk full, permissions ...)
+        if exc.filename is None:
+            raise
+        print(f"railvib {argv[0]}: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

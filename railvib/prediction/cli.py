@@ -15,13 +15,13 @@
 """
 from __future__ import annotations
 
-import argparse
 import json
 import pathlib
 import sys
 
 import numpy as np
 
+from railvib.cli import PLOT_SUFFIXES, Parser, number, output_file, positive_float
 from railvib.io.tabular import RecordError, read_csv
 
 
@@ -29,26 +29,6 @@ def _read_table(path):
     """(column names without time, values [n_columns, n], fs) of a CSV with a time column, unscaled."""
     rec = read_csv(path)
     return rec.channels, rec.v_m_s, rec.fs_hz, rec.t0_s
-
-
-def _number(lo=None, hi=None, lo_open=True, hi_open=False, allow=()):
-    """argparse type: a float in the range (lo, hi] (the bounds' openness as given), or one of ``allow``."""
-    def parse(text):
-        if text in allow:
-            return text
-        try:
-            x = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        ok = np.isfinite(x) and (lo is None or (x > lo if lo_open else x >= lo)) and \
-            (hi is None or (x < hi if hi_open else x <= hi))
-        if not ok:
-            rng = f"{'(' if lo_open else '['}{'-inf' if lo is None else f'{lo:g}'}, " \
-                  f"{'inf' if hi is None else f'{hi:g}'}{')' if hi_open or hi is None else ']'}"
-            extra = f" or {' / '.join(allow)}" if allow else ""
-            raise argparse.ArgumentTypeError(f"expected a number in {rng}{extra}, got {text}")
-        return x
-    return parse
 
 
 def mobility_report(mob, out=None) -> dict:
@@ -77,29 +57,30 @@ def mobility_report(mob, out=None) -> dict:
 
 def mobility_main(argv=None) -> int:
     from railvib.prediction.mobility import estimate_mobility, format_rejected
-    ap = argparse.ArgumentParser(prog="railvib mobility", description="transfer mobility from a drop-weight test")
+    ap = Parser(prog="railvib mobility", description="transfer mobility from a drop-weight test")
     ap.add_argument("record", type=pathlib.Path, help="drop-weight CSV: time [s], the impact force [N], one "
                     "velocity column per receiver (named <sensor>/<axis>)")
     ap.add_argument("--force-column", default="force", help="name of the force column (default force)")
     ap.add_argument("--unit", default="m/s", choices=["m/s", "mm/s"], help="unit of the response columns")
-    ap.add_argument("--window-s", type=_number(0), default=2.0, help="record window per hit [s]")
-    ap.add_argument("--pre-s", type=_number(0), default=0.1, help="window start before the force peak [s]")
-    ap.add_argument("--coherence-min", type=_number(0, 1), default=0.9, help="trusted where γ² ≥ this, in (0, 1]")
-    ap.add_argument("--force-drop-db", type=_number(0), default=20.0,
+    ap.add_argument("--window-s", type=number(0), default=2.0, help="record window per hit [s]")
+    ap.add_argument("--pre-s", type=number(0), default=0.1, help="window start before the force peak [s]")
+    ap.add_argument("--coherence-min", type=number(0, 1), default=0.9, help="trusted where γ² ≥ this, in (0, 1]")
+    ap.add_argument("--force-drop-db", type=number(0), default=20.0,
                     help="trusted where the force autospectrum is within this of its low-frequency level [dB]")
-    ap.add_argument("--threshold-n", type=_number(0), help="hit detection level above the median force [N]")
-    ap.add_argument("--double-hit-ratio", type=_number(0, 1, hi_open=True), default=0.1,
+    ap.add_argument("--threshold-n", type=number(0), help="hit detection level above the median force [N]")
+    ap.add_argument("--double-hit-ratio", type=number(0, 1, hi_open=True), default=0.1,
                     help="a second force pulse above this fraction of the peak rejects the hit (default 0.1)")
-    ap.add_argument("--decay-max", type=_number(0, 1, hi_open=True), default=0.01,
+    ap.add_argument("--decay-max", type=number(0, 1, hi_open=True), default=0.01,
                     help="energy check: largest energy fraction in the last 10 %% of the window")
-    ap.add_argument("--exp-tau-s", type=_number(0, allow=("auto", "off")), default="auto",
+    ap.add_argument("--exp-tau-s", type=number(0, allow=("auto", "off")), default="auto",
                     help="exponential window time constant [s], auto or off")
     ap.add_argument("--no-force-window", action="store_true", help="do not window the force (noise-biased H1)")
-    ap.add_argument("--force-full-scale", type=_number(0), help="ADC full scale of the force channel [N]")
-    ap.add_argument("--full-scale", type=_number(0), help="ADC full scale of the response channels (in --unit)")
-    ap.add_argument("--out", type=pathlib.Path, required=True, help="the mobility file to write (.npz)")
+    ap.add_argument("--force-full-scale", type=number(0), help="ADC full scale of the force channel [N]")
+    ap.add_argument("--full-scale", type=number(0), help="ADC full scale of the response channels (in --unit)")
+    ap.add_argument("--out", type=output_file(".npz"), required=True, help="the mobility file to write (.npz)")
     ap.add_argument("--json", action="store_true", help="print the report as JSON")
-    ap.add_argument("--plot", type=pathlib.Path, help="write |M|, phase and coherence per receiver (PNG)")
+    ap.add_argument("--plot", type=output_file(*PLOT_SUFFIXES), help="write |M|, phase and coherence per receiver "
+                    "(PNG, PDF or SVG)")
     args = ap.parse_args(argv)
     scale = 1e-3 if args.unit == "mm/s" else 1.0
     tau = {"auto": None, "off": float("inf")}.get(args.exp_tau_s, args.exp_tau_s)
@@ -168,11 +149,11 @@ def predict_main(argv=None) -> int:
     from railvib.prediction.mobility import load_mobility
     from railvib.prediction.predict import force_record, predict_passage, prediction_band_hz, read_forces_csv
     from railvib.signal.meter import analyze_record
-    ap = argparse.ArgumentParser(prog="railvib predict", description="predicted velocity at the receivers "
+    ap = Parser(prog="railvib predict", description="predicted velocity at the receivers "
                                  "(the simulator node's pipeline: the same forces give the same velocities)")
     ap.add_argument("--forces", type=pathlib.Path, required=True, help="CSV from railvib simulate --out")
     ap.add_argument("--mobility", type=pathlib.Path, required=True, help="NPZ from railvib mobility")
-    ap.add_argument("--sample-rate-hz", type=float, default=None,
+    ap.add_argument("--sample-rate-hz", type=positive_float, default=None,
                     help="resample the forces to this rate [Hz] first, anti-aliased (at most their rate; "
                     "default: their rate)")
     ap.add_argument("--line", type=int, default=2, choices=[1, 2, 3],
@@ -180,8 +161,9 @@ def predict_main(argv=None) -> int:
     ap.add_argument("--location", default="foundation", choices=["foundation", "top_floor", "floor_slab"],
                     help="DIN 4150-3 location of the receivers (default foundation)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
-    ap.add_argument("--out", type=pathlib.Path, help="write the predicted velocities [m/s] to this CSV")
-    ap.add_argument("--plot", type=pathlib.Path, help="write the predicted velocities and spectra (PNG)")
+    ap.add_argument("--out", type=output_file(".csv"), help="write the predicted velocities [m/s] to this CSV")
+    ap.add_argument("--plot", type=output_file(*PLOT_SUFFIXES), help="write the predicted velocities and spectra "
+                    "(PNG, PDF or SVG)")
     args = ap.parse_args(argv)
     try:
         rec, warnings = read_forces_csv(args.forces)

@@ -231,9 +231,14 @@ class Mobility:
 def load_mobility(path) -> Mobility:
     """A file of ``Mobility.save``; files written before the force spectrum, rejections and windows
     were stored load with those fields empty."""
+    import zipfile
     path = pathlib.Path(path)
     if not path.is_file():
-        raise ValueError(f"{path}: no such mobility file")
+        raise ValueError(f"{path}: no such mobility file" if not path.is_dir() else
+                         f"{path} is a directory: expected a mobility file (.npz of railvib mobility --out)")
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"{path}: not a railvib mobility file: expected the .npz archive railvib mobility --out "
+                         "writes")
     try:
         with np.load(path, allow_pickle=False) as d:
             opt = {}
@@ -252,7 +257,10 @@ def load_mobility(path) -> Mobility:
                 opt["force_window_s"] = float(d["force_window_s"])
             return Mobility(d["frequency_hz"], d["values"], d["coherence"], [str(x) for x in d["receivers"]],
                             int(d["hits"]), float(d["fs_hz"]), float(d["coherence_min"]), **opt)
-    except (KeyError, ValueError, OSError) as exc:
+    except KeyError as exc:
+        raise ValueError(f"{path}: not a railvib mobility file: {exc.args[0] if exc.args else 'an array is missing'}"
+                         ) from None
+    except (ValueError, OSError, zipfile.BadZipFile) as exc:
         raise ValueError(f"{path}: not a railvib mobility file ({exc})") from None
 
 

@@ -209,6 +209,17 @@ def write_forces_csv(path, rec: ForceRecord) -> pathlib.Path:
     return path
 
 
+#: a static wheel load below this [N] is no rail vehicle's (a tram wheel carries 20–60 kN)
+MIN_PLAUSIBLE_WHEEL_LOAD_N = 1e3
+
+
+def is_force_column(name: str) -> bool:
+    """A column header that says force: ``<name>_n`` (railvib simulate), ``<name>_kn``, one with
+    "force" in it, or a unit in brackets ``[N]`` / ``(kN)``."""
+    low = name.strip().lower()
+    return (low.endswith(("_n", "_kn", "[n]", "(n)", "[kn]", "(kn)")) or "force" in low) and low != CONTACTS_COLUMN
+
+
 def read_forces_csv(path) -> tuple[ForceRecord, list[str]]:
     """(ForceRecord, warnings) of a forces CSV from railvib simulate --out, through the project's
     validated reader (railvib.io.tabular.read_csv). Columns ``<name>_static_n`` (constant) give each
@@ -224,6 +235,12 @@ def read_forces_csv(path) -> tuple[ForceRecord, list[str]]:
     rows = [c for c in r.channels if c not in static_cols and c != CONTACTS_COLUMN]
     if not rows:
         raise RecordError(f"{path}: no force column; columns are {r.channels}")
+    not_forces = [c for c in rows if not is_force_column(c) or c.lower().endswith(("kn", "kn]", "kn)"))]
+    if not_forces:
+        raise RecordError(f"{path}: column{'s' if len(not_forces) > 1 else ''} {', '.join(not_forces)} "
+                          f"{'are' if len(not_forces) > 1 else 'is'} not a force in N: expected the forces CSV of "
+                          "railvib simulate --out (time_s, <wheelset>_n, <wheelset>_static_n, contacts_per_row); "
+                          "a velocity record is for railvib analyze")
 
     def constant(name):
         v = cols[name]
@@ -256,6 +273,9 @@ def read_forces_csv(path) -> tuple[ForceRecord, list[str]]:
         warnings.append(f"{path}: no {CONTACTS_COLUMN!r} column: each force column taken as "
                         f"{DEFAULT_CONTACTS_PER_ROW} wheel/rail contacts (one wheel on one rail of the symmetric "
                         "half-vehicle; the defect loads both rails)")
+    if np.max(np.abs(static)) < MIN_PLAUSIBLE_WHEEL_LOAD_N:
+        warnings.append(f"{path}: implausible: static wheel loads up to {np.max(np.abs(static)):.3g} N < "
+                        f"{MIN_PLAUSIBLE_WHEEL_LOAD_N:g} N — is the file a wheel/rail force in N?")
     fs = r.fs_hz
     if abs(fs - round(fs, 6)) <= 1e-9 * fs:
         fs = round(fs, 6)
