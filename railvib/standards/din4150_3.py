@@ -3,8 +3,10 @@
 Short-term vibration, Table 1 (mm/s). Foundation: piecewise linear on a linear frequency axis
 between the corner frequencies 1, 10, 50 and 100 Hz; below 1 Hz the 1 Hz value (the table starts
 at 1 Hz), above 100 Hz the 100 Hz value. Top floor, horizontal: one value for all frequencies.
-Floor slabs, vertical: 20 mm/s for every line. Long-term vibration (Table 3), top floor horizontal:
-10 / 5 / 2.5 mm/s; floor slab vertical long-term 10 mm/s is UNVERIFIED (configurable).
+Floor slabs, vertical (clause 5.2): 20 mm/s for every line; for line 3 the standard notes that the
+value may have to be lowered (:data:`FLOOR_SLAB_LINE_3_NOTE`, carried into every verdict). Long-term
+vibration (Table 3): top floor horizontal only, 10 / 5 / 2.5 mm/s. The 1999 edition prints no
+long-term value at the foundation or for floor slabs; both are refused.
 The assessed value is the largest single-component peak at that component's dominant frequency.
 """
 from __future__ import annotations
@@ -38,8 +40,9 @@ TOP_FLOOR_MM_S = MappingProxyType({1: 40.0, 2: 15.0, 3: 8.0})
 FLOOR_SLAB_MM_S = 20.0
 #: Table 3, long-term, top floor horizontal [mm/s].
 LONG_TERM_TOP_FLOOR_MM_S = MappingProxyType({1: 10.0, 2: 5.0, 3: 2.5})
-#: Long-term, floor slab vertical [mm/s] — UNVERIFIED.
-LONG_TERM_FLOOR_SLAB_MM_S = 10.0
+#: What DIN 4150-3 says beside the floor-slab value for line 3 buildings.
+FLOOR_SLAB_LINE_3_NOTE = ("floor slab, line 3: DIN 4150-3 5.2 notes that the 20 mm/s may have to be "
+                          "lowered for sensitive buildings")
 
 LINE_NAMES = MappingProxyType({1: "commercial / industrial", 2: "dwellings", 3: "sensitive / listed"})
 
@@ -53,10 +56,8 @@ def guideline_mm_s(frequency_hz: float, line: int = 2, location: Location | str 
     if duration is Duration.LONG_TERM:
         if location is Location.TOP_FLOOR:
             return LONG_TERM_TOP_FLOOR_MM_S[line]
-        if location is Location.FLOOR_SLAB:
-            return LONG_TERM_FLOOR_SLAB_MM_S
-        raise ValueError("DIN 4150-3 gives no long-term guideline value at the foundation; "
-                         "use location top_floor or floor_slab")
+        raise ValueError(f"DIN 4150-3 (1999) gives no long-term guideline value at the {location.value.replace('_', ' ')} "
+                         "(Table 3: top floor, horizontal, only); use location top_floor")
     if location is Location.TOP_FLOOR:
         return TOP_FLOOR_MM_S[line]
     if location is Location.FLOOR_SLAB:
@@ -76,6 +77,7 @@ class Verdict:
     limit_mm_s: float
     utilisation: float   # PPV / limit [-]
     verdict: str         # "below" | "exceeded"
+    notes: tuple = ()    # what the standard says beside the value (e.g. FLOOR_SLAB_LINE_3_NOTE)
 
 
 def assess(ppv_mm_s: float, frequency_hz: float, line: int = 2, location=Location.FOUNDATION,
@@ -83,4 +85,5 @@ def assess(ppv_mm_s: float, frequency_hz: float, line: int = 2, location=Locatio
     """Compare a single-component PPV [mm/s] at its dominant frequency with the guideline."""
     limit = guideline_mm_s(frequency_hz, line, location, duration)
     util = ppv_mm_s / limit
-    return Verdict(limit, util, "exceeded" if util > 1.0 else "below")
+    notes = (FLOOR_SLAB_LINE_3_NOTE,) if Location(location) is Location.FLOOR_SLAB and line == 3 else ()
+    return Verdict(limit, util, "exceeded" if util > 1.0 else "below", notes)

@@ -1,0 +1,171 @@
+"""DIN 4150-2 (1999) decided as the standard decides: its Annex C worked examples with their printed
+numbers, Annex D's reading of Figure D.1, the rules of 5.4 (uncertainty), printed precision,
+rest hours and the underground rail night value; and tests that pin the constants the rest of the
+suite leaves loose (τ, the 0.1 rule, the VdB reference) with values typed from the standards, not
+read from the module.
+
+The printed numbers are those of the standard's examples as an independent open implementation
+(jmrplens/phonometry, tests pinned to the printed examples) reports them; our code was not fitted
+to them.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from railvib.signal.meter import VibrationMeter, analyze_record
+from railvib.standards import din4150_2, din4150_3
+
+HOUR = 3600.0
+
+
+def test_annex_c_example_1_kb_fmax_below_a_u_is_met():
+    """C.1: KB_Fmax 0.25 against A_u 0.3 (commercial area, day): met on A_u, KB_FTr not needed."""
+    a = din4150_2.assess(0.25, math.nan, din4150_2.limits("commercial", "day", "general"))
+    assert a.verdict == "met" and "A_u" in a.reason and not a.within_uncertainty
+
+
+def test_annex_c_example_2_admissible_exposure():
+    """C.2: KB_FTm 0.23 against A_r 0.07 by day leaves T_e = 1.48 h (Formula 4b turned round)."""
+    t_e = (0.07 / 0.23) ** 2 * 16 * HOUR
+    assert round(t_e / HOUR, 2) == 1.48
+    assert din4150_2.kb_ftr([0.23], [t_e], "day") == pytest.approx(0.07)
+
+
+def test_annex_c_example_3_within_the_15_percent_uncertainty_is_met_as_a_rule():
+    """C.3: KB_Fmax 0.17 against A_u 0.15 (mixed area, night): inside the 15 % of 5.4, "met as a rule";
+    0.18 is outside it and goes on to KB_FTr against A_r 0.07."""
+    lim = din4150_2.limits("mixed", "night", "general")
+    assert (lim.a_u, lim.a_r) == (0.15, 0.07)
+    a = din4150_2.assess(0.17, math.nan, lim, period="night")
+    assert a.verdict == "met" and a.within_uncertainty and "uncertainty" in a.reason
+    b = din4150_2.assess(0.18, 0.18, lim, period="night")
+    assert b.verdict == "not met" and not b.within_uncertainty
+    strict = din4150_2.assess(0.17, 0.18, lim, period="night", uncertainty_rule=False)
+    assert strict.verdict == "not met"
+    # exactly 15 % above (0.46 against 0.4) is inside, whichever way the binary product falls
+    assert din4150_2.assess(0.46, math.nan, din4150_2.limits("industrial", "day", "general")).within_uncertainty
+
+
+def test_annex_c_example_4_two_hammers_compared_at_the_printed_precision():
+    """C.4: 6 h at KB_FTm 0.16 and 1.5 h at 0.39 over 16 h give KB_FTr 0.154, written 0.15: met at
+    A_r 0.15 (commercial area, day), although the float is above 0.15."""
+    kb_ftr = din4150_2.kb_ftr([0.16, 0.39], [6 * HOUR, 1.5 * HOUR], "day")
+    assert round(kb_ftr, 2) == 0.15 and kb_ftr > 0.15
+    a = din4150_2.assess(0.47, kb_ftr, din4150_2.limits("commercial", "day", "general"))
+    assert a.verdict == "met" and "A_r" in a.reason
+    # 0.155 is written 0.16, as a hand rounds: not met
+    assert din4150_2.assess(0.47, 0.155, din4150_2.limits("commercial", "day", "general")).verdict == "not met"
+
+
+def test_annex_c_example_5_rest_hours_count_twice():
+    """C.5: the same hammers, hammer b in the rest hours (Formula 5): KB_FTr 0.20 > A_r 0.15."""
+    kb_ftr = din4150_2.kb_ftr([0.16, 0.39], [6 * HOUR, 1.5 * HOUR], "day", in_rest_hours=[False, True])
+    assert round(kb_ftr, 2) == 0.20
+
+
+def test_annex_c_example_6_met_on_a_u_although_kb_ftr_would_exceed_a_r():
+    """C.6: hammer a) at KB_Fmax 0.23 against A_u 0.3: met on A_u; with the rest hours KB_FTr would be
+    0.18 > A_r 0.15 (12 h + 4 h rest hours at 0.16)."""
+    lim = din4150_2.limits("commercial", "day", "general")
+    kb_ftr = din4150_2.kb_ftr([0.16, 0.16], [12 * HOUR, 4 * HOUR], "day", in_rest_hours=[False, True])
+    assert round(kb_ftr, 2) == 0.18 and kb_ftr > lim.a_r
+    assert din4150_2.assess(0.23, kb_ftr, lim).verdict == "met"
+
+
+def test_annex_c_example_8_railway_over_a_10_minute_record():
+    """C.8: the 20 clock cycles of a 10 min record with passage maxima 0.92, 0.6, 0.2, 0.9, 0.24 give
+    KB_FTm 0.325 (the passage maxima alone: 0.318, the 0.2 and 0.24 entering too is what the 0.1
+    rule allows); residential area, day, rail: not met (KB_FTr 0.325 > A_r 0.07)."""
+    maxima = [0.92, 0.6, 0.2, 0.9, 0.24] + [0.0] * 15
+    assert round(din4150_2.kb_ftm(maxima), 3) == 0.325
+    assert round(din4150_2.kb_ftm([0.92, 0.6, 0.9] + [0.0] * 17), 3) == 0.318
+    a = din4150_2.assess(0.92, 0.325, din4150_2.limits("residential", "day", "rail"))
+    assert a.verdict == "not met" and "A_r" in a.reason
+
+
+def test_annex_d_figure_d1_trains_per_hour():
+    """Annex D reads Figure D.1 at 7 trains per hour for A_r 0.05 and 14 for 0.07, KB_FTm 0.2."""
+    assert din4150_2.kb_ftr_trains(0.2, 7) <= 0.05 < din4150_2.kb_ftr_trains(0.2, 8)
+    assert din4150_2.kb_ftr_trains(0.2, 14) <= 0.07 < din4150_2.kb_ftr_trains(0.2, 15)
+
+
+def test_tram_values_are_compared_at_three_decimals():
+    """6.5.3.3: A_r 0.05 × 1.5 = 0.075 (residential, night) carries three decimals: 0.0754 keeps to
+    it, 0.0755 (written 0.076) does not."""
+    lim = din4150_2.limits("residential", "night", "surface_tram")
+    assert lim.a_r == 0.075
+    assert din4150_2.assess(0.9, 0.0754, lim, period="night").verdict == "met"
+    assert din4150_2.assess(0.9, 0.0755, lim, period="night").verdict == "not met"
+
+
+def test_night_investigation_values_surface_and_underground():
+    """6.5.3.5: a night KB_FTi above 0.6 on a surface line (any area), above 0.3 on an underground
+    line in mixed, residential and special areas, asks to investigate; it is no verdict."""
+    surface = din4150_2.limits("industrial", "night", "rail")
+    assert surface.investigate_above == 0.6
+    under = din4150_2.limits("residential", "night", "underground_rail")
+    assert under.investigate_above == 0.3 and not under.a_o_is_criterion
+    assert din4150_2.limits("commercial", "night", "underground_rail").investigate_above is None
+    assert din4150_2.limits("residential", "day", "underground_rail").investigate_above is None
+    a = din4150_2.assess(0.9, 0.04, under, period="night", cycle_maxima=[0.35])
+    assert a.investigate and a.verdict == "met"
+    assert not din4150_2.assess(0.9, 0.04, surface, period="night", cycle_maxima=[0.35]).investigate
+
+
+def test_rest_hours_of_the_day():
+    """3.7.4: 06–07 and 19–22 on working days, the whole day on Sundays and holidays; not at night;
+    and only sources other than road and rail weight them."""
+    assert [din4150_2.in_rest_hours(h) for h in (5.5, 6.5, 7.0, 18.9, 19.0, 21.9, 22.0)] == \
+        [False, True, False, False, True, True, False]
+    assert din4150_2.in_rest_hours(12.0, sunday_or_holiday=True)
+    assert not din4150_2.in_rest_hours(23.0, sunday_or_holiday=True)
+    with pytest.raises(ValueError, match="night has none"):
+        din4150_2.kb_ftr([0.2], [HOUR], "night", in_rest_hours=[True])
+    assert din4150_2.limits("mixed", "day", "general").rest_hours_weighted
+    for src in ("road", "rail", "surface_tram", "underground_rail"):
+        assert not din4150_2.limits("mixed", "day", src).rest_hours_weighted
+
+
+# ---------------------------------------------------------------- constants the suite left loose
+def test_tau_is_pinned_by_the_free_decay_of_kb_f():
+    """After a tone stops, KB² is zero and KB_F² decays exactly as exp(−t/τ) with τ = 0.125 s (DIN
+    4150-2 "Fast"): τ read off the meter's own KB_F 0.2 s and 0.6 s after the stop, to 0.5 %."""
+    fs = 4096.0
+    n_on = int(2.0 * fs)
+    t = np.arange(n_on) / fs
+    m = VibrationMeter(fs, ["z"])
+    m.feed(1e-3 * np.sin(2 * np.pi * 63.0 * t))
+    m.feed(np.zeros(int(0.2 * fs)))
+    k1 = float(m.kb_f_now[0])
+    m.feed(np.zeros(int(0.4 * fs)))
+    k2 = float(m.kb_f_now[0])
+    tau = 0.4 / math.log(k1 ** 2 / k2 ** 2)
+    assert tau == pytest.approx(0.125, rel=0.005)
+
+
+def test_the_0_1_rule_just_above_and_just_below():
+    """Formula 3: a cycle maximum at or below 0.1 enters KB_FTm as 0 (but counts in N); 0.101 enters."""
+    assert din4150_2.kb_ftm([0.1, 0.3]) == pytest.approx(math.sqrt(0.09 / 2), rel=1e-12)
+    assert din4150_2.kb_ftm([0.099, 0.3]) == pytest.approx(math.sqrt(0.09 / 2), rel=1e-12)
+    assert din4150_2.kb_ftm([0.101, 0.3]) == pytest.approx(math.sqrt((0.101 ** 2 + 0.09) / 2), rel=1e-12)
+
+
+def test_vdb_of_a_known_sine_to_a_hundredth_of_a_db():
+    """FTA: VdB = 20 lg(v_rms / 1 µin/s), 1 µin/s = 2.54e-8 m/s: a 1 mm/s sine at 20 Hz reads
+    20 lg(7.0711e-4 / 2.54e-8) = 88.893 dB."""
+    fs = 2048.0
+    t = np.arange(int(3 * fs)) / fs
+    res = analyze_record(1e-3 * np.sin(2 * np.pi * 20.0 * t), fs, ["z"])["z"]
+    assert res.vdb_max == pytest.approx(20 * math.log10(1e-3 / math.sqrt(2) / 2.54e-8), abs=0.01)
+    assert res.vdb_max == pytest.approx(88.893, abs=0.01)
+
+
+# ---------------------------------------------------------------- DIN 4150-3 (1999) tables
+def test_din4150_3_long_term_only_at_the_top_floor_and_the_line_3_slab_note():
+    """Table 3 prints long-term values for the top floor (horizontal) only; floor slabs (5.2) have the
+    short-term 20 mm/s, with the note that line 3 may need a lower value."""
+    with pytest.raises(ValueError, match="no long-term guideline value at the floor slab"):
+        din4150_3.guideline_mm_s(30, 2, "floor_slab", "long_term")
+    assert din4150_3.assess(5.0, 30, 3, "floor_slab").notes == (din4150_3.FLOOR_SLAB_LINE_3_NOTE,)
+    assert din4150_3.assess(5.0, 30, 2, "floor_slab").notes == ()
