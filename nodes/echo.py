@@ -1,10 +1,13 @@
-"""Print messages of railvib topics as JSON lines (the form msgs_json/ describes).
+"""Print messages of any topic as JSON lines (for railvib's types, the form msgs_json/ describes).
 
-    railvib echo /railvib/alarms [/railvib/passages ...] [--count N] [--timeout S]
+    railvib echo /railvib/alarms [/chatter ...] [--count N] [--timeout S]
 
-One line per message: {"topic": ..., "type": ..., "t_rx": <receive time, epoch s>, "msg": {...}}. Uses the
-topic's own QoS (nodes/qos.py), so transient-local topics deliver their history
-to a late subscriber. This is also the starting point for an alarm subscriber.
+One line per message: {"topic": ..., "type": ..., "t_rx": <receive time, epoch s>, "msg": {...}}.
+railvib's topics use their own QoS (nodes/qos.py), so transient-local topics deliver their history
+to a late subscriber. Any other topic: its type is taken from the ROS graph once a publisher
+appears (and imported if installed here: otherwise exit 2, saying so), its QoS matched to what the
+publishers offer (reliable and transient local when all of them are). This is also the starting
+point for an alarm subscriber.
 """
 from __future__ import annotations
 
@@ -17,6 +20,7 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from railvib import topics
 from railvib.io.msg_schema import to_json
@@ -31,15 +35,47 @@ class Echo(Node):
         self.out = out
         self.done = False
         self._subs = []
+        self.pending = []   # topics whose type comes from the graph, not seen yet
         for topic in topic_names:
             type_name = topics.TOPIC_TYPES.get(topic) or (
                 topics.SENSOR_TYPE if topic.startswith(topics.SENSOR_PREFIX) else None)
             if type_name is None:
-                raise ValueError(f"topic {topic}: not a railvib topic, expected one of "
-                                 f"{sorted(topics.TOPIC_TYPES)} or {topics.SENSOR_PREFIX}<id>")
+                self.pending.append(topic)
+            else:
+                self._subscribe(topic, type_name, qos_for(topic))
+
+    def _subscribe(self, topic, type_name, qos):
+        try:
             cls = message_class(type_name)
-            self._subs.append(self.create_subscription(
-                cls, topic, lambda m, t=topic, n=type_name: self._on(t, n, m), qos_for(topic)))
+        except (ImportError, AttributeError, ValueError):
+            raise ValueError(f"topic {topic}: type {type_name} is not installed here (no Python module "
+                             f"{type_name.rsplit('/', 1)[0].replace('/', '.')}); it cannot be echoed") from None
+        self._subs.append(self.create_subscription(
+            cls, topic, lambda m, t=topic, n=type_name: self._on(t, n, m), qos))
+
+    def resolve(self):
+        """Subscribe to the pending topics that have appeared on the graph (ValueError: type not installed)."""
+        if not self.pending:
+            return
+        graph = dict(self.get_topic_names_and_types())
+        for topic in [t for t in self.pending if graph.get(t)]:
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue  # only subscribers so far: wait for a publisher's QoS
+            types = graph[topic]
+            if len(types) > 1:
+                print(f"railvib echo: {topic}: published with several types {types}; echoing {types[0]}",
+                      file=sys.stderr)
+            rel = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+            tl = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                             reliability=ReliabilityPolicy.RELIABLE if rel else ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if tl else DurabilityPolicy.VOLATILE)
+            self.pending.remove(topic)
+            self._subscribe(topic, types[0], qos)
+            print(f"railvib echo: {topic}: {types[0]}, {'reliable' if rel else 'best_effort'}, "
+                  f"{'transient_local' if tl else 'volatile'} (as offered by {len(infos)} publisher"
+                  f"{'s' if len(infos) > 1 else ''})", file=sys.stderr)
 
     def _on(self, topic, type_name, msg):
         line = {"topic": topic, "type": type_name, "t_rx": time.time(), "msg": to_json(msg, type_name)}
@@ -65,16 +101,26 @@ def main(argv=None) -> int:
         return 2
     t_end = time.monotonic() + args.timeout if args.timeout else None
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
+    if node.pending:
+        print(f"railvib echo: waiting for a publisher of {', '.join(node.pending)}", file=sys.stderr)
+    code = None
     try:
         while rclpy.ok() and not node.done and (t_end is None or time.monotonic() < t_end):
             rclpy.spin_once(node, timeout_sec=0.05)
+            node.resolve()
+    except ValueError as exc:
+        print(f"railvib echo: {exc}", file=sys.stderr)
+        code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return 0 if (not args.count or node.received >= args.count) else 1
+    if code is None and node.pending:
+        print(f"railvib echo: no publisher of {', '.join(node.pending)} appeared within {args.timeout} s",
+              file=sys.stderr)
+    return code if code is not None else 0 if (not args.count or node.received >= args.count) else 1
 
 
 if __name__ == "__main__":

@@ -5,10 +5,16 @@
 
 - original timing (log time) × 1/rate, or ``--fast``: as fast as possible without dropping — the
   player waits for every reliable subscriber to acknowledge before it runs ahead;
+- before the first message it waits (up to --wait-subscribers s) until every played topic has a
+  subscriber, so nothing is published before discovery;
+- every message plays, whatever metadata.yaml says the bag's start is (only --start-offset skips);
+  compressed bags (per message or whole file, zstd) play decompressed;
+- a topic whose type is not installed here is skipped with one warning, the rest plays;
 - /clock (rosgraph_msgs/Clock) with the bag's time, for nodes started with use_sim_time;
 - serialized messages are published as recorded (no decode / re-encode); any rosbag2 bag rosbags
   can open plays (MCAP or sqlite3, by any writer);
-- a topic recorded as transient local is offered transient local again.
+- the QoS recorded with a topic (MCAP channel metadata or metadata.yaml, either form) is offered
+  again: transient local and best effort as recorded.
 """
 from __future__ import annotations
 
@@ -46,10 +52,13 @@ def main(argv=None) -> int:
     ap.add_argument("--start-offset", type=float, default=0.0, help="skip the first S seconds")
     ap.add_argument("--clock-hz", type=float, default=100.0, help="rate of /clock (0: none)")
     ap.add_argument("--wait-subscribers", type=float, default=3.0,
-                    help="wait up to S seconds for a subscriber on every sensor topic before playing")
+                    help="wait up to S seconds for a subscriber on every played topic before playing")
     args = ap.parse_args(argv)
     if not args.rate > 0:
         print("railvib play: --rate must be > 0", file=sys.stderr)
+        return 2
+    if not args.start_offset >= 0:
+        print(f"railvib play: --start-offset {args.start_offset}: expected seconds >= 0", file=sys.stderr)
         return 2
     try:
         info = bag_info(args.bag)
@@ -74,20 +83,25 @@ def main(argv=None) -> int:
             print(f"railvib play: {name}: type {t.type} is not installed here; not played", file=sys.stderr)
             continue
         pubs[name] = node.create_publisher(cls, name, _qos(name, t.offered_qos))
+    if not pubs:
+        print(f"railvib play: {args.bag}: nothing to play: no topic of the bag has a type installed here",
+              file=sys.stderr)
+        node.destroy_node()
+        rclpy.shutdown()
+        return 2
     clock_pub = node.create_publisher(Clock, T.CLOCK, Q.CLOCK) if args.clock_hz > 0 else None
-    sensor_pubs = [p for n, p in pubs.items() if n.startswith(T.SENSOR_PREFIX)]
     t_end = time.monotonic() + args.wait_subscribers
-    while sensor_pubs and time.monotonic() < t_end and any(p.get_subscription_count() == 0 for p in sensor_pubs):
+    while time.monotonic() < t_end and any(p.get_subscription_count() == 0 for p in pubs.values()):
         rclpy.spin_once(node, timeout_sec=0.05)
-    t_first = info.start_ns + int(args.start_offset * 1e9)
+    t_first = info.start_ns + int(args.start_offset * 1e9)  # timing reference [ns]
     published = 0
     try:
         while True:
             wall0 = time.monotonic()
             last_clock = 0.0
             since_ack = 0
-            for topic, _type, t_ns, data in iter_raw(args.bag, list(pubs)):
-                if t_ns < t_first:
+            for topic, _type, t_ns, data in iter_raw(args.bag, list(pubs), info):
+                if args.start_offset > 0 and t_ns < t_first:
                     continue
                 if not args.fast:
                     due = wall0 + (t_ns - t_first) / 1e9 / args.rate

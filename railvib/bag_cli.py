@@ -91,19 +91,28 @@ def export(bag, out_dir, topics=None, formats=FORMATS) -> list[pathlib.Path]:
     if missing:
         raise BagError(f"{bag}: topics not in the bag: {missing}; it has {sorted(info.topics)}")
     dec = Decoder(info)
+    wanted = set(topics or info.topics)
+    for p in dec.problems:
+        if p.split(":", 1)[0] in wanted:
+            print(f"railvib bag export: warning: {p}", file=sys.stderr)
     out_dir = pathlib.Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     jsonl, rows, sensor_csv = {}, {}, {}
-    written = []
+    written, skipped = [], {}
 
     def fname(topic, ext):
         return out_dir / (topic.strip("/").replace("/", "__") + ext)
-    for topic, type_name, t_ns, data in iter_raw(bag, topics):
+    for topic, type_name, t_ns, data in iter_raw(bag, topics, info):
+        if not dec.can_decode(type_name):
+            skipped[topic] = skipped.get(topic, 0) + 1
+            continue
         try:
             msg = dec.decode(type_name, data)
         except Exception as exc:
-            print(f"railvib bag export: {topic}: message at {t_ns} does not decode ({exc}); skipped", file=sys.stderr)
+            print(f"railvib bag export: warning: {topic}: message at {t_ns} ns does not decode as {type_name} "
+                  f"({exc}); skipped", file=sys.stderr)
+            skipped[topic] = skipped.get(topic, 0) + 1
             continue
+        out_dir.mkdir(parents=True, exist_ok=True)
         doc = to_json(msg, type_name)
         if "jsonl" in formats:
             if topic not in jsonl:
@@ -139,6 +148,13 @@ def export(bag, out_dir, topics=None, formats=FORMATS) -> list[pathlib.Path]:
             for r in rs:
                 w.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()})
         written.append(fname(topic, ".csv"))
+    undecodable = {p.split(":", 1)[0] for p in dec.problems}
+    for topic, n in sorted(skipped.items()):
+        if topic not in undecodable:  # (those were named above)
+            print(f"railvib bag export: warning: {topic}: {n} messages not exported", file=sys.stderr)
+    if not written:
+        raise BagError(f"{bag}: nothing exported: " + ("; ".join(dec.problems) if dec.problems
+                                                        else "the topics hold no decodable message"))
     return written
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+import sys
 from dataclasses import dataclass, field
 from typing import Iterator
 
@@ -71,11 +72,49 @@ def _metadata(bag: pathlib.Path):
 
 
 def _mcap_files(bag: pathlib.Path, meta) -> list[pathlib.Path]:
+    """The bag's MCAP files in order; a whole-file compressed ``.mcap.zstd`` as its decompressed copy."""
     if meta and meta.get("relative_file_paths"):
-        files = [bag / f for f in meta["relative_file_paths"]]
+        files = [bag / pathlib.PurePath(f).name for f in meta["relative_file_paths"]]
         extra = sorted(set(bag.glob("*.mcap")) - set(files))
-        return [f for f in files if f.exists()] + extra
-    return sorted(bag.glob("*.mcap"))
+        files = [f for f in files if f.exists()] + extra
+    else:
+        files = sorted(bag.glob("*.mcap")) + sorted(bag.glob("*.mcap.zstd"))
+    return [_decompressed(f) if f.name.endswith(".zstd") else f for f in files]
+
+
+_ZSTD_MAGIC = b"\x28\xb5\x2f\xfd"
+_DECOMPRESSED: dict = {}
+
+
+def _decompressed(path: pathlib.Path) -> pathlib.Path:
+    """A zstd-compressed file (rosbag2's file compression) decompressed once per process into a
+    temporary folder (removed at exit), under its name without ``.zstd``."""
+    import atexit
+    import shutil
+    import tempfile
+    import zstandard
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    if key not in _DECOMPRESSED:
+        tmp = pathlib.Path(tempfile.mkdtemp(prefix="railvib-zstd-"))
+        atexit.register(shutil.rmtree, tmp, True)
+        out = tmp / path.name[: -len(".zstd")]
+        try:
+            with open(path, "rb") as src, open(out, "wb") as dst:
+                shutil.copyfileobj(zstandard.ZstdDecompressor().stream_reader(src, read_across_frames=True), dst)
+        except zstandard.ZstdError as exc:  # keep what decompressed: scan_mcap reports where it ends
+            print(f"railvib: {path}: zstd data damaged after {out.stat().st_size} bytes ({exc})", file=sys.stderr)
+        _DECOMPRESSED[key] = out
+    return _DECOMPRESSED[key]
+
+
+def _message_data(data: bytes) -> bytes:
+    """A message's CDR bytes; rosbag2's per-message zstd compression undone (CDR never starts with
+    the zstd magic: its first byte is 0)."""
+    if data[:4] == _ZSTD_MAGIC:
+        import zstandard
+        return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+    return data
 
 
 def scan_mcap(path: pathlib.Path, want_messages: bool = True):
@@ -202,14 +241,30 @@ def _type_name(schema_name: str) -> str:
     return schema_name if len(parts) == 3 else f"{parts[0]}/msg/{parts[-1]}"
 
 
+def _qos_dicts(profiles) -> list[dict]:
+    """rosbags' parsed offered QoS (either metadata form: YAML string or list) as rosbag2's v9 dicts."""
+    return [{"history": q.history.name.lower(), "depth": q.depth, "reliability": q.reliability.name.lower(),
+             "durability": q.durability.name.lower()} for q in profiles or []]
+
+
 def _rosbags_info(bag, meta, problems) -> BagInfo:
+    """Summary of a bag through rosbags (sqlite3, either compression): counts, schemas where the bag
+    stores them, offered QoS, and start/end from the messages themselves (metadata can be later)."""
+    from rosbags.interfaces import MessageDefinitionFormat
     from rosbags.rosbag2 import Reader
     try:
         with Reader(bag) as r:
-            topics = {c.topic: TopicSummary(c.topic, c.msgtype, c.msgcount, c.msgdef.data if c.msgdef else "")
-                      for c in r.connections}
-            info = BagInfo(str(bag), "sqlite3", [str(p.name) for p in bag.glob("*.db3")], topics, r.start_time,
-                           r.end_time, sum(p.stat().st_size for p in bag.iterdir() if p.is_file()),
+            topics = {c.topic: TopicSummary(
+                c.topic, c.msgtype, c.msgcount,
+                c.msgdef.data if c.msgdef and c.msgdef.format != MessageDefinitionFormat.NONE else "",
+                _qos_dicts(getattr(c.ext, "offered_qos_profiles", [])), c.digest or "")
+                for c in r.connections}
+            spans = [(s.metadata.start_time, s.metadata.end_time - 1) for s in getattr(r.storage, "storages", [])
+                     if getattr(s, "metadata", None) is not None and s.metadata.message_count]
+            start = min([a for a, _ in spans] or [r.start_time])
+            end = max([b for _, b in spans] or [r.end_time])
+            info = BagInfo(str(bag), "sqlite3", sorted(p.name for p in bag.iterdir() if ".db3" in p.name),
+                           topics, start, end, sum(p.stat().st_size for p in bag.iterdir() if p.is_file()),
                            json.loads(((meta or {}).get("custom_data") or {}).get("railvib_completeness", "{}")),
                            problems, meta is not None)
     except Exception as exc:
@@ -218,13 +273,16 @@ def _rosbags_info(bag, meta, problems) -> BagInfo:
 
 
 def iter_raw(path, topics=None, info: BagInfo | None = None) -> Iterator[tuple[str, str, int, bytes]]:
-    """(topic, type, log_time_ns, serialized bytes) in file order (log time order within a file)."""
+    """(topic, type, log_time_ns, serialized CDR bytes) in file order (log time order within a file);
+    every message, whatever its time against metadata's; compressed messages decompressed."""
     bag = pathlib.Path(path)
     info = info or bag_info(bag)
-    wanted = set(topics) if topics else None
+    wanted = None if topics is None else set(topics)
+    if wanted is not None and not wanted:
+        return
     if info.storage == "sqlite3":
         from rosbags.rosbag2 import Reader
-        with Reader(bag) as r:
+        with Reader(bag) as r:  # rosbags undoes file and message compression
             conns = [c for c in r.connections if wanted is None or c.topic in wanted]
             for c, t, raw in r.messages(connections=conns):
                 yield c.topic, c.msgtype, t, bytes(raw)
@@ -236,7 +294,7 @@ def iter_raw(path, topics=None, info: BagInfo | None = None) -> Iterator[tuple[s
             with open(f, "rb") as fh:
                 for sch, ch, m in make_reader(fh).iter_messages(topics=list(wanted) if wanted else None,
                                                                 log_time_order=False):
-                    yield ch.topic, _type_name(sch.name) if sch else "?", m.log_time, bytes(m.data)
+                    yield ch.topic, _type_name(sch.name) if sch else "?", m.log_time, _message_data(m.data)
             continue
         for kind, rec in scan_mcap(f):
             if kind == "schema":
@@ -246,23 +304,41 @@ def iter_raw(path, topics=None, info: BagInfo | None = None) -> Iterator[tuple[s
                 if ch is None or (wanted is not None and ch.topic not in wanted):
                     continue
                 sch = schemas.get(ch.schema_id)
-                yield ch.topic, _type_name(sch.name) if sch else "?", m.log_time, bytes(m.data)
+                yield ch.topic, _type_name(sch.name) if sch else "?", m.log_time, _message_data(m.data)
 
 
 class Decoder:
-    """Decodes serialized messages with types taken from the bag's own schema texts (rosbags)."""
+    """Decodes serialized messages of any type: from the bag's own schema texts (MCAP; sqlite3 bags
+    with ``message_definitions``), else from the .msg files installed here; ``problems`` names the
+    topics it cannot decode (:meth:`can_decode` is False for their types)."""
 
     def __init__(self, info: BagInfo):
-        from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+        from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+        from railvib.io.msg_schema import message_definition_text
         self.ts = get_typestore(Stores.EMPTY)
         self.problems = []
         for t in info.topics.values():
-            if not t.schema:
+            if t.type in self.ts.types:
                 continue
+            text, source = t.schema, "schema in the bag"
+            if not text:
+                try:
+                    text, source = message_definition_text(t.type), "installed .msg"
+                except (FileNotFoundError, ValueError):
+                    self.problems.append(f"{t.name}: type {t.type} has no schema in the bag and is not "
+                                         "installed here; not decoded")
+                    continue
             try:
-                self.ts.register(get_types_from_msg(t.schema, t.type))
+                if text.startswith("=" * 80 + "\nIDL: "):  # rosbag2's ros2idl: one IDL per type
+                    for part in text.split("=" * 80 + "\n")[1:]:
+                        self.ts.register(get_types_from_idl(part.split("\n", 1)[1]))
+                else:
+                    self.ts.register(get_types_from_msg(text, t.type))
             except Exception as exc:
-                self.problems.append(f"{t.name}: schema of {t.type} does not parse ({exc})")
+                self.problems.append(f"{t.name}: {source} of {t.type} does not parse ({exc}); not decoded")
+
+    def can_decode(self, type_name: str) -> bool:
+        return type_name in self.ts.types
 
     def decode(self, type_name: str, data: bytes):
         return self.ts.deserialize_cdr(data, type_name)

@@ -12,6 +12,8 @@ Parsing uses ``rosidl_adapter`` (the ROS 2 reference parser), not rclpy.
 """
 from __future__ import annotations
 
+import array
+import dataclasses
 import json
 import math
 import os
@@ -204,7 +206,10 @@ def to_json(msg: Any, type_name: str, search=None, _cache: dict | None = None) -
     cache = _cache if _cache is not None else _SPEC_CACHE
     spec = cache.get(type_name)
     if spec is None:
-        spec = cache[type_name] = load_spec(type_name, search)
+        try:
+            spec = cache[type_name] = load_spec(type_name, search)
+        except FileNotFoundError:  # a type with no .msg here (decoded from a bag's own schema)
+            return _json_from_fields(msg)
     out = {}
     for field in spec.fields:
         t = field.type
@@ -223,6 +228,28 @@ def to_json(msg: Any, type_name: str, search=None, _cache: dict | None = None) -
 
 
 _SPEC_CACHE: dict[str, MessageSpecification] = {}
+
+
+def _json_from_fields(value):
+    """JSON form of a message from its own fields (rosbags dataclass or rclpy message), the same
+    form as :func:`to_json`, for types whose ``.msg`` is not installed here."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _json_from_fields(getattr(value, f.name)) for f in dataclasses.fields(value)
+                if not f.name.startswith("__")}  # rosbags' __msgtype__
+    fields = getattr(value, "get_fields_and_field_types", None)
+    if fields is not None:
+        return {name: _json_from_fields(getattr(value, name)) for name in fields()}
+    if isinstance(value, (bytes, bytearray)):
+        return value[0] if len(value) == 1 else list(value)
+    if hasattr(value, "tolist"):  # numpy arrays and scalars
+        value = value.tolist()
+    if isinstance(value, (list, tuple, array.array)):
+        return [_json_from_fields(v) for v in value]
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, (bool, int, str)) or value is None:
+        return value
+    return str(value)
 
 
 def _json_primitive(value, type_str):
