@@ -4,6 +4,9 @@ Parameters:
   sensors_file (string, required)   config/sensors/*.yaml of this device
   diagnostics_period_s (double, 1)  period of /diagnostics
   exit_when_done (bool, true)       a finished file replay ends the node (exit code 0)
+  state_path (string, "")           file replays: the replay position, to resume after a restart
+
+A device that cannot start exits with code 2 and one line naming the sensors file and field.
 
 Device code, calibration and chunking live in railvib.acquisition; this node only converts
 chunks to messages and reports health on /diagnostics.
@@ -37,7 +40,7 @@ class SensorDriver(Node):
         p = declare(self, PARAMETERS)
         self.cfg = load_device_config(p["sensors_file"])
         self.exit_when_done = p["exit_when_done"]
-        self.acq = Acquisition(self.cfg)
+        self.acq = Acquisition(self.cfg, state_path=p["state_path"])
         self.run_id = secrets.randbits(63) | 1    # VibrationChunk.run_id: one per process
         self.pubs = {s.id: self.create_publisher(VibrationChunk, topics.sensor_topic(s.id), qos.SENSOR)
                      for s in self.cfg.sensors}
@@ -47,8 +50,13 @@ class SensorDriver(Node):
         self.done = False
         self.exit_code = 0
         self.published = 0
+        self._os_dropped_reported = 0
         self.get_logger().info(f"device {self.cfg.device}: {len(self.cfg.sensors)} sensors, "
                                f"backend {self.cfg.backend['type']}")
+        if self.acq.resumed_at_s is not None:
+            self.get_logger().info(f"replay resumed at t = {self.acq.resumed_at_s:.6f} s ({p['state_path']})")
+        if self.acq.state_note:
+            self.get_logger().warning(self.acq.state_note)
 
     def work(self):
         for chunk in self.acq.step(0.005):
@@ -93,12 +101,21 @@ class SensorDriver(Node):
                               silent_s=h.silent_s, rate_changes=h.rate_changes,
                               late_samples_dropped=h.late_samples_dropped))
         c = self.acq.backend.counters
-        level = WARN if (c.malformed or c.unknown_channel or self.acq.unknown_channels) else OK
+        level = WARN if (c.malformed or c.unknown_channel or self.acq.unknown_channels or c.dropped) else OK
         msg = c.last_error or (f"data of channels not in the sensors file ignored: {sorted(self.acq.unknown_channels)}"
                                if self.acq.unknown_channels else "ok")
+        if c.os_dropped > self._os_dropped_reported:  # the kernel dropped datagrams since the last report
+            lost = c.os_dropped - self._os_dropped_reported
+            self._os_dropped_reported = c.os_dropped
+            level, msg = WARN, f"{lost} datagrams dropped by the OS (receive buffer full); {c.os_dropped} in all"
+            self.get_logger().warning(msg)
+        extra = {f"dropped_{k}": v for k, v in sorted(c.dropped.items())}
+        if self.acq.state_note:
+            extra["state_note"] = self.acq.state_note
         sts.append(status(f"railvib device {self.cfg.device}", level, msg, hardware_id=self.cfg.device, backend=self.cfg.backend["type"],
                           packets=c.packets, malformed=c.malformed,
                           unknown_channel=c.unknown_channel + sum(self.acq.unknown_channels.values()),
+                          os_dropped_datagrams=c.os_dropped, **extra,
                           **{k: v for k, v in c.notes.items()}))
         self.diag_pub.publish(diagnostic_array(self, sts))
 

@@ -5,6 +5,7 @@ import pytest
 
 from railvib.acquisition.config import load_device_config
 from railvib.campaign import load_campaign
+from railvib.config import ConfigError
 from railvib.physics import load_track, load_vehicle
 from railvib.physics.defects import load_defects
 
@@ -16,6 +17,10 @@ SHARED = CONFIG.parents[1] / "shared"
 def test_sensors_files(path):
     if "hsr_station" in path.name and not SHARED.is_dir():
         pytest.skip("shared data not beside the checkout")
+    if "serial" in path.name and not pathlib.Path("/dev/ttyACM0").exists():  # its device is checked at load
+        with pytest.raises(ConfigError, match=r"field 'backend.port'.*existing serial device.*/dev/ttyACM0"):
+            load_device_config(path)
+        return
     assert load_device_config(path).sensors
 
 

@@ -4,6 +4,8 @@
     chunk_s: 0.05              # chunk length [s]
     silence_timeout_s: 1.0     # no data for this long: an ERROR on /diagnostics (checked every 0.5 s)
     backend: {type: udp, port: 8888, sample_rate_hz: 100}
+    # udp and serial also take max_samples (per datagram/line and channel; default 1 s of samples),
+    # max_future_s (60), max_past_s (0: off), max_jump_s (10): see backends/base.py TimeGuard
     sensors:
       - id: geo_found           # topic /railvib/sensors/geo_found
         kind: geophone          # geophone | accelerometer
@@ -74,6 +76,27 @@ def _calibration(f: Fields) -> Calibration:
     )
 
 
+def _check_host(path, host: str) -> None:
+    """ConfigError unless ``host`` is an IPv4 address or a name that resolves to one."""
+    import socket
+    try:
+        socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)
+    except (socket.gaierror, UnicodeError, ValueError) as exc:
+        raise ConfigError(path, "backend.host", f"an IPv4 address or a resolvable host name ({exc})", host,
+                          has_got=True) from None
+
+
+def _guard_fields(b: Fields) -> None:
+    """The bounds of a streaming backend (see backends/base.py TimeGuard)."""
+    if b.raw("max_samples", None) is not None:
+        n = b.integer("max_samples", minimum=1)
+        if n > 1_000_000:
+            raise ConfigError(b.path, "backend.max_samples", "an integer <= 1000000", n, has_got=True)
+    b.number("max_future_s", 60.0, positive=True)
+    b.number("max_past_s", 0.0, nonnegative=True)
+    b.number("max_jump_s", 10.0, positive=True)
+
+
 def load_device_config(path) -> DeviceConfig:
     path = pathlib.Path(path)
     top = Fields(load_yaml(path), path)
@@ -93,12 +116,21 @@ def load_device_config(path) -> DeviceConfig:
         b.boolean("loop", False)
         b.number("epoch_s", 0.0)
     elif btype == "udp":
-        b.integer("port", minimum=0)
-        b.number("sample_rate_hz", 100.0, positive=True)
-        b.string("host", "0.0.0.0")
+        port = b.integer("port", minimum=1)
+        if port > 65535:
+            raise ConfigError(path, "backend.port", "a UDP port 1..65535", port, has_got=True)
+        b.number("sample_rate_hz", 100.0, positive=True, maximum=1e6)
+        _check_host(path, b.string("host", "0.0.0.0"))
+        _guard_fields(b)
     elif btype == "serial":
-        b.string("port")
-        b.integer("baud", 921600, minimum=1)
+        from railvib.acquisition.backends.serial_line import _BAUD
+        dev = b.string("port")
+        if not pathlib.Path(dev).exists():
+            raise ConfigError(path, "backend.port", "an existing serial device (is it plugged in?)", dev, has_got=True)
+        baud = b.integer("baud", 921600, minimum=1)
+        if baud not in _BAUD:
+            raise ConfigError(path, "backend.baud", "one of " + ", ".join(map(str, sorted(_BAUD))), baud, has_got=True)
+        _guard_fields(b)
     elif btype == "sim":
         from railvib.acquisition.backends.sim_world import world_channels
         from railvib.world import resolve_world_path

@@ -1,8 +1,14 @@
-"""Reading velocity records from CSV and WAV files, validated: every error names file, line, channel.
+"""Reading records from CSV, WAV and NPZ files, validated: every error names file, line, channel.
 
 CSV: a header row; the first column ``time`` in s; every other column one channel of velocity
 (m/s, or mm/s with unit="mm/s"). WAV: integer or float PCM, one channel per WAV channel, scaled
-by ``scale`` (m/s per full scale).
+by ``scale`` (m/s per full scale; 8-bit PCM is unsigned, centred on 128). NPZ: an array ``time``
+[s] and one array per channel.
+
+:func:`read_columns` gives the raw, validated columns of any of the three (the file backend of
+the sensor driver replays them, irregular or gapped records too); :func:`read_record` a
+regularly sampled velocity record (the analyzer). On any bytes the only exception raised is
+:class:`RecordError`.
 """
 from __future__ import annotations
 
@@ -32,20 +38,18 @@ class Record:
     source: str
 
 
-def read_csv(path, unit: str = "m/s") -> Record:
-    path = pathlib.Path(path)
-    if unit not in UNITS_TO_M_S:
-        raise RecordError(f"{path}: unit {unit!r}: expected one of {', '.join(UNITS_TO_M_S)}")
+def _csv_columns(path: pathlib.Path) -> tuple[np.ndarray, list, np.ndarray]:
+    """(time [s], channel names, values [n_channels, n]) of a CSV file, every cell a finite number."""
     try:
         with path.open(newline="") as fh:
             rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RecordError(f"{path}: cannot read: {exc}") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise RecordError(f"{path}: cannot read as CSV: {exc}") from None
     if not rows:
         raise RecordError(f"{path}: empty file; expected a header row 'time,<channel>,...'")
     header = [h.strip() for h in rows[0]]
     if len(header) < 2 or header[0].lower() not in ("time", "time_s", "t"):
-        raise RecordError(f"{path}: line 1: expected a header 'time,<channel>,...', got {rows[0]!r}")
+        raise RecordError(f"{path}: line 1: expected a header 'time,<channel>,...', got {str(rows[0])[:200]}")
     names = header[1:]
     for j, name in enumerate(names):
         if not name:
@@ -62,15 +66,22 @@ def read_csv(path, unit: str = "m/s") -> Record:
                 data[i, j] = float(cell)
             except ValueError:
                 col = "time" if j == 0 else f"channel {header[j]!r}"
-                raise RecordError(f"{path}: line {line}, {col}: {cell!r} is not a number") from None
+                raise RecordError(f"{path}: line {line}, {col}: {cell[:40]!r} is not a number") from None
     bad = ~np.isfinite(data)
     if bad.any():
         i, j = np.argwhere(bad)[0]
         col = "time" if j == 0 else f"channel {header[j]!r}"
-        raise RecordError(f"{path}: line {i + 2}, {col}: {rows[i + 1][j].strip()!r} is not a finite number")
-    t = data[:, 0]
+        raise RecordError(f"{path}: line {i + 2}, {col}: {rows[i + 1][j].strip()[:40]!r} is not a finite number")
+    return data[:, 0], names, data[:, 1:].T
+
+
+def read_csv(path, unit: str = "m/s") -> Record:
+    path = pathlib.Path(path)
+    if unit not in UNITS_TO_M_S:
+        raise RecordError(f"{path}: unit {unit!r}: expected one of {', '.join(UNITS_TO_M_S)}")
+    t, names, values = _csv_columns(path)
     fs = regular_sample_rate(path, t)
-    return Record(names, data[:, 1:].T * UNITS_TO_M_S[unit], fs, float(t[0]), str(path))
+    return Record(names, values * UNITS_TO_M_S[unit], fs, float(t[0]), str(path))
 
 
 def regular_sample_rate(path, t) -> float:
@@ -85,6 +96,8 @@ def regular_sample_rate(path, t) -> float:
                           f"(previous {t[k]!r} s)")
     # the mean step over the whole record is the best estimate of the sample interval
     step = float((t[-1] - t[0]) / (t.size - 1))
+    if not (np.isfinite(step) and step > 0 and np.isfinite(1.0 / step)):
+        raise RecordError(f"{path}: time runs {t[0]!r}..{t[-1]!r} s; expected a finite sample interval > 0")
     off = np.abs(t - (t[0] + step * np.arange(t.size))) / step
     irregular = np.flatnonzero(off > REGULARITY_TOLERANCE)
     if irregular.size:
@@ -95,26 +108,82 @@ def regular_sample_rate(path, t) -> float:
     return 1.0 / step
 
 
-def read_wav(path, scale_m_s: float) -> Record:
+def _wav_columns(path: pathlib.Path) -> tuple[float, np.ndarray]:
+    """(sample rate [Hz], values [n_channels, n] in full-scale units, ±1) of a WAV file."""
+    import warnings
     from scipy.io import wavfile
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # WavFileWarning on unknown chunks: the data are still read
+            fs, data = wavfile.read(path, mmap=False)
+    except Exception as exc:  # scipy raises ValueError, struct.error, EOFError, ... on a damaged file
+        raise RecordError(f"{path}: not a readable WAV file ({type(exc).__name__}: {str(exc)[:120]})") from None
+    data = np.atleast_2d(data.T) if data.ndim > 1 else data[None, :]
+    if not (np.isfinite(fs) and fs > 0) or data.shape[1] == 0:
+        raise RecordError(f"{path}: WAV file with sample rate {fs} Hz and {data.shape[1]} frames; "
+                          "expected a rate > 0 and at least one frame")
+    if data.dtype == np.uint8:  # 8-bit PCM is unsigned: 128 is zero
+        v = (data.astype(np.float64) - 128.0) / 128.0
+    elif np.issubdtype(data.dtype, np.integer):
+        v = data.astype(np.float64) / (float(np.iinfo(data.dtype).max) + 1.0)
+    else:
+        v = data.astype(np.float64)
+        if not np.isfinite(v).all():
+            raise RecordError(f"{path}: WAV float samples that are not finite")
+    return float(fs), v
+
+
+def read_wav(path, scale_m_s: float) -> Record:
     path = pathlib.Path(path)
     if not (scale_m_s > 0):
         raise RecordError(f"{path}: --scale {scale_m_s}: expected m/s per full scale > 0")
-    try:
-        fs, data = wavfile.read(path)
-    except (OSError, ValueError) as exc:
-        raise RecordError(f"{path}: not a readable WAV file: {exc}") from None
-    data = np.atleast_2d(data.T) if data.ndim > 1 else data[None, :]
-    if np.issubdtype(data.dtype, np.integer):
-        full = float(np.iinfo(data.dtype).max) + 1.0
-        if data.dtype == np.uint8:
-            data = data.astype(np.float64) - 128.0
-            full = 128.0
-        v = data.astype(np.float64) / full * scale_m_s
-    else:
-        v = data.astype(np.float64) * scale_m_s
+    fs, v = _wav_columns(path)
     names = [f"ch{i}" for i in range(v.shape[0])]
-    return Record(names, v, float(fs), 0.0, str(path))
+    return Record(names, v * scale_m_s, fs, 0.0, str(path))
+
+
+def _npz_columns(path: pathlib.Path) -> tuple[np.ndarray, list, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            if not hasattr(d, "files"):
+                raise ValueError("a single array, not an archive of arrays")
+            arrays = {k: np.asarray(d[k], dtype=np.float64) for k in d.files}
+    except Exception as exc:  # zipfile, pickle refusal, dtype, ...: the file is not what we need
+        raise RecordError(f"{path}: not a readable NPZ file ({type(exc).__name__}: {str(exc)[:120]})") from None
+    if "time" not in arrays:
+        raise RecordError(f"{path}: no array 'time' (seconds) in {sorted(arrays)}")
+    t = arrays.pop("time")
+    if t.ndim != 1:
+        raise RecordError(f"{path}: array 'time' has shape {t.shape}; expected one dimension")
+    if not arrays:
+        raise RecordError(f"{path}: no channel array beside 'time'")
+    for k, a in arrays.items():
+        if a.shape != t.shape:
+            raise RecordError(f"{path}: array {k!r} has shape {a.shape}, 'time' has {t.shape}")
+        if not np.isfinite(a).all():
+            raise RecordError(f"{path}: array {k!r}: sample {int(np.argmin(np.isfinite(a)))} is not finite")
+    if not np.isfinite(t).all():
+        raise RecordError(f"{path}: array 'time': sample {int(np.argmin(np.isfinite(t)))} is not finite")
+    names = list(arrays)
+    return t, names, np.array([arrays[k] for k in names])
+
+
+def read_columns(path) -> tuple[np.ndarray, list, np.ndarray]:
+    """(time [s], channel names, values [n_channels, n]) of a CSV, WAV or NPZ file, as recorded:
+    CSV and NPZ values as written, WAV values in full-scale units (±1, names ch0, ch1, ...).
+    Times are finite but not checked for regularity (see :func:`regular_sample_rate`)."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise RecordError(f"{path}: no such file")
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        return _csv_columns(path)
+    if suffix == ".wav":
+        fs, v = _wav_columns(path)
+        return np.arange(v.shape[1]) / fs, [f"ch{i}" for i in range(v.shape[0])], v
+    if suffix == ".npz":
+        return _npz_columns(path)
+    raise RecordError(f"{path}: unknown file type {suffix!r}; expected .csv, .wav or .npz")
 
 
 def read_record(path, unit: str = "m/s", scale_m_s: float | None = None) -> Record:

@@ -19,68 +19,29 @@ import time
 import numpy as np
 
 from railvib.acquisition.backends.base import Backend, RawBlock
-from railvib.io.tabular import RecordError
+from railvib.io.tabular import RecordError, read_columns
 
 
-def load_table(path: pathlib.Path) -> tuple[np.ndarray, dict]:
-    """(time [s], {channel: values}) of a CSV, WAV or NPZ file; RecordError naming the problem."""
-    suffix = path.suffix.lower()
-    if not path.is_file():
-        raise RecordError(f"{path}: no such file")
-    if suffix == ".npz":
-        try:
-            with np.load(path, allow_pickle=False) as d:
-                arrays = {k: np.asarray(d[k], dtype=np.float64) for k in d.files}
-        except (OSError, ValueError) as exc:
-            raise RecordError(f"{path}: not a readable NPZ file: {exc}") from None
-        if "time" not in arrays:
-            raise RecordError(f"{path}: no array 'time' (seconds) in {sorted(arrays)}")
-        t = arrays.pop("time")
-        for k, a in arrays.items():
-            if a.shape != t.shape:
-                raise RecordError(f"{path}: array {k!r} has shape {a.shape}, 'time' has {t.shape}")
-        return t, arrays
-    if suffix == ".wav":
-        from scipy.io import wavfile
-        try:
-            fs, data = wavfile.read(path)
-        except (OSError, ValueError) as exc:
-            raise RecordError(f"{path}: not a readable WAV file: {exc}") from None
-        data = data.reshape(data.shape[0], -1)
-        full = float(np.iinfo(data.dtype).max) + 1 if np.issubdtype(data.dtype, np.integer) else 1.0
-        return np.arange(data.shape[0]) / fs, {f"ch{i}": data[:, i] / full for i in range(data.shape[1])}
-    if suffix == ".csv":
-        import csv
-        with path.open(newline="") as fh:
-            rows = list(csv.reader(fh))
-        if len(rows) < 3:
-            raise RecordError(f"{path}: expected a header row and at least two data rows")
-        header = [h.strip() for h in rows[0]]
-        try:
-            data = np.array([[float(x) for x in r] for r in rows[1:]])
-        except ValueError:
-            for i, r in enumerate(rows[1:]):
-                for j, x in enumerate(r):
-                    try:
-                        float(x)
-                    except ValueError:
-                        raise RecordError(f"{path}: line {i + 2}, column {header[j]!r}: {x!r} is not a number") from None
-            raise RecordError(f"{path}: rows of unequal length") from None
-        return data[:, 0], {h: data[:, j + 1] for j, h in enumerate(header[1:])}
-    raise RecordError(f"{path}: unknown file type {suffix!r}; expected .csv, .wav or .npz")
+def load_table(path) -> tuple[np.ndarray, dict]:
+    """(time [s], {channel: values}) of a CSV, WAV or NPZ file (the validated reader
+    :func:`railvib.io.tabular.read_columns`); RecordError naming the problem."""
+    t, names, values = read_columns(path)
+    return t, dict(zip(names, values))
 
 
-def regularise(t: np.ndarray, channels: dict, gap_factor: float = 1.5):
+def regularise(t: np.ndarray, channels: dict, gap_factor: float = 1.5, source: str = "time column"):
     """Split at gaps and resample each segment onto its mean-rate regular grid.
 
-    Returns (fs_hz, [(t0_s, {channel: values}), ...], notes).
+    Returns (fs_hz, [(t0_s, {channel: values}), ...], notes); RecordError naming ``source``.
     """
     if t.size < 2 or not np.all(np.isfinite(t)):
-        raise RecordError("time column: expected at least two finite values")
+        raise RecordError(f"{source}: expected at least two finite time values")
     dt = np.diff(t)
     if np.any(dt <= 0):
         k = int(np.flatnonzero(dt <= 0)[0])
-        raise RecordError(f"time column: sample {k + 1} ({t[k + 1]!r} s) does not increase")
+        raise RecordError(f"{source}: sample {k + 1} ({t[k + 1]!r} s) does not increase")
+    if not np.all(np.isfinite(dt)):
+        raise RecordError(f"{source}: time steps are not finite")
     med = float(np.median(dt))
     cuts = np.flatnonzero(dt > gap_factor * med) + 1
     bounds = np.concatenate([[0], cuts, [t.size]])
@@ -116,20 +77,43 @@ class FileBackend(Backend):
 
     def start(self):
         t, ch = load_table(self.path)
-        self.fs_hz, self._segments, notes = regularise(t, ch, self.gap_factor)
+        self.fs_hz, self._segments, notes = regularise(t, ch, self.gap_factor, source=str(self.path))
         self.counters.notes.update(notes)
         self.channels = sorted(ch)
         self._duration = t[-1] - t[0] + 1.0 / self.fs_hz
         self._t_first = float(t[0])
         self._lap = 0
         self._seg, self._pos = 0, 0
+        self._pace0 = self._t_first   # file time at which the realtime pace started [s]
+        self._wall0 = self._clock()
+
+    def identity(self) -> dict:
+        """What makes a replay position valid: the file's resolved path, size and mtime."""
+        st = self.path.stat()
+        return {"path": str(self.path.resolve()), "size": st.st_size, "mtime_ns": st.st_mtime_ns}
+
+    def seek(self, stamp_s: float) -> None:
+        """Continue the replay at the sample stamped ``stamp_s`` (``epoch_s`` + file time [s],
+        lap included when looping); the realtime pace continues from there."""
+        ft = stamp_s - self.epoch_s
+        lap = int((ft - self._t_first) // self._duration) if self.loop and ft >= self._t_first else 0
+        rel = ft - lap * self._duration
+        self._lap, self._seg, self._pos = lap, len(self._segments), 0
+        for i, (t0, data) in enumerate(self._segments):
+            k = int(round((rel - t0) * self.fs_hz))
+            if k < next(iter(data.values())).size:
+                self._seg, self._pos = i, max(0, k)
+                break
+        if self._seg >= len(self._segments) and self.loop:
+            self._seg, self._lap = 0, lap + 1
+        self._pace0 = max(ft, self._t_first)
         self._wall0 = self._clock()
 
     def _now_file_time(self) -> float:
         """How far the replay should be, in file time [s]."""
         if self.pace == "fast":
             return float("inf")
-        return self._t_first + (self._clock() - self._wall0)
+        return self._pace0 + (self._clock() - self._wall0)
 
     def poll(self, timeout_s: float) -> list[RawBlock]:
         out = []
