@@ -169,3 +169,77 @@ def test_din4150_3_long_term_only_at_the_top_floor_and_the_line_3_slab_note():
         din4150_3.guideline_mm_s(30, 2, "floor_slab", "long_term")
     assert din4150_3.assess(5.0, 30, 3, "floor_slab").notes == (din4150_3.FLOOR_SLAB_LINE_3_NOTE,)
     assert din4150_3.assess(5.0, 30, 2, "floor_slab").notes == ()
+
+
+# ---------------------------------------------------------------- E DIN 4150-2:2023-08 (draft)
+from railvib.standards import din4150_2_2023 as d23  # noqa: E402
+
+# Table B.1 of the draft (Annex B example 8): clock maxima of the 47 passages, one per passage
+METRO_NORTH = [0.017, 0.036, 0.024, 0.035, 0.025, 0.036, 0.035, 0.037, 0.041, 0.042, 0.068, 0.040, 0.022, 0.025]
+METRO_SOUTH = [0.076, 0.034, 0.025, 0.054, 0.033, 0.018, 0.033, 0.060, 0.019, 0.092, 0.030, 0.019, 0.024, 0.058]
+TRAM_EAST = [0.379, 0.369, 0.348, 0.288, 0.270, 0.549, 0.320, 0.290, 0.663]
+TRAM_WEST = [0.649, 0.717, 0.658, 0.508, 0.423, 0.332, 0.735, 0.363, 0.441, 0.663]
+
+
+def test_draft_table_1_and_table_2():
+    """The draft's Table 1 differs in one cell (mixed area, night A_u 0.10); Table 2's α values."""
+    assert d23.limits("mixed", "night", rail=False).a_u == 0.10
+    changed = [k for k in d23.TABLE_1 if d23.TABLE_1[k] != din4150_2.TABLE_1[k]]
+    assert changed == [(din4150_2.Area.MIXED, "night")]
+    assert (d23.train_weighting("tram_metro"), d23.train_weighting("tram_metro", "underground"),
+            d23.train_weighting("s_bahn"), d23.train_weighting("passenger"), d23.train_weighting("freight"),
+            d23.train_weighting("freight_long")) == (0.7, 1.0, 0.8, 0.9, 1.0, 1.3)
+
+
+def test_draft_example_8_formulae_5_7_8():
+    """B.8: KB_FTm,Zug 0.037, 0.047, 0.406, 0.568 and KB_Fmax,Zug 0.055, 0.070, 0.609, 0.851
+    (formed from the unrounded r.m.s.)."""
+    k = [d23.category_kb_ftm(c) for c in (METRO_NORTH, METRO_SOUTH, TRAM_EAST, TRAM_WEST)]
+    assert [round(x, 3) for x in k] == [0.037, 0.047, 0.406, 0.568]
+    assert [round(1.5 * x, 3) for x in k] == [0.055, 0.070, 0.609, 0.851]
+    assert round(d23.railway_kb_fmax(k), 3) == 0.851
+
+
+def test_draft_example_8_formula_6_and_the_verdict():
+    """B.8: 144 metros per track (α 1, below 0.1: zero) and 80 trams per track (α 0.7) by day give
+    KB_FTr 0.0998 from the four-decimal r.m.s. values printed beside the formula (0.0997 from the
+    passages); residential area: KB_Fmax 0.851 between A_u 0.15 and A_o 3, KB_FTr > A_r 0.07: not
+    met. By night KB_Fmax exceeds A_o 0.2: not met on A_o."""
+    k = [d23.category_kb_ftm(c) for c in (METRO_NORTH, METRO_SOUTH, TRAM_EAST, TRAM_WEST)]
+    args = ([144, 144, 80, 80], [1.0, 1.0, 0.7, 0.7], "day")
+    assert d23.railway_kb_ftr(k, *args) == pytest.approx(0.0997, abs=5e-5)
+    assert d23.railway_kb_ftr([0.0365, 0.0468, 0.406, 0.568], *args) == pytest.approx(0.0998, abs=5e-5)
+    day = d23.assess(d23.railway_kb_fmax(k), d23.railway_kb_ftr(k, *args), d23.limits("residential", "day"))
+    assert day.verdict == "not met" and "A_r" in day.reason
+    night = d23.assess(d23.railway_kb_fmax(k), math.nan, d23.limits("residential", "night"))
+    assert night.verdict == "not met" and "A_o" in night.reason
+
+
+def test_draft_example_9_formula_6_by_day_and_night():
+    """B.9: existing line 28 regional (0.24, α 0.9) + 8 freight (0.44, α 1.0) by day: 0.039; with a
+    second track and a third of the freight over 600 m (α 1.3): 0.046; by night over the 960 cycles
+    6.5.3.2 fixes: 0.065 and 0.094 (the print divides by 920 and gets 0.066 and 0.096)."""
+    assert round(d23.railway_kb_ftr([0.24, 0.44], [28, 8], [0.9, 1.0], "day"), 3) == 0.039
+    cats = [0.24, 0.22, 0.44, 0.40, 0.44, 0.40]
+    alpha = [0.9, 0.9, 1.0, 1.0, 1.3, 1.3]
+    assert round(d23.railway_kb_ftr(cats, [17, 17, 4, 4, 2, 2], alpha, "day"), 3) == 0.046
+    assert round(d23.railway_kb_ftr([0.24, 0.44], [12, 18], [0.9, 1.0], "night"), 3) == 0.065
+    assert round(d23.railway_kb_ftr(cats, [7, 7, 12, 12, 6, 6], alpha, "night"), 3) == 0.094
+    assert round(d23.railway_kb_fmax([0.24, 0.44]), 3) == 0.66
+
+
+def test_draft_new_line_night_upper_value_and_no_uncertainty_shortcut():
+    """6.5.3.5: 0.6 on the surface in any area; underground Table 1 in rows 1–2 (industrial 0.6,
+    commercial 0.4) and 0.3 in rows 3–5. The draft has no 15 % shortcut: 0.17 against A_u 0.15 goes
+    on to A_o and A_r."""
+    assert d23.limits("residential", "night", new_line=True).a_o == 0.6
+    assert d23.limits("industrial", "night", alignment="underground", new_line=True).a_o == 0.6
+    assert d23.limits("commercial", "night", alignment="underground", new_line=True).a_o == 0.4
+    assert d23.limits("residential", "night", alignment="underground", new_line=True).a_o == 0.3
+    assert d23.limits("residential", "night").a_o == 0.2
+    a = d23.assess(0.17, 0.1, d23.limits("industrial", "night", rail=False))  # 0.3 / 0.6 / 0.15 → met on A_u
+    assert a.verdict == "met"
+    b = d23.assess(0.17, 0.08, d23.limits("mixed", "day", rail=False))        # 0.2 → met on A_u
+    assert b.verdict == "met"
+    c = d23.assess(0.115, 0.08, d23.limits("mixed", "night", rail=False))     # A_u 0.10 exceeded, A_r 0.07
+    assert c.verdict == "not met" and "A_r" in c.reason
