@@ -151,7 +151,8 @@ class ComparatorNode(Node):
         if m.sample_rate > 0:  # how far behind the sample clock the node runs (epoch-stamped live data)
             self.lag_s[m.sensor_id] = time.time() - (t0 + n / m.sample_rate)
         chunk = ChunkIn(m.sensor_id, t0, m.sample_rate, list(m.axes),
-                        samples.reshape(len(m.axes), n), m.sequence, m.flags, m.gap_samples, m.header.frame_id)
+                        samples.reshape(len(m.axes), n), m.sequence, m.flags, m.gap_samples, m.header.frame_id,
+                        m.run_id)
         alarms, metrics, passages = self.core.process(chunk)
         for a in alarms:
             self.pub_alarm.publish(self.alarm_msg(a))
@@ -350,7 +351,9 @@ class ComparatorNode(Node):
                 level, msg = WARN, "; ".join(st.notes[-2:]) or (
                     f"{st.lost_chunks} chunks lost, {st.invalid_chunks} invalid chunks excluded")
             sts.append(status(f"railvib comparator: sensor {sid}", level, msg, hardware_id=sid,
-                              chunks=st.chunks, lost_chunks=st.lost_chunks, invalid_chunks=st.invalid_chunks,
+                              chunks=st.chunks, lost_chunks=st.lost_chunks, lost_in_transport=st.lost_in_transport,
+                              lost_across_restarts=st.lost_across_restarts, restarts=st.restarts,
+                              duplicates=st.duplicates, invalid_chunks=st.invalid_chunks,
                               gap_chunks=st.gap_chunks, rate_changes=st.rate_changes, sample_rate_hz=st.fs_hz,
                               kb_evaluated=st.kb_valid, silent_s=silent,
                               lag_behind_sample_clock_s=self.lag_s.get(sid, float("nan"))))

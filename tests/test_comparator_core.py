@@ -112,6 +112,23 @@ def test_lost_chunks_and_rate_change_are_reported():
     assert c.stats["g"].rate_changes == 1 and "2048" in c.stats["g"].notes[-1]
 
 
+def test_a_driver_restart_counts_the_chunks_lost_while_it_was_down_and_duplicates_are_not_judged_again():
+    """Run 1: 100 chunks of 51 samples from t = 0; the driver restarts (new run_id, sequence 0 again)
+    1 s after its last chunk ended: 1024 samples, ceil(1024 / 51) = 21 chunks lost."""
+    c = Comparator()
+    z = np.zeros((1, 51))
+    for k in range(100):
+        c.process(ChunkIn("g", k * 51 / FS, FS, ["z"], z, k, run_id=111))
+    c.process(ChunkIn("g", 99 * 51 / FS, FS, ["z"], z, 99, run_id=111))     # a duplicate
+    t_new = 100 * 51 / FS + 1.0
+    for k in range(10):
+        c.process(ChunkIn("g", t_new + k * 51 / FS, FS, ["z"], z, k, run_id=222))
+    st = c.stats["g"]
+    assert st.lost_across_restarts == 21 and st.lost_in_transport == 0 and st.lost_chunks == 21
+    assert st.restarts == 1 and st.duplicates == 1 and st.chunks == 111
+    assert c.sensors["g"].meter.results()["z"].ppv_m_s == 0.0
+
+
 def test_unknown_sensor_is_reported_not_absorbed():
     c = Comparator(known_sensors=["geo1"])
     c.process(ChunkIn("intruder", 0.0, FS, ["z"], np.zeros((1, 51)), 0))

@@ -17,8 +17,11 @@ again (at most ``max_passage_s``); when the passage closes, these segments give 
 vehicle from the axle-impact train (:mod:`railvib.monitoring.axle_speed`, the layouts of
 ``vehicles``), or say why not (method ``nominal``, "no vehicle matched").
 
-Bad chunks: NaN/Inf (FLAG_INVALID) are excluded (the meter skips them), sequence jumps are counted
-as lost chunks, a changed sample rate restarts that sensor's meter and is reported.
+Bad chunks: NaN/Inf (FLAG_INVALID) are excluded (the meter skips them); lost chunks are counted by
+the one continuity core (:mod:`railvib.monitoring.continuity`: sequence jumps within a driver run,
+and across a driver restart the chunks missing from the sample clock); a duplicate (same run_id and
+sequence) is counted and not judged again; a changed sample rate restarts that sensor's meter and is
+reported.
 """
 from __future__ import annotations
 
@@ -32,6 +35,7 @@ import numpy as np
 from railvib.acquisition.chunker import FLAG_GAP, FLAG_INVALID
 from railvib.evaluation import EvaluationSettings, ppv_limit_m_s
 from railvib.monitoring import axle_speed
+from railvib.monitoring.continuity import StreamContinuity
 from railvib.monitoring.episodes import ALARM, WARNING, Episode
 from railvib.signal.meter import VibrationMeter
 from railvib.standards import din4150_2
@@ -51,6 +55,7 @@ class ChunkIn:
     flags: int = 0
     gap_samples: int = 0
     location: str = ""       # DIN 4150-3 location of the sensor (the chunk's frame_id), "" = default
+    run_id: int = 0          # driver run (VibrationChunk.run_id; 0 = unknown)
 
 
 @dataclass
@@ -113,11 +118,14 @@ class PassageOut:
 class SensorStats:
     chunks: int = 0
     samples: int = 0
-    lost_chunks: int = 0
+    lost_chunks: int = 0             # lost_in_transport + lost_across_restarts
+    lost_in_transport: int = 0       # sequence jumps within a driver run
+    lost_across_restarts: int = 0    # from the sample clock across driver restarts
+    restarts: int = 0
+    duplicates: int = 0              # same run_id and sequence again: not judged
     invalid_chunks: int = 0
     gap_chunks: int = 0
     rate_changes: int = 0
-    last_sequence: int = -1
     fs_hz: float = 0.0
     kb_valid: bool = True
     notes: list = field(default_factory=list)
@@ -246,6 +254,7 @@ class Comparator:
         self.known = set(known_sensors) if known_sensors else None
         self.sensors: dict[str, _SensorState] = {}
         self.stats: dict[str, SensorStats] = {}
+        self.continuity: dict[str, StreamContinuity] = {}
         self.unknown: dict[str, int] = {}
         self._passage = None          # (id, t_start)
         self._passage_count = 0
@@ -297,6 +306,8 @@ class Comparator:
             self.unknown[c.sensor_id] = self.unknown.get(c.sensor_id, 0) + 1
             return None
         st = self.stats.setdefault(c.sensor_id, SensorStats())
+        if not self._account(st, c):
+            return None
         ss = self.sensors.get(c.sensor_id)
         if ss is not None and (abs(c.fs_hz - ss.fs_hz) > 1e-6 * ss.fs_hz or list(c.axes) != ss.axes):
             st.rate_changes += 1
@@ -309,7 +320,6 @@ class Comparator:
             if not ss.meter.kb_valid:
                 st.notes.append(f"sample rate {c.fs_hz:g} Hz is below 200 Hz: DIN 45669-1 / DIN 4150-2 "
                                 "(KB_F) not evaluated; PPV and VdB only")
-        self._account(st, c)
         n = c.samples.shape[1]
         # gaps: lost chunks, or samples missing on the device, leave the meter a hole to skip
         missing = int(round((c.t0_s - ss.t_next) * c.fs_hz))
@@ -327,13 +337,22 @@ class Comparator:
             return None
         return ss
 
-    @staticmethod
-    def _account(st: SensorStats, c: ChunkIn):
-        if st.last_sequence >= 0 and c.sequence > st.last_sequence + 1:
-            st.lost_chunks += c.sequence - st.last_sequence - 1
-        st.last_sequence = max(st.last_sequence, c.sequence)
+    def _account(self, st: SensorStats, c: ChunkIn) -> bool:
+        """Count the chunk in its sensor's continuity; False for a duplicate."""
+        cont = self.continuity.setdefault(c.sensor_id, StreamContinuity())
         st.chunks += 1
+        kind = cont.add(c.run_id, c.sequence, c.t0_s, c.samples.shape[1], c.fs_hz, c.flags, c.gap_samples)
+        if kind == "next":
+            st.samples += c.samples.shape[1]
+            return True
+        s = cont.summary()
+        st.lost_in_transport, st.lost_across_restarts = s["lost_in_transport"], s["lost_across_restarts"]
+        st.lost_chunks = st.lost_in_transport + st.lost_across_restarts
+        st.restarts, st.duplicates = s["restarts"], s["duplicates"]
+        if kind == "duplicate":
+            return False
         st.samples += c.samples.shape[1]
+        return True
 
     def _continues(self, ss: _SensorState, d: ChunkIn, n: int) -> bool:
         """Whether chunk d extends the current clean run of its sensor (same clock, no gap, valid)."""
