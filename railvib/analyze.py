@@ -176,7 +176,8 @@ def analyze_bag(path, settings: EvaluationSettings, comp_settings=None, site=Non
             n = int(m.samples_per_axis)
             yield ChunkIn(m.sensor_id, m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, float(m.sample_rate),
                           list(m.axes), np.asarray(m.samples, dtype=np.float64).reshape(len(m.axes), n),
-                          int(m.sequence), int(m.flags), int(m.gap_samples), m.header.frame_id)
+                          int(m.sequence), int(m.flags), int(m.gap_samples), m.header.frame_id,
+                          int(getattr(m, "run_id", 0)))
     # the campaign names the passages, as the live comparator of that campaign did
     report = analyze_chunks(chunks(), settings, str(path), info.problems, info.custom_data.get("campaign", "railvib"),
                             comp_settings)
