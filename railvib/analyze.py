@@ -1,11 +1,12 @@
 """``railvib analyze INPUT``: DIN 4150-3 / DIN 4150-2 / FTA metrics of a recorded velocity file."""
 from __future__ import annotations
 
-import argparse
 import json
+import math
 import pathlib
 import sys
 
+from railvib.cli import PLOT_SUFFIXES, Parser, number, output_file, parse_args, positive_float
 from railvib.evaluation import EvaluationSettings, evaluate, settings_dict, worst
 from railvib.io.tabular import RecordError, read_record
 from railvib.signal.meter import analyze_record
@@ -13,12 +14,12 @@ from railvib.standards import din45669_1
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="railvib analyze", description=__doc__.split("\n")[0])
+    ap = Parser(prog="railvib analyze", description=__doc__.split("\n")[0])
     ap.add_argument("input", type=pathlib.Path,
                     help="CSV (time,<channels>...), multichannel WAV, a bag directory, or a sensors file "
                          "(config/sensors/*.yaml) with a file backend (CSV/WAV/NPZ, calibrated as the driver does)")
     ap.add_argument("--unit", default="m/s", choices=["m/s", "mm/s"], help="unit of the CSV columns")
-    ap.add_argument("--scale", type=float, help="WAV: m/s per full scale")
+    ap.add_argument("--scale", type=positive_float, help="WAV: m/s per full scale")
     ap.add_argument("--line", type=int, default=2, choices=[1, 2, 3], help="DIN 4150-3 building line")
     ap.add_argument("--location", default="foundation", choices=["foundation", "top_floor", "floor_slab"])
     ap.add_argument("--duration", default="short_term", choices=["short_term", "long_term"])
@@ -29,9 +30,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="DIN 4150-2 rules: general, rail traffic, or surface tram (×1.5)")
     ap.add_argument("--cycles", default="clock", choices=["clock", "passage"],
                     help="30 s clock cycles, or the whole record as one cycle (one passage)")
-    ap.add_argument("--trains-per-hour", type=float, help="passages per hour the record stands for (KB_FTr)")
+    ap.add_argument("--trains-per-hour", type=number(0, 120),
+                    help="passages per hour the record stands for (KB_FTr), in (0, 120]")
     ap.add_argument("--frequency-method", default="zero_crossings", choices=["zero_crossings", "spectrum"])
-    ap.add_argument("--ppv-highpass-hz", type=float, help="high-pass the velocity before PPV [Hz]")
+    ap.add_argument("--ppv-highpass-hz", type=positive_float,
+                    help="high-pass the velocity before PPV [Hz], above 0 and below half the sample rate")
     ap.add_argument("--allow-low-rate", action="store_true",
                     help="below 200 Hz report PPV, frequency and VdB with KB_F 'not evaluated' instead of refusing")
     ap.add_argument("--vehicles", default=None,
@@ -43,8 +46,41 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a bag: compare each passage with its prediction from the recorded /railvib/forces through "
                          "this site's mobilities (config/sites/*.yaml), as the live comparator does")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
-    ap.add_argument("--plot", type=pathlib.Path, help="write velocity, KB_F, spectrum and DIN 4150-3 chart (PNG)")
+    ap.add_argument("--plot", type=output_file(*PLOT_SUFFIXES),
+                    help="write velocity, KB_F, spectrum and DIN 4150-3 chart (PNG, PDF or SVG)")
     return ap
+
+
+#: a PPV above this [m/s] is no ground or building vibration from traffic (DIN 4150-3's guideline
+#: values are 3–50 mm/s; blasting rarely passes 0.1 m/s): the input is not a velocity in m/s
+MAX_PLAUSIBLE_PPV_M_S = 1.0
+
+
+def _short(x: float) -> str:
+    """1.4e8, 2.5e3, 1.23e-5: a number for a one-line message."""
+    return f"{x:.3g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
+
+
+def plausibility_warnings(channels: dict, source: str, hint: str = "") -> list[str]:
+    """Warnings for physically absurd values in a report's channels (name → the dict of
+    railvib.evaluation.evaluate): a PPV above MAX_PLAUSIBLE_PPV_M_S. One warning for all channels,
+    naming the largest; ``hint`` is appended (e.g. the option that sets the unit)."""
+    limit_mm_s = MAX_PLAUSIBLE_PPV_M_S * 1e3
+    bad = {n: c["ppv_mm_s"] for n, c in channels.items()
+           if c.get("ppv_mm_s") is not None and math.isfinite(c["ppv_mm_s"]) and c["ppv_mm_s"] > limit_mm_s}
+    if not bad:
+        return []
+    name = max(bad, key=bad.get)
+    more = f", and {len(bad) - 1} more channel{'s' if len(bad) > 2 else ''}" if len(bad) > 1 else ""
+    return [f"{source}: channel {name!r}{more}: implausible: PPV {_short(bad[name])} mm/s > {limit_mm_s:g} mm/s — "
+            f"is the file a velocity in m/s?{' ' + hint if hint else ''}"]
+
+
+def force_columns(names) -> list[str]:
+    """The columns of a record whose header says force [N] (railvib.prediction.predict.is_force_column)
+    or that belong to railvib simulate's forces CSV (contacts_per_row)."""
+    from railvib.prediction.predict import CONTACTS_COLUMN, is_force_column
+    return [n for n in names if is_force_column(n) or n.strip().lower() == CONTACTS_COLUMN]
 
 
 def triaxial_groups(names) -> list[tuple]:
@@ -124,7 +160,8 @@ def analyze_chunks(chunks, settings: EvaluationSettings, source: str, problems=(
             "peak_vector_sum_mm_s": pvs, "alarms": [asdict(a) for a in alarms],
             "passages": [p.speed_dict() for p in passages],
             "sensor_stats": {k: asdict(v) for k, v in comp.stats.items()},
-            "warnings": [n for st in comp.stats.values() for n in st.notes] + list(problems)}
+            "warnings": [n for st in comp.stats.values() for n in st.notes] + list(problems)
+            + plausibility_warnings(channels, source, "(the sensor's calibration)")}
 
 
 def record_passages(record, comp_settings, chunk_s: float = 0.05) -> list[dict]:
@@ -264,7 +301,7 @@ def run(args) -> dict:
     cs = comparator_settings(settings, vehicles=parse_vehicles(args.vehicles), nominal_speed_kmh=args.nominal_speed_kmh)
     if args.input.is_dir() or args.input.suffix.lower() in (".yaml", ".yml"):
         ignored = [o for o, v in (("--plot", args.plot), ("--ppv-highpass-hz", args.ppv_highpass_hz),
-                                  ("--scale", args.scale)) if v]
+                                  ("--scale", args.scale), ("--unit", args.unit != "m/s")) if v]
         if ignored:
             raise RecordError(f"{args.input}: {', '.join(ignored)} apply to CSV and WAV records, not to bags or "
                               "sensors files")
@@ -275,7 +312,19 @@ def run(args) -> dict:
                 site = load_site(args.site)
             return _refuse_low_rate(analyze_bag(args.input, settings, cs, site), args)
         return _refuse_low_rate(analyze_device_file(args.input, settings, cs), args)
+    if args.site is not None:
+        raise RecordError(f"{args.input}: --site applies to a bag (its recorded /railvib/forces), not to a CSV or "
+                          "WAV record")
     record = read_record(args.input, args.unit, args.scale)
+    forces = force_columns(record.channels)
+    if forces:
+        raise RecordError(f"{args.input}: column{'s' if len(forces) > 1 else ''} {', '.join(forces[:4])}"
+                          f"{' ...' if len(forces) > 4 else ''} {'say' if len(forces) > 1 else 'says'} force [N], "
+                          "not velocity: expected time [s] and velocity columns in m/s (or --unit mm/s); forces are "
+                          "for railvib predict --forces, a drop-weight test for railvib mobility")
+    if args.ppv_highpass_hz is not None and args.ppv_highpass_hz >= record.fs_hz / 2:
+        raise RecordError(f"--ppv-highpass-hz {args.ppv_highpass_hz:g}: expected below half the sample rate of "
+                          f"{args.input} ({record.fs_hz / 2:g} Hz)")
     groups = triaxial_groups(record.channels)
     results = analyze_record(record.v_m_s, record.fs_hz, record.channels, record.t0_s, args.ppv_highpass_hz,
                              vector_groups=groups, allow_low_rate=True)
@@ -295,7 +344,9 @@ def run(args) -> dict:
     report = {"input": str(args.input), "sample_rate_hz": record.fs_hz, "duration_s": record.v_m_s.shape[1] / record.fs_hz,
               "settings": settings_dict(settings), "channels": channels, "worst": worst(channels),
               "peak_vector_sum_mm_s": {g.replace("+", ","): v * 1e3 for g, v in pvs.items()},
-              "warnings": warnings}
+              "warnings": warnings + plausibility_warnings(
+                  channels, str(args.input), "(for mm/s: --unit mm/s)" if args.unit == "m/s" and
+                  args.input.suffix.lower() == ".csv" else "(--scale is m/s per full scale)" if args.scale else "")}
     _refuse_low_rate(report, args)
     report["passages"] = record_passages(record, cs)
     if args.plot:
@@ -320,14 +371,14 @@ def print_table(report, out=None):
           f"{report['sample_rate_hz'] or 0:g} Hz", file=out)
     classes = sorted({c["din4150_3"]["class"] for c in report["channels"].values()})
     print(f"DIN 4150-3 {' / '.join(classes) or '-'}; DIN 4150-2 {s['area']}, {s['period']}, {s['source']}", file=out)
-    hdr = (f"{'channel':<14}{'PPV mm/s':>10}{'f Hz':>8}{'limit mm/s':>11}{'util':>6}  {'4150-3':<9}"
+    hdr = (f"{'channel':<14}{'PPV mm/s':>10}{'f Hz':>8}{'limit mm/s':>11}{'util':>7}  {'4150-3':<9}"
            f"{'KB_Fmax':>9}{'KB_FTm':>8}{'KB_FTr':>8}  {'4150-2':<13}{'VdB':>6}")
     print(hdr, file=out)
     fmt = lambda x, p: "-" if x is None else f"{x:.{p}f}"  # noqa: E731
     for name, c in report["channels"].items():
         d3, d2 = c["din4150_3"], c["din4150_2"]
         print(f"{name:<14}{c['ppv_mm_s']:>10.3f}{fmt(c['dominant_frequency_hz'], 1):>8}{d3['limit_mm_s']:>11.2f}"
-              f"{d3['utilisation']:>6.2f}  {d3['verdict']:<9}{fmt(c['kb_fmax'], 3):>9}{fmt(c['kb_ftm'], 3):>8}"
+              f"{d3['utilisation']:>7.2f}  {d3['verdict']:<9}{fmt(c['kb_fmax'], 3):>9}{fmt(c['kb_ftm'], 3):>8}"
               f"{fmt(d2['kb_ftr'], 3):>8}  {d2['verdict'] + ('*' if d2['investigate'] else ''):<13}"
               f"{fmt(c['vdb_max'], 1):>6}", file=out)
     for a in report.get("alarms", []):
@@ -345,17 +396,19 @@ def print_table(report, out=None):
               + (f"; {what}" if what else ""), file=out)
     for g, v in report.get("peak_vector_sum_mm_s", {}).items():
         print(f"peak vector sum {g}: {v:.3f} mm/s", file=out)
-    for w in report["warnings"]:
-        print(f"warning: {w}", file=out)
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    args = parse_args(build_parser(), argv)
+    if isinstance(args, int):
+        return args
     try:
         report = run(args)
     except (RecordError, ValueError) as exc:  # BagError and ConfigError are ValueErrors too
-        print(f"railvib analyze: {exc}", file=sys.stderr)
+        print(f"railvib analyze: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
         return 2
+    for w in report["warnings"]:   # on stderr, and in --json's "warnings"
+        print(f"railvib analyze: warning: {w}", file=sys.stderr)
     if args.json:
         print(json.dumps(report))
     else:

@@ -25,6 +25,15 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
+def parse_args(ap: argparse.ArgumentParser, argv):
+    """``ap.parse_args(argv)``, or the exit code (int) of a bad command line (2, its one-line error
+    printed) or of ``--help`` (0): for a command's ``main`` to return."""
+    try:
+        return ap.parse_args(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 2
+
+
 def number(lo=None, hi=None, *, lo_open=True, hi_open=False, allow=(), integer=False):
     """argparse type: a finite number in the range lo..hi (open or closed ends as given; None: no
     bound), or one of the words ``allow`` (returned as text); ``integer``: an int."""
@@ -39,10 +48,13 @@ def number(lo=None, hi=None, *, lo_open=True, hi_open=False, allow=(), integer=F
         ok = math.isfinite(x) and (lo is None or (x > lo if lo_open else x >= lo)) and \
             (hi is None or (x < hi if hi_open else x <= hi))
         if not ok:
-            rng = (f"{'(' if lo_open or lo is None else '['}{'-inf' if lo is None else f'{lo:g}'}, "
-                   f"{'inf' if hi is None else f'{hi:g}'}{')' if hi_open or hi is None else ']'}")
+            if hi is None or lo is None:
+                rng = (f"{'>' if lo_open else '>='} {lo:g}" if hi is None else f"{'<' if hi_open else '<='} {hi:g}"
+                       ) if (lo, hi) != (None, None) else "finite"
+            else:
+                rng = f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
             extra = f" or {' / '.join(allow)}" if allow else ""
-            raise argparse.ArgumentTypeError(f"expected {'an integer' if integer else 'a number'} in {rng}{extra}, "
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if integer else 'a number'} {rng}{extra}, "
                                              f"got {text}")
         return x
     return parse

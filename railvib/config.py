@@ -33,10 +33,18 @@ _FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 def load_yaml(path) -> dict:
     """Read a YAML mapping; ConfigError if the file is missing, not YAML, or not a mapping."""
     path = pathlib.Path(path)
+    if path.is_dir():
+        raise ConfigError(path, None, "a YAML file, not a directory")
     if not path.is_file():
         raise ConfigError(path, None, "an existing YAML file (not found)")
     try:
-        data = yaml.safe_load(path.read_text())
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(path, None, f"a YAML text file (UTF-8), got binary data (byte {exc.start})") from None
+    except OSError as exc:
+        raise ConfigError(path, None, f"a readable YAML file ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
