@@ -63,8 +63,11 @@ def _fmt(v) -> str:
 
 
 def diagnostic_array(node, statuses) -> DiagnosticArray:
+    """The statuses with the wall-clock stamp, and the publishing node's name as ``header.frame_id``
+    (``railvib up`` matches the statuses to its children by it)."""
     arr = DiagnosticArray()
     arr.header.stamp = node.get_clock().now().to_msg()
+    arr.header.frame_id = node.get_name()
     arr.status = list(statuses)
     return arr
 

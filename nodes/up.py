@@ -8,11 +8,20 @@
 - exit code 0 means the node finished its work (e.g. a file replay): it is not restarted;
 - exit code 2 means a configuration error: nothing is restarted, ``up`` stops and exits 2;
 - Ctrl-C (SIGINT) or SIGTERM stops every node (SIGINT, then SIGTERM, then SIGKILL) and exits 0.
-Children run in their own sessions, so a terminal's Ctrl-C reaches only this supervisor.
+- a node that runs but whose own /diagnostics say ERROR (e.g. the recorder "not recording: ...") is
+  reported as ERROR too (status "railvib up: <name>" and one line on stdout when its level changes);
+  the statuses are matched to the node by ``DiagnosticArray.header.frame_id`` (its node name).
+- the campaign's ``ros_domain_id``, ``discovery_range`` and ``static_peers`` are set as
+  ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE and ROS_STATIC_PEERS for this process and every node,
+  and printed at start.
+Children run in their own sessions (process groups), so a terminal's Ctrl-C reaches only this
+supervisor; each gets SIGTERM from the kernel when this supervisor dies, even by SIGKILL
+(Linux ``PR_SET_PDEATHSIG``), so no node outlives it.
 """
 from __future__ import annotations
 
 import argparse
+import ctypes
 import os
 import signal
 import subprocess
@@ -33,6 +42,20 @@ from nodes.ros_util import ERROR, OK, WARN, diagnostic_array, status
 
 BACKOFF_S = (1.0, 2.0, 4.0, 8.0, 10.0)
 CONFIG_ERROR = 2
+PR_SET_PDEATHSIG = 1
+_LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
+_PRCTL = _LIBC.prctl if _LIBC is not None else None
+
+
+def _die_with_parent(parent_pid: int):
+    """preexec_fn of a child: SIGTERM when the thread that started it dies; exit at once if the
+    supervisor is already gone (it died between fork and here)."""
+    def preexec():
+        if _PRCTL is not None:
+            _PRCTL(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+    return preexec
 
 
 class Child:
@@ -44,14 +67,25 @@ class Child:
         self.started_at = 0.0
         self.next_start = 0.0
         self.finished = False
+        self.diag = {}
+        self.reported = OK
+
+    def own_status(self):
+        """(worst level, 'name: message' of the worst) of this node's latest own statuses."""
+        if not self.diag:
+            return OK, ""
+        name, (level, msg) = max(self.diag.items(), key=lambda kv: kv[1][0] if kv[1][0] <= ERROR else -1)
+        return (level, f"{name}: {msg}") if level <= ERROR else (OK, "")
 
     def start(self):
         cmd = [sys.executable, "-m", self.spec.module, "--ros-args", "-r", f"__node:={self.spec.name}",
                "--params-file", self.params_file]
         env = dict(os.environ, PYTHONUNBUFFERED="1")
+        # started from the main thread only: PR_SET_PDEATHSIG fires when the starting *thread* ends
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     env=env, start_new_session=True)
+                                     env=env, start_new_session=True, preexec_fn=_die_with_parent(os.getpid()))
         self.started_at = time.monotonic()
+        self.diag = {}  # status name -> (level, message) of this run's own /diagnostics
         threading.Thread(target=self._pump, args=(self.proc,), daemon=True).start()
 
     def _pump(self, proc):
@@ -85,6 +119,9 @@ def main(argv=None) -> int:
         print(f"railvib up: {exc}", file=sys.stderr)
         return CONFIG_ERROR
     out = sys.stdout
+    ros = camp.ros_environment(os.environ)
+    os.environ.update(ros)  # before rclpy.init: this process and every child use them
+    print("railvib up: " + ", ".join(f"{k}={v!r}" for k, v in ros.items()), file=out, flush=True)
     stop = {"sig": None}
 
     def on_signal(signum, frame):
@@ -94,14 +131,30 @@ def main(argv=None) -> int:
 
     from rclpy.signals import SignalHandlerOptions
     rclpy.init(args=["--ros-args", "-r", "__node:=railvib_up"], signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("railvib_up")
+    try:
+        node = rclpy.create_node("railvib_up")
+    except Exception as exc:  # rclpy's RCLError: e.g. the middleware refuses the ROS settings
+        print(f"railvib up: cannot start ROS 2 with {ros}: {str(exc).splitlines()[0]}", file=sys.stderr)
+        rclpy.shutdown()
+        return CONFIG_ERROR
     diag = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
     tmp = tempfile.TemporaryDirectory(prefix="railvib-up-")
     children = [Child(s, write_params(s, tmp.name), out) for s in camp.nodes]
+    by_name = {c.spec.name: c for c in children}
+
+    def on_diagnostics(arr):
+        c = by_name.get(arr.header.frame_id.lstrip("/"))
+        if c is None:
+            return
+        for st in arr.status:
+            c.diag[st.name] = (st.level[0] if isinstance(st.level, bytes) else int(st.level), st.message)
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
     print(f"railvib up: campaign {camp.name}: {', '.join(f'{c.spec.name} ({c.spec.node})' for c in children)}",
           file=out, flush=True)
     for c in children:
         c.start()
+    print("railvib up: started " + ", ".join(f"{c.spec.name} (pid {c.proc.pid})" for c in children),
+          file=out, flush=True)
     code = 0
     t_end = time.monotonic() + args.duration if args.duration > 0 else None
     last_diag = 0.0
@@ -122,6 +175,13 @@ def main(argv=None) -> int:
                 level, msg = WARN, f"restarted {c.restarts} times; last exit code {c.last_exit}"
             else:
                 level, msg = OK, "running"
+            own, own_msg = c.own_status() if alive and not shutting_down["flag"] else (OK, "")
+            if own > level:
+                level, msg = own, f"{msg}, but reports {('OK', 'WARN', 'ERROR')[own]}: {own_msg}"
+            if alive and own != c.reported and not shutting_down["flag"]:
+                print(f"railvib up: {c.spec.name} reports {('OK', 'WARN', 'ERROR')[own]}"
+                      + (f": {own_msg}" if own_msg else ""), file=out, flush=True)
+                c.reported = own
             sts.append(status(f"railvib up: {c.spec.name}", level, msg, hardware_id=c.spec.node,
                               pid=c.proc.pid if c.proc else 0, restarts=c.restarts,
                               last_exit_code=c.last_exit if c.last_exit is not None else "",
@@ -164,7 +224,8 @@ def main(argv=None) -> int:
                     c.restarts += 1
                     c.next_start = 0.0
                     c.start()
-                    print(f"railvib up: {c.spec.name} restarted ({c.restarts})", file=out, flush=True)
+                    print(f"railvib up: {c.spec.name} restarted ({c.restarts}), pid {c.proc.pid}",
+                          file=out, flush=True)
                     publish([status(f"railvib up: {c.spec.name} restart", WARN,
                                     f"restarted after exit code {c.last_exit}", hardware_id=c.spec.node,
                                     restarts=c.restarts, last_exit_code=c.last_exit)])

@@ -6,6 +6,10 @@
         node: sensor_driver         # one of railvib.node_specs.NODE_PARAMETERS
         restart: true               # restart after a crash (default true)
         params: {sensors_file: ../sensors/site_a.yaml}
+    ros_domain_id: 17               # ROS_DOMAIN_ID of every node, 0..232 (default: the environment's)
+    discovery_range: localhost      # ROS_AUTOMATIC_DISCOVERY_RANGE: localhost | subnet | off |
+                                    # system_default (default: the environment's, else localhost)
+    static_peers: [10.0.0.2]        # ROS_STATIC_PEERS: hosts or addresses always contacted (unicast)
 
 Validated on load against the nodes' parameter specs; errors name the file and the field.
 """
@@ -13,6 +17,7 @@ from __future__ import annotations
 
 import pathlib
 import re
+import socket
 from dataclasses import dataclass
 
 from railvib.config import ConfigError, Fields, load_yaml
@@ -30,11 +35,30 @@ class NodeSpec:
     params: dict
 
 
+DISCOVERY_RANGES = ("localhost", "subnet", "off", "system_default")
+_HOST = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
+MAX_DOMAIN_ID = 232  # Fast DDS: the highest domain whose ports fit below 65536
+
+
 @dataclass(frozen=True)
 class Campaign:
     path: str
     name: str
     nodes: tuple
+    ros_domain_id: int | None = None      # None: the environment's ROS_DOMAIN_ID
+    discovery_range: str | None = None    # None: the environment's, else localhost
+    static_peers: tuple = ()
+
+    def ros_environment(self, environ) -> dict:
+        """ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE and ROS_STATIC_PEERS for the nodes: the
+        campaign's values, else those of ``environ``, else domain 0 and localhost discovery."""
+        out = {"ROS_DOMAIN_ID": str(self.ros_domain_id) if self.ros_domain_id is not None
+               else environ.get("ROS_DOMAIN_ID") or "0",
+               "ROS_AUTOMATIC_DISCOVERY_RANGE": self.discovery_range.upper() if self.discovery_range
+               else environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") or "LOCALHOST",
+               "ROS_STATIC_PEERS": ";".join(self.static_peers) if self.static_peers
+               else environ.get("ROS_STATIC_PEERS", "")}
+        return out
 
 
 _TYPE_NAMES = {str: "a string", int: "an integer", float: "a number", bool: "true or false",
@@ -54,7 +78,7 @@ def _check_param(path, field, typ, value):
 def load_campaign(path) -> Campaign:
     path = pathlib.Path(path)
     top = Fields(load_yaml(path), path)
-    top.reject_unknown(("campaign", "description", "nodes"))
+    top.reject_unknown(("campaign", "description", "nodes", "ros_domain_id", "discovery_range", "static_peers"))
     name = top.string("campaign")
     if not _NAME.match(name):
         raise ConfigError(path, "campaign", "a name of letters, digits and '_'", name, has_got=True)
@@ -89,7 +113,23 @@ def load_campaign(path) -> Campaign:
                 raise ConfigError(path, p.name(key), f"this parameter ({_doc}; missing)")
         _check_node(path, p, kind, params)
         nodes.append(NodeSpec(nname, kind, NODE_MODULES[kind], n.boolean("restart", True), params))
-    return Campaign(str(path), name, tuple(nodes))
+    domain = top.raw("ros_domain_id", None)
+    if domain is not None and (isinstance(domain, bool) or not isinstance(domain, int)
+                               or not 0 <= domain <= MAX_DOMAIN_ID):
+        raise ConfigError(path, "ros_domain_id", f"an integer from 0 to {MAX_DOMAIN_ID}", domain, has_got=True)
+    rng = top.string("discovery_range", choices=DISCOVERY_RANGES) if top.has("discovery_range") else None
+    peers = top.raw("static_peers", [])
+    if not isinstance(peers, list):
+        raise ConfigError(path, "static_peers", "a list of host names or addresses", peers, has_got=True)
+    for i, h in enumerate(peers):
+        if not isinstance(h, str) or not _HOST.match(h):
+            raise ConfigError(path, f"static_peers[{i}]", "a host name or IPv4 address", h, has_got=True)
+        try:  # Fast DDS refuses to start a node with a peer it cannot resolve
+            socket.getaddrinfo(h, None, socket.AF_INET)
+        except (socket.gaierror, UnicodeError):
+            raise ConfigError(path, f"static_peers[{i}]", "a host name this machine resolves (or an IPv4 address)",
+                              h, has_got=True) from None
+    return Campaign(str(path), name, tuple(nodes), domain, rng, tuple(peers))
 
 
 def _check_node(path, p: Fields, kind: str, params: dict) -> None:
