@@ -28,6 +28,7 @@ import sys
 
 import numpy as np
 
+from railvib.cli import PLOT_SUFFIXES, output_file, positive_float
 from railvib.config import ConfigError
 
 
@@ -47,11 +48,11 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--vehicle", required=True, help="vehicle name in config/vehicles (t2006, am96) or a YAML path")
     ap.add_argument("--speed-kmh", type=float, required=True, help="constant speed [km/h]")
     ap.add_argument("--defect", required=True, help="one of " + ", ".join(DEFECT_TYPES))
-    ap.add_argument("--height-mm", type=float, default=1.0, help="defect height [mm] (default 1)")
-    ap.add_argument("--length-mm", type=float, default=None,
+    ap.add_argument("--height-mm", type=positive_float, default=1.0, help="defect height [mm] (default 1)")
+    ap.add_argument("--length-mm", type=positive_float, default=None,
                     help="defect length [mm] (default 5; 6 for rectangular_joint, seed 000)")
     ap.add_argument("--track", default="ballasted", help="track name in config/tracks (ballasted, slab) or a YAML path")
-    ap.add_argument("--dt-s", type=float, default=None, help="time step [s] (default: the converged step)")
+    ap.add_argument("--dt-s", type=positive_float, default=None, help="time step [s] (default: the converged step)")
     ap.add_argument("--sample-rate-hz", type=float, default=None,
                     help="sample rate of the CSV [Hz], at most the simulation's 1/dt: the forces are resampled "
                     "to exactly this rate, anti-aliased, i.e. low-passed at the new Nyquist (flat to 0.4 x the "
@@ -61,9 +62,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="the rails the defect is on (default both: the half-vehicle model; one rail: the vehicle "
                          "with roll on a two-rail track, two force rows per wheelset, ~3x slower)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
-    ap.add_argument("--out", help="write the forces to this CSV file (with each wheelset's static load and the "
+    ap.add_argument("--out", type=output_file(".csv"), help="write the forces to this CSV file (with each wheelset's static load and the "
                     "contacts per row: what railvib predict --forces needs)")
-    ap.add_argument("--plot", help="write a plot of the forces to this PNG file")
+    ap.add_argument("--plot", type=output_file(*PLOT_SUFFIXES), help="write a plot of the forces to this file "
+                    "(PNG, PDF or SVG)")
     return ap
 
 

@@ -14,7 +14,6 @@ mobility. ``--json`` prints ``{"defect": {"type", "height_mm", "height_mm_low", 
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import pathlib
@@ -22,7 +21,8 @@ import sys
 
 
 def _parser():
-    ap = argparse.ArgumentParser(prog="railvib invert", description="Defect height (or type) that explains the "
+    from railvib.cli import Parser
+    ap = Parser(prog="railvib invert", description="Defect height (or type) that explains the "
                                  "measured PPVs of the passages in a recording, through the hybrid prediction.")
     ap.add_argument("record", type=pathlib.Path, help="CSV: time [s], one velocity column [m/s] per receiver")
     ap.add_argument("--mobility", required=True, help="mobility file(s) from railvib mobility: one, or two "
@@ -83,11 +83,23 @@ def main(argv=None) -> int:
     from railvib.prediction.inversion import ForwardModel, invert_height, invert_type
     from railvib.prediction.mobility import load_mobility
     from railvib.prediction.predict import RailMobilities
-    args = _parser().parse_args(argv)
+    from railvib.cli import parse_args
+    from railvib.config import ConfigError
+    from railvib.monitoring.axle_speed import load_layout
+    from railvib.physics.track import load_track
+    args = parse_args(_parser(), argv)
+    if isinstance(args, int):
+        return args
     types = ("step_up", "step_down", "pulse", "ramp")
     try:
         if args.defect_type != "auto" and args.defect_type not in types:
             raise ValueError(f"--defect-type {args.defect_type!r}: expected one of {', '.join(types)} or auto")
+        for option, value, load in (("--vehicle", args.vehicle, load_layout), ("--track", args.track, load_track)):
+            try:
+                if value != "any":
+                    load(value)
+            except ConfigError as exc:
+                raise ValueError(f"{option} {value}: {exc}") from None
         files = [f for f in args.mobility.split(",") if f]
         if len(files) not in (1, 2):
             raise ValueError(f"--mobility: expected one file or two comma-separated, got {args.mobility!r}")
@@ -120,7 +132,7 @@ def main(argv=None) -> int:
             est, by_type, ambiguous = invert_type(obs, mob, types, model)
         else:
             est, by_type, ambiguous = invert_height(obs, mob, args.defect_type, model), {}, []
-    except (RecordError, ValueError, OSError) as exc:
+    except (RecordError, ValueError, OSError) as exc:   # ConfigError is a ValueError
         print(f"railvib invert: {exc}", file=sys.stderr)
         return 2
     out = {"defect": est.as_dict(), "passages": est.passages,

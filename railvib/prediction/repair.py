@@ -651,23 +651,27 @@ def report(line: Line, rows: list[dict], simulations: int, elapsed_s: float, war
 
 
 def _parser():
-    import argparse
-    ap = argparse.ArgumentParser(
+    from railvib.cli import Parser, output_dir, positive_int
+    ap = Parser(
         prog="railvib repair",
         description="Rank the repairs of a line's defects by the DIN 4150-3 exceedances per day they remove, then "
                     "by the DIN 4150-2 KB_FTr reduction (day, night) at each site's worst receiver. Every (site, "
                     "vehicle, speed) is simulated once as it is and once repaired, in parallel processes.")
     ap.add_argument("line", help="line file (config/lines/*.yaml)")
     ap.add_argument("--json", action="store_true", help='print {"repairs": [...], ...} as one JSON object')
-    ap.add_argument("--out", default=None, help="folder for repairs.csv, passages.csv and repairs.md")
-    ap.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    ap.add_argument("--out", type=output_dir, default=None, help="folder for repairs.csv, passages.csv and "
+                    "repairs.md (created)")
+    ap.add_argument("--workers", type=positive_int, default=None, help="processes (default: one per core)")
     return ap
 
 
 def main(argv=None) -> int:
     import json
     import time
-    args = _parser().parse_args(argv)
+    from railvib.cli import parse_args
+    args = parse_args(_parser(), argv)
+    if isinstance(args, int):
+        return args
     try:
         if args.workers is not None and args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")

@@ -148,9 +148,9 @@ DEFAULT_SITE = "seed001_like"
 
 
 def _parser():
-    import argparse
+    from railvib.cli import Parser, output_dir, positive_float, positive_int
     from railvib.physics.defects import DEFECT_TYPES
-    ap = argparse.ArgumentParser(
+    ap = Parser(
         prog="railvib study",
         description="PPV, VdB and KB_Fmax of the hybrid prediction over a grid of speeds and defect sizes, at every "
                     "receiver of a site (seed 001 table 1 and fig. 8). Each (speed, height) is simulated once, in "
@@ -162,14 +162,15 @@ def _parser():
     ap.add_argument("--speeds", default="20:80:10", help="speeds [km/h]: start:stop:step (stop included) or a comma "
                     "list (default 20:80:10)")
     ap.add_argument("--heights", default="1", help="defect heights [mm], comma list or start:stop:step (default 1)")
-    ap.add_argument("--length-mm", type=float, default=5.0, help="defect length [mm] for ramp/pulse types (default 5)")
+    ap.add_argument("--length-mm", type=positive_float, default=5.0, help="defect length [mm] for ramp/pulse types (default 5)")
     src = ap.add_mutually_exclusive_group()
     src.add_argument("--site", default=None, help="site YAML (config/sites/NAME.yaml or a path); default "
                      f"{DEFAULT_SITE} (synthetic, seed-001-like)")
     src.add_argument("--mobility", default=None, help="a mobility file from railvib mobility (.npz) instead of a site")
-    ap.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    ap.add_argument("--workers", type=positive_int, default=None, help="processes (default: one per core)")
     ap.add_argument("--json", action="store_true", help='print {"rows": [...]} as one JSON object')
-    ap.add_argument("--out", default=None, help="folder for study.csv, table.csv and study.png")
+    ap.add_argument("--out", type=output_dir, default=None, help="folder for study.csv, table.csv and study.png "
+                    "(created)")
     return ap
 
 
@@ -251,8 +252,10 @@ def main(argv=None) -> int:
     import json
     import time
     from railvib.config import ConfigError, load_yaml  # noqa: F401
-    ap = _parser()
-    args = ap.parse_args(argv)
+    from railvib.cli import parse_args
+    args = parse_args(_parser(), argv)
+    if isinstance(args, int):
+        return args
     try:
         speeds = parse_grid(args.speeds, "--speeds")
         heights = parse_grid(args.heights, "--heights")
