@@ -61,6 +61,26 @@ def butterworth_highpass_sos(f_c_hz: float, fs_hz: float) -> np.ndarray:
     return prewarped_bilinear(b, a, fs_hz, f_c_hz)
 
 
+#: Working ranges (f_u, f_o) [Hz]: buildings (DIN 4150-2) and railways (DIN 45672-2).
+WORKING_RANGES_HZ = {"building": (F_U_HZ, F_O_HZ), "railway": (4.0, 315.0)}
+
+
+def band_limit_sos(fs_hz: float, working_range: str = "building") -> np.ndarray:
+    """Band limitation of a working range: 2-pole Butterworth high-pass at 0.8·f_u and low-pass at
+    f_o/0.8, each pre-warped at its corner [sections at ``fs_hz``]. The railway range (4–315 Hz)
+    needs fs above 2·f_o/0.8/0.45 ≈ 1750 Hz for its low-pass corner to be exact."""
+    if working_range not in WORKING_RANGES_HZ:
+        raise ValueError(f"working range {working_range!r}: expected {' or '.join(WORKING_RANGES_HZ)}")
+    f_u, f_o = WORKING_RANGES_HZ[working_range]
+    f_lp = f_o / 0.8
+    if not np.isfinite(fs_hz) or fs_hz < 2.0 * f_o:
+        raise ValueError(f"sample rate {fs_hz} Hz: expected at least {2 * f_o:g} Hz for the "
+                         f"{f_u:g}–{f_o:g} Hz {working_range} working range of DIN 45669-1")
+    b, a = signal.butter(2, 2 * np.pi * f_lp, "lowpass", analog=True)
+    return np.vstack([butterworth_highpass_sos(0.8 * f_u, fs_hz),
+                      prewarped_bilinear(b, a, fs_hz, min(f_lp, 0.45 * fs_hz))])
+
+
 def weighting_sos(fs_hz: float, *, band_limit: bool = True, kb: bool = True) -> np.ndarray:
     """Second-order sections of the digital chain at sample rate ``fs_hz`` [Hz].
 
