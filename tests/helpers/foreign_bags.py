@@ -75,6 +75,16 @@ def expected() -> dict:
     return exp
 
 
+def expected_cdr() -> dict:
+    """CDR bytes of every message written by :func:`rosbags_bag`, per topic, in order."""
+    ts = _typestore()
+    out = {}
+    for topic, _t, doc in _docs():
+        msg, msgtype = _rosbags_msg(ts, topic, doc)
+        out.setdefault(topic, []).append(bytes(ts.serialize_cdr(msg, msgtype)))
+    return out
+
+
 def _typestore():
     from rosbags.typesys import Stores, get_typestore, get_types_from_msg
     ts = get_typestore(Stores.ROS2_JAZZY)
