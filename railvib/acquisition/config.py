@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 from railvib.acquisition.calibration import KINDS, Calibration
 from railvib.config import ConfigError, Fields, load_yaml
+from railvib.standards.din4150_3 import Location
 from railvib.topics import sensor_topic
 
 
@@ -51,6 +52,9 @@ class DeviceConfig:
         """device channel → (sensor id, axis)."""
         return {ax.channel: (s.id, ax.axis) for s in self.sensors for ax in s.axes}
 
+
+#: DIN 4150-3 measuring locations a sensor may stand at
+LOCATIONS = tuple(loc.value for loc in Location)
 
 _CAL_FIELDS = ("input", "unit", "volts_per_count", "sensitivity", "natural_frequency_hz", "damping",
                "correct_response", "corrected_corner_hz", "integration_highpass_hz", "full_scale_counts")
@@ -172,8 +176,11 @@ def load_device_config(path) -> DeviceConfig:
             axes.append(AxisConfig(a.string("axis"), ch, _calibration(a.mapping("calibration"))))
         if not axes:
             raise ConfigError(path, s.name("axes"), "at least one axis")
-        sensors.append(SensorConfig(sid, s.string("kind", choices=("geophone", "accelerometer")),
-                                    s.string("location", "foundation", choices=("foundation", "top_floor", "floor_slab")),
+        location = s.raw("location", "foundation")
+        if location not in LOCATIONS:
+            raise ConfigError(path, s.name("location"), "a DIN 4150-3 location: one of " + ", ".join(LOCATIONS),
+                              location, has_got=True)
+        sensors.append(SensorConfig(sid, s.string("kind", choices=("geophone", "accelerometer")), location,
                                     tuple(axes)))
     if not sensors:
         raise ConfigError(path, "sensors", "at least one sensor")

@@ -137,6 +137,7 @@ class SerialBackend(Backend):
         self.fd = None
         self._buf = b""
         self._header = None
+        self._discarding = False   # dropping the rest of an overlong line, up to its newline
 
     def _limit(self) -> int:
         """Most samples per channel a data line may carry now."""
@@ -174,6 +175,9 @@ class SerialBackend(Backend):
             except (BlockingIOError, OSError):
                 pass
         out = []
+        if self._discarding:
+            end = self._buf.find(b"\n")
+            self._buf, self._discarding = (b"", True) if end < 0 else (self._buf[end + 1:], False)
         *lines, self._buf = self._buf.split(b"\n")
         for raw in lines:
             if not raw.strip():
@@ -203,7 +207,7 @@ class SerialBackend(Backend):
         if len(self._buf) > limit:  # a line that never ends: drop it
             self.counters.malformed += 1
             self.counters.last_error = f"malformed line: longer than {limit} characters without an end"
-            self._buf = b""
+            self._buf, self._discarding = b"", True
         return out
 
     def stop(self):
