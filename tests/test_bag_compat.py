@@ -165,3 +165,21 @@ def test_echo_says_when_a_topics_type_is_not_installed_here(ros_env, tmp_path):
     assert echo.stderr.strip().splitlines()[-1] == (
         "railvib echo: topic /elsewhere/alarm: type railvib_msgs/msg/VibrationAlarm is not installed here "
         "(no Python module railvib_msgs.msg); it cannot be echoed")
+
+
+def test_message_decompression_property():
+    """Per-message zstd is undone whatever the payload; CDR (first byte 0) passes unchanged;
+    a damaged zstd payload is reported (None), never raised. Bounded: 200 examples, a few seconds."""
+    import zstandard
+    from hypothesis import given, settings, strategies as st
+    from railvib.io.bags import _message_data
+
+    @settings(deadline=None, max_examples=200)
+    @given(st.binary(max_size=4096), st.integers(1, 19))
+    def check(payload, level):
+        cdr = b"\x00" + payload
+        assert _message_data(cdr) == cdr
+        packed = zstandard.ZstdCompressor(level=level).compress(cdr)
+        assert _message_data(packed) == cdr
+        assert _message_data(packed[:8]) is None
+    check()

@@ -108,13 +108,23 @@ def _decompressed(path: pathlib.Path) -> pathlib.Path:
     return _DECOMPRESSED[key]
 
 
-def _message_data(data: bytes) -> bytes:
+def _message_data(data: bytes) -> bytes | None:
     """A message's CDR bytes; rosbag2's per-message zstd compression undone (CDR never starts with
-    the zstd magic: its first byte is 0)."""
+    the zstd magic: its first byte is 0). None if the compressed data is damaged."""
+    data = bytes(data)
     if data[:4] == _ZSTD_MAGIC:
         import zstandard
-        return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+        obj = zstandard.ZstdDecompressor().decompressobj()
+        try:
+            out = obj.decompress(data)
+        except zstandard.ZstdError:
+            return None
+        return out if obj.eof else None  # a cut frame decompresses partly, without an error
     return data
+
+
+def _damaged_message(f, topic, t_ns):
+    print(f"railvib: {f}: message on {topic} at {t_ns} ns: zstd data damaged; skipped", file=sys.stderr)
 
 
 def scan_mcap(path: pathlib.Path, want_messages: bool = True):
@@ -294,7 +304,11 @@ def iter_raw(path, topics=None, info: BagInfo | None = None) -> Iterator[tuple[s
             with open(f, "rb") as fh:
                 for sch, ch, m in make_reader(fh).iter_messages(topics=list(wanted) if wanted else None,
                                                                 log_time_order=False):
-                    yield ch.topic, _type_name(sch.name) if sch else "?", m.log_time, _message_data(m.data)
+                    data = _message_data(m.data)
+                    if data is None:
+                        _damaged_message(f, ch.topic, m.log_time)
+                        continue
+                    yield ch.topic, _type_name(sch.name) if sch else "?", m.log_time, data
             continue
         for kind, rec in scan_mcap(f):
             if kind == "schema":
@@ -304,7 +318,11 @@ def iter_raw(path, topics=None, info: BagInfo | None = None) -> Iterator[tuple[s
                 if ch is None or (wanted is not None and ch.topic not in wanted):
                     continue
                 sch = schemas.get(ch.schema_id)
-                yield ch.topic, _type_name(sch.name) if sch else "?", m.log_time, _message_data(m.data)
+                data = _message_data(m.data)
+                if data is None:
+                    _damaged_message(f, ch.topic, m.log_time)
+                    continue
+                yield ch.topic, _type_name(sch.name) if sch else "?", m.log_time, data
 
 
 class Decoder:
