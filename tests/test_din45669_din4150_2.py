@@ -204,3 +204,20 @@ def test_one_highpass_design_is_scipys_digital_butterworth(f_c_hz, fs_hz):
     assert 20 * np.log10(abs(h1[2])) == pytest.approx(-10 * np.log10(2), abs=1e-6)
     with pytest.raises(ValueError, match="high-pass corner"):
         din45669_1.butterworth_highpass_sos(-3.0, fs_hz)
+
+
+def test_indicative_kb_below_200_hz():
+    """A Raspberry Shake samples at 100 Hz: the indicative chain (low-pass moved to 0.4·fs = 40 Hz)
+    reads a 1 mm/s 16 Hz sine as the reference indication 0.667 times the 40 Hz 2-pole low-pass
+    gain at 16 Hz, 1/sqrt(1 + (16/40)^4) = 0.9874, within the reference tolerance of 4 %; without
+    the option the meter gives NaN; below 50 Hz there is no indicative value."""
+    fs = 100.0
+    t = np.arange(int(20 * fs)) / fs
+    v = 1e-3 * np.sin(2 * np.pi * 16.0 * t)
+    res = analyze_record(v, fs, ["z"], allow_low_rate=True, indicative_kb=True)["z"]
+    assert res.kb_f_now == pytest.approx(0.667 / math.sqrt(1 + (16 / 40) ** 4), rel=0.04)
+    m = VibrationMeter(fs, ["z"], allow_low_rate=True, indicative_kb=True)
+    assert m.kb_indicative and m.kb_valid
+    assert math.isnan(analyze_record(v, fs, ["z"], allow_low_rate=True)["z"].kb_fmax)
+    assert not VibrationMeter(40.0, ["z"], allow_low_rate=True, indicative_kb=True).kb_valid
+    assert din45669_1.INDICATIVE_NOTE == "indicative (fs < 200 Hz)"

@@ -90,15 +90,24 @@ class VibrationMeter:
     allow_low_rate : below 200 Hz the DIN 45669-1 chain cannot be applied; with True the meter
         still gives PPV, frequency and VdB and reports every KB value as NaN (``kb_valid`` False),
         with False (default) such a rate is an error.
+    indicative_kb : with ``allow_low_rate``, from 50 Hz to 200 Hz the KB values are computed with
+        :func:`din45669_1.indicative_weighting_sos` instead of NaN; ``kb_indicative`` is then True
+        and every output must carry :data:`din45669_1.INDICATIVE_NOTE`.
     """
 
     def __init__(self, fs_hz: float, channels, t0_s: float = 0.0, ppv_highpass_hz: float | None = None,
-                 allow_low_rate: bool = False, vector_groups=()):
+                 allow_low_rate: bool = False, vector_groups=(), indicative_kb: bool = False):
         self.fs_hz = float(fs_hz)
         if not (self.fs_hz > 0) or not math.isfinite(self.fs_hz):
             raise ValueError(f"sample rate {fs_hz}: expected a positive number of Hz")
-        self.kb_valid = self.fs_hz >= din45669_1.MIN_SAMPLE_RATE_HZ or not allow_low_rate
-        self.sos = din45669_1.weighting_sos(self.fs_hz) if self.kb_valid else np.zeros((0, 6))
+        low = self.fs_hz < din45669_1.MIN_SAMPLE_RATE_HZ
+        self.kb_indicative = (low and allow_low_rate and indicative_kb
+                              and self.fs_hz >= din45669_1.MIN_INDICATIVE_RATE_HZ)
+        self.kb_valid = not low or not allow_low_rate or self.kb_indicative
+        if self.kb_indicative:
+            self.sos = din45669_1.indicative_weighting_sos(self.fs_hz)
+        else:
+            self.sos = din45669_1.weighting_sos(self.fs_hz) if self.kb_valid else np.zeros((0, 6))
         self.channels = list(channels)
         n = len(self.channels)
         if n == 0:
@@ -289,7 +298,7 @@ BATCH_BLOCK = 1 << 13
 
 def analyze_record(v_m_s, fs_hz: float, channels=None, t0_s: float = 0.0,
                    ppv_highpass_hz: float | None = None, vector_groups=(),
-                   allow_low_rate: bool = False) -> dict[str, ChannelResult]:
+                   allow_low_rate: bool = False, indicative_kb: bool = False) -> dict[str, ChannelResult]:
     """Batch metrics of a whole record ``v_m_s`` [n_channels, n] (or [n]) in m/s.
 
     With ``vector_groups`` the peak vector sums are in ``results["_pvs"]`` ({group: m/s}).
@@ -297,7 +306,7 @@ def analyze_record(v_m_s, fs_hz: float, channels=None, t0_s: float = 0.0,
     v = np.atleast_2d(np.asarray(v_m_s))
     names = channels or [f"ch{i}" for i in range(v.shape[0])]
     meter = VibrationMeter(fs_hz, names, t0_s, ppv_highpass_hz, vector_groups=vector_groups,
-                           allow_low_rate=allow_low_rate)
+                           allow_low_rate=allow_low_rate, indicative_kb=indicative_kb)
     for i in range(0, v.shape[1], BATCH_BLOCK):
         meter.feed(v[:, i:i + BATCH_BLOCK])
     res = meter.results()

@@ -81,6 +81,27 @@ def band_limit_sos(fs_hz: float, working_range: str = "building") -> np.ndarray:
                       prewarped_bilinear(b, a, fs_hz, min(f_lp, 0.45 * fs_hz))])
 
 
+#: Below 200 Hz (a Raspberry Shake: 100 Hz) KB can only be indicative: the band ends below Nyquist.
+INDICATIVE_NOTE = "indicative (fs < 200 Hz)"
+INDICATIVE_LOWPASS_FRACTION = 0.4   #: low-pass corner of the indicative chain, × fs [-]
+MIN_INDICATIVE_RATE_HZ = 50.0       #: below this not even an indicative KB is given [Hz]
+
+
+def indicative_weighting_sos(fs_hz: float) -> np.ndarray:
+    """KB chain for 50 Hz <= fs < 200 Hz: as :func:`weighting_sos` but with the 100 Hz low-pass moved
+    to 0.4·fs (40 Hz at 100 Hz), so the band is 1 Hz to 0.4·fs instead of 1–80 Hz. Results from it
+    are marked :data:`INDICATIVE_NOTE`: below the low-pass corner they follow the standard's chain,
+    above it they are attenuated."""
+    if not np.isfinite(fs_hz) or not MIN_INDICATIVE_RATE_HZ <= fs_hz < MIN_SAMPLE_RATE_HZ:
+        raise ValueError(f"sample rate {fs_hz} Hz: the indicative KB chain is for "
+                         f"{MIN_INDICATIVE_RATE_HZ:g}–{MIN_SAMPLE_RATE_HZ:g} Hz")
+    f_lp = INDICATIVE_LOWPASS_FRACTION * fs_hz
+    b, a = signal.butter(2, 2 * np.pi * f_lp, "lowpass", analog=True)
+    w0 = 2 * np.pi * KB_CORNER_HZ
+    return np.vstack([butterworth_highpass_sos(HIGHPASS_HZ, fs_hz), prewarped_bilinear(b, a, fs_hz, f_lp),
+                      prewarped_bilinear([1.0, 0.0], [1.0, w0], fs_hz, KB_CORNER_HZ)])
+
+
 def weighting_sos(fs_hz: float, *, band_limit: bool = True, kb: bool = True) -> np.ndarray:
     """Second-order sections of the digital chain at sample rate ``fs_hz`` [Hz].
 
