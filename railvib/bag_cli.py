@@ -42,14 +42,27 @@ def cmd_info(args) -> int:
         print(f"  Topic: {name} | Type: {t.type} | Count: {t.count} | Serialization Format: cdr")
     sensors = {k: v for k, v in info.completeness.items() if k.startswith(T.SENSOR_PREFIX)}
     if sensors:
-        print("Data completeness per sensor:")
+        print("Data completeness per sensor (from the chunks the files hold):")
         for name, c in sorted(sensors.items()):
-            print(f"  {name}: {c['completeness'] * 100:.3f} % ({c['received']} of {c['expected']} chunks; "
-                  f"{c['lost_in_transport']} lost in transport; device gaps {c['device_gaps']} "
-                  f"({c['device_gap_samples']} samples))")
+            held = c.get("held", c.get("received", 0))
+            line = (f"  {name}: {c['completeness'] * 100:.3f} % ({held} of {c['expected']} chunks; "
+                    f"{c['lost_in_transport']} lost in transport")
+            if c.get("restarts"):
+                line += (f"; {c['lost_across_restarts']} lost across {c['restarts']} driver restart(s) "
+                         f"({c['lost_across_restarts_s']:.3f} s)")
+            if c.get("dropped_by_recorder"):
+                line += f"; {c['dropped_by_recorder']} dropped by the recorder"
+            if c.get("missing_from_files"):
+                line += f"; {c['missing_from_files']} recorded but missing from the files"
+            if c.get("duplicates"):
+                line += f"; {c['duplicates']} duplicates"
+            print(line + f"; device gaps {c['device_gaps']} ({c['device_gap_samples']} samples))")
     rec = info.completeness.get("_recorder")
-    if rec:
+    if rec is not None:
         print(f"Dropped by the recorder: {rec.get('dropped_by_recorder', 0)}")
+    resumed = info.custom_data.get("resumed_count")
+    if resumed:
+        print(f"Resumed:           {resumed} time(s), at {info.custom_data.get('resumed_at', '?')}")
     for p in info.problems:
         print(f"problem: {p}")
     return 0
@@ -57,9 +70,14 @@ def cmd_info(args) -> int:
 
 def cmd_recover(args) -> int:
     rep = recover(args.bag)
+    if rep["healthy"]:
+        print(f"{args.bag}: healthy ({len(rep['files'])} files, {rep['messages']} messages); nothing to recover, "
+              "nothing changed")
+        return 0
     for name, f in rep["files"].items():
         print(f"{name}: {f['messages']} messages kept" + (f"; {f['damage']}" if f["damage"] else ""))
-    print(f"recovered into {rep['file']} ({rep['messages']} messages); damaged originals kept as *.mcap.damaged")
+    print(f"recovered {len(rep['files'])} damaged file(s) ({rep['messages']} messages); originals kept as "
+          "*.mcap.damaged")
     return 0
 
 

@@ -171,7 +171,7 @@ def _rosbags_bag(path, storage):
         for k in range(40):
             m = Chunk(header=Header(stamp=Time(sec=100 + k // 20, nanosec=(k % 20) * 50_000_000), frame_id="foundation"),
                       sensor_id="ext1", kind=0, quantity="velocity", unit="m/s", axes=["z"], sample_rate=1024.0,
-                      sequence=k, samples_per_axis=51, samples=np.full(51, k * 1e-4, dtype=np.float32), flags=0,
+                      sequence=k, run_id=5, samples_per_axis=51, samples=np.full(51, k * 1e-4, dtype=np.float32), flags=0,
                       gap_samples=0)
             w.write(conn, 1_000_000_000 * 100 + k * 50_000_000, ts.serialize_cdr(m, conn.msgtype))
 

@@ -9,12 +9,23 @@ chunks, and — when closed — the metadata records ``rosbag2`` (the bag's meta
 Durability: :meth:`BagWriter.sync` closes the open chunk, flushes and fsyncs the file and rewrites
 ``metadata.yaml`` atomically; the recorder calls it at least once a second, so a crash loses at
 most the last second and ``railvib bag recover`` restores the rest. Files split by size or duration.
+
+Failures: a write, flush or fsync that fails (a full disk) abandons the open file (what reached
+the disk before the last sync stays readable; the messages since are taken off the counts, and a
+file left without any is removed); :meth:`BagWriter.reopen` starts a new file of the same bag. A
+reserve file (``.railvib_reserve``, :data:`RESERVE_BYTES`) is given up at the first failure so that
+``metadata.yaml`` can still be rewritten with what was dropped.
+
+Resuming: ``BagWriter(dir, files=[...], topics={...})`` continues an existing bag directory with a
+new file (the next free ``<dir>_<i>.mcap``); ``metadata.yaml`` then lists every file.
 """
 from __future__ import annotations
 
+import errno
 import json
 import os
 import pathlib
+import shutil
 from dataclasses import dataclass, field
 
 import yaml
@@ -23,6 +34,8 @@ from mcap.writer import CompressionType, Writer
 from railvib.io.msg_schema import message_definition_text
 
 ROSBAG2_VERSION = 9
+RESERVE_BYTES = 256 << 10      # space held back for metadata.yaml after a failure [B]
+RESERVE_NAME = ".railvib_reserve"
 
 
 @dataclass
@@ -45,33 +58,83 @@ class FileInfo:
 
 class BagWriter:
     def __init__(self, bag_dir, split_bytes: int = 512 << 20, split_s: float = 3600.0,
-                 chunk_bytes: int = 4 << 20, compression: str = "zstd", custom_data=None):
+                 chunk_bytes: int = 4 << 20, compression: str = "zstd", custom_data=None,
+                 files=None, topics=None, open_file: bool = True):
+        """A new bag directory (must not exist), or with ``files``/``topics`` an existing one
+        continued. OSError (e.g. a full disk) propagates; a new directory is then removed again."""
         self.dir = pathlib.Path(bag_dir)
-        self.dir.mkdir(parents=True, exist_ok=False)
+        self._created = files is None
+        self.dir.mkdir(parents=True, exist_ok=not self._created)
         self.split_bytes, self.split_ns = split_bytes, int(split_s * 1e9)
         self.chunk_bytes = chunk_bytes
         self.compression = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                             "none": CompressionType.NONE}[compression]
-        self.topics: dict[str, TopicInfo] = {}
-        self.files: list[FileInfo] = []
+        self.topics: dict[str, TopicInfo] = dict(topics or {})
+        self.files: list[FileInfo] = list(files or [])
         self.custom_data = dict(custom_data or {})
         self.completeness: dict = {}
         self._schemas: dict[str, int] = {}
         self._fh = None
         self._writer = None
+        self._pending: dict[str, int] = {}   # messages per topic since the last successful sync
+        self._pending_keys: list = []
+        self.lost_keys: list = []            # keys of messages lost in a failure (the caller clears it)
+        self.failed: OSError | None = None
         self.closed = False
-        self._open_file()
+        if open_file:
+            try:
+                self._open_file()
+                self._reserve()
+            except OSError:
+                self.discard()
+                raise
+
+    def _reserve(self):
+        """Hold back RESERVE_BYTES (given up on a failure, for metadata.yaml)."""
+        path = self.dir / RESERVE_NAME
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o644)
+            try:
+                os.posix_fallocate(fd, 0, RESERVE_BYTES)
+            finally:
+                os.close(fd)
+        except OSError:
+            path.unlink(missing_ok=True)
+
+    def _release_reserve(self):
+        (self.dir / RESERVE_NAME).unlink(missing_ok=True)
+
+    def discard(self):
+        """Remove what a new bag created (a start that failed): no empty bag folders left behind."""
+        if self._fh is not None:
+            try:
+                self._fh.close()
+            except OSError:
+                pass
+            self._fh = None
+        self._release_reserve()
+        if self._created:
+            for f in self.files:
+                (self.dir / f.path).unlink(missing_ok=True)
+            for name in ("metadata.yaml", "metadata.yaml.tmp"):
+                (self.dir / name).unlink(missing_ok=True)
+            try:
+                self.dir.rmdir()
+            except OSError:
+                pass
 
     # ------------------------------------------------------------------------------------------
     def _open_file(self):
         idx = len(self.files)
+        while (self.dir / f"{self.dir.name}_{idx}.mcap").exists():
+            idx += 1
         name = f"{self.dir.name}_{idx}.mcap"
         self._fh = open(self.dir / name, "wb")
         self._writer = Writer(self._fh, chunk_size=self.chunk_bytes, compression=self.compression)
         self._writer.start(profile="ros2", library="railvib")
         self._schemas = {}
         for t in self.topics.values():
-            t.channel_ids.pop(idx, None)
+            t.channel_ids.pop(len(self.files), None)
         self.files.append(FileInfo(name))
 
     def _channel(self, t: TopicInfo) -> int:
@@ -92,19 +155,32 @@ class BagWriter:
         if name not in self.topics:
             self.topics[name] = TopicInfo(name, type_name, offered_qos, type_hash)
 
-    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
-        """Write one serialized message; OSError (e.g. a full disk) propagates to the caller."""
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None,
+              key=None) -> None:
+        """Write one serialized message; OSError (e.g. a full disk) abandons the open file and
+        propagates to the caller. ``key`` (any value) is listed in :attr:`lost_keys` if the message
+        never reaches the disk."""
+        if self.failed is not None:
+            raise self.failed
         t = self.topics[topic]
         f = self.files[-1]
-        if f.count and (self._fh.tell() >= self.split_bytes or log_time_ns - f.start_ns >= self.split_ns):
-            self._close_file()
-            self._open_file()
-            f = self.files[-1]
-        cid = self._channel(t)
-        self._writer.add_message(cid, log_time=log_time_ns, data=data,
-                                 publish_time=publish_time_ns if publish_time_ns is not None else log_time_ns,
-                                 sequence=t.count)
+        try:
+            if f.count and (self._fh.tell() >= self.split_bytes or log_time_ns - f.start_ns >= self.split_ns):
+                self._close_file()
+                self._durable()
+                self._open_file()
+                f = self.files[-1]
+            cid = self._channel(t)
+            self._writer.add_message(cid, log_time=log_time_ns, data=data,
+                                     publish_time=publish_time_ns if publish_time_ns is not None else log_time_ns,
+                                     sequence=t.count)
+        except OSError as exc:
+            self._abandon(exc)
+            raise
         t.count += 1
+        self._pending[topic] = self._pending.get(topic, 0) + 1
+        if key is not None:
+            self._pending_keys.append(key)
         if f.count == 0:
             f.start_ns = log_time_ns
         f.start_ns = min(f.start_ns, log_time_ns)
@@ -113,10 +189,71 @@ class BagWriter:
 
     # ------------------------------------------------------------------------------------------
     def sync(self) -> None:
-        """Close the open chunk, flush, fsync, and rewrite metadata.yaml (atomic)."""
-        self._writer.flush()
-        os.fsync(self._fh.fileno())
-        self.write_metadata()
+        """Close the open chunk, flush, fsync, and rewrite metadata.yaml (atomic). A failure
+        abandons the open file and raises; after one, only metadata.yaml is rewritten (with the
+        drop counts, in the space of the reserve)."""
+        new_failure = None
+        if self.failed is None:
+            try:
+                self._writer.flush()
+                self._fh.flush()
+                os.fsync(self._fh.fileno())
+                self._durable()
+            except OSError as exc:
+                self._abandon(exc)
+                new_failure = exc
+        try:
+            self.write_metadata()
+        except OSError as exc:
+            if self.failed is not None:
+                raise
+            self._abandon(exc)            # gives up the reserve: try once more
+            new_failure = exc
+            self.write_metadata()
+        if new_failure is not None:
+            raise new_failure
+
+    def _durable(self):
+        self._pending, self._pending_keys = {}, []
+
+    def _abandon(self, exc: OSError):
+        """The open file cannot be written: keep what reached the disk before the last sync, take
+        the messages since off the counts, remove the file if none is left."""
+        self.failed = exc
+        try:
+            self._fh.close()
+        except OSError:
+            pass
+        f = self.files[-1]
+        for topic, n in self._pending.items():
+            self.topics[topic].count -= n
+            f.count -= n
+        self.lost_keys += self._pending_keys
+        self._pending, self._pending_keys = {}, []
+        if f.count <= 0:
+            (self.dir / f.path).unlink(missing_ok=True)
+            self.files.pop()
+        self._release_reserve()
+
+    def reopen(self) -> None:
+        """After a failure: start a new file of the same bag (OSError if that fails too, or if
+        less than 4 × RESERVE_BYTES are free: the metadata.yaml of the drops comes first)."""
+        if self.failed is None:
+            return
+        free = shutil.disk_usage(self.dir).free
+        if free < 4 * RESERVE_BYTES:
+            raise OSError(errno.ENOSPC, f"{free} bytes free, {4 * RESERVE_BYTES} needed to record again")
+        self._open_file()
+        try:
+            self._writer.flush()
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+        except OSError as exc:
+            self.failed = None
+            self._abandon(exc)
+            raise
+        self.failed = None
+        self._reserve()
 
     def _close_file(self):
         self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(self.metadata()["rosbag2_bagfile_information"])})
@@ -127,11 +264,17 @@ class BagWriter:
         self._fh.close()
 
     def close(self) -> None:
+        """Finish the open file (with its summary and metadata records) and metadata.yaml."""
         if self.closed:
             return
-        self._close_file()
-        self.write_metadata()
         self.closed = True
+        if self.failed is None:
+            try:
+                self._close_file()
+            except OSError as exc:
+                self._abandon(exc)
+        self._release_reserve()
+        self.write_metadata()
 
     # ------------------------------------------------------------------------------------------
     def metadata(self) -> dict:
@@ -162,11 +305,15 @@ class BagWriter:
 
     def write_metadata(self) -> None:
         tmp = self.dir / "metadata.yaml.tmp"
-        with open(tmp, "w") as fh:
-            yaml.safe_dump(self.metadata(), fh, sort_keys=False)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, self.dir / "metadata.yaml")
+        try:
+            with open(tmp, "w") as fh:
+                yaml.safe_dump(self.metadata(), fh, sort_keys=False)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, self.dir / "metadata.yaml")
+        except OSError:
+            tmp.unlink(missing_ok=True)
+            raise
 
 
 def qos_to_dict(qos) -> dict:

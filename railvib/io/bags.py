@@ -155,7 +155,9 @@ def scan_mcap(path: pathlib.Path, want_messages: bool = True):
             yield "end", f"{path.name}: damaged after offset {fh.tell()} ({type(exc).__name__}: {exc})"
 
 
-def bag_info(path) -> BagInfo:
+def bag_info(path, completeness: bool = True) -> BagInfo:
+    """What a bag holds. ``completeness``: per sensor topic recomputed from the chunks the files
+    hold and the recorder's records of what it wrote and dropped (reads every sensor chunk)."""
     bag = pathlib.Path(path)
     if not bag.is_dir():
         raise BagError(f"{bag}: not a bag directory")
@@ -171,7 +173,7 @@ def bag_info(path) -> BagInfo:
     topics: dict[str, TopicSummary] = {}
     schemas = {}
     start, end = None, None
-    completeness = {}
+    records = []          # the recorder's completeness records (MCAP metadata, metadata.yaml)
     for f in files:
         summary = _summary(f)
         if summary is not None:  # an intact file: its index says everything
@@ -190,9 +192,7 @@ def bag_info(path) -> BagInfo:
             if stats.message_count:
                 start = stats.message_start_time if start is None else min(start, stats.message_start_time)
                 end = stats.message_end_time if end is None else max(end, stats.message_end_time)
-            for rec in meta_recs:
-                if rec.name == "railvib_completeness":
-                    completeness = json.loads(rec.metadata.get("json", "{}"))
+            records += [_record(rec) for rec in meta_recs if rec.name == "railvib_completeness"]
             continue
         for kind, rec in scan_mcap(f):
             if kind == "schema":
@@ -215,11 +215,11 @@ def bag_info(path) -> BagInfo:
                 start = m.log_time if start is None else min(start, m.log_time)
                 end = m.log_time if end is None else max(end, m.log_time)
             elif kind == "metadata" and rec.name == "railvib_completeness":
-                completeness = json.loads(rec.metadata.get("json", "{}"))
+                records.append(_record(rec))
             elif kind == "end" and rec:
                 problems.append(rec + "; run: railvib bag recover " + str(bag))
-    if meta and not completeness:
-        completeness = json.loads((meta.get("custom_data") or {}).get("railvib_completeness", "{}"))
+    if meta:
+        records.append(_loads((meta.get("custom_data") or {}).get("railvib_completeness", "{}")))
     if meta:
         for t in meta.get("topics_with_message_count", []):
             name = t["topic_metadata"]["name"]
@@ -227,8 +227,139 @@ def bag_info(path) -> BagInfo:
                 problems.append(f"metadata.yaml counts {t['message_count']} messages on {name}, "
                                 f"the files hold {topics[name].count}")
     size = sum(f.stat().st_size for f in files)
-    return BagInfo(str(bag), "mcap", [f.name for f in files], topics, start or 0, end or 0, size,
-                   completeness, problems, meta is not None, dict((meta or {}).get("custom_data") or {}))
+    info = BagInfo(str(bag), "mcap", [f.name for f in files], topics, start or 0, end or 0, size,
+                   {}, problems, meta is not None, dict((meta or {}).get("custom_data") or {}))
+    if completeness:
+        info.completeness = _completeness(files, info, records)
+    else:  # the last record as it is
+        info.completeness = next((r for r in reversed(records) if r), {})
+    return info
+
+
+def _loads(text) -> dict:
+    try:
+        d = json.loads(text or "{}")
+    except ValueError:
+        return {}
+    return d if isinstance(d, dict) else {}
+
+
+def _record(rec) -> dict:
+    return _loads(rec.metadata.get("json", "{}"))
+
+
+def _sensor_chunks(f: pathlib.Path, topics: set, dec, info: BagInfo, problems=None):
+    """(topic, chunk) of every sensor chunk a file holds (decoded with the bag's schemas)."""
+    for kind, rec in scan_mcap(f):
+        if kind != "message":
+            continue
+        ch, m = rec
+        if ch is None or ch.topic not in topics:
+            continue
+        data = _message_data(bytes(m.data))
+        if data is None:
+            continue
+        try:
+            yield ch.topic, dec.decode(info.topics[ch.topic].type, data)
+        except Exception as exc:
+            if problems is not None:
+                problems.append(f"{f.name}: a chunk on {ch.topic} does not decode ({exc})")
+
+
+def chunk_key(c):
+    """(run_id, sequence, stamp [s], samples_per_axis, sample_rate [Hz], flags, gap_samples) of a
+    decoded VibrationChunk (run_id 0 for bags from before run_id)."""
+    return (int(getattr(c, "run_id", 0)), int(c.sequence), c.header.stamp.sec + c.header.stamp.nanosec * 1e-9,
+            int(c.samples_per_axis), float(c.sample_rate), int(c.flags), int(c.gap_samples))
+
+
+def _completeness(files, info: BagInfo, records) -> dict:
+    """Per sensor topic (railvib.monitoring.continuity) from the chunks the files hold, merged with
+    the recorder's records (what it wrote, dropped, and the span it saw); ``_recorder``: drops of
+    every topic."""
+    from railvib.monitoring.continuity import StreamContinuity
+    from railvib.topics import SENSOR_PREFIX, SENSOR_TYPE
+    sensors = {n for n, t in info.topics.items() if n.startswith(SENSOR_PREFIX) and t.type == SENSOR_TYPE}
+    cont = {n: StreamContinuity() for n in sensors}
+    if sensors:
+        dec = Decoder(info)
+        undecodable = []
+        for f in files:
+            for topic, c in _sensor_chunks(f, sensors, dec, info, undecodable):
+                cont[topic].add(*chunk_key(c))
+        if undecodable:
+            info.problems.append(f"{undecodable[0]} (and {len(undecodable) - 1} more)" if len(undecodable) > 1
+                                 else undecodable[0])
+    dropped = 0
+    for rec in records:
+        for topic, v in rec.items():
+            if topic == "_recorder" and isinstance(v, dict):
+                dropped = max(dropped, int(v.get("dropped_by_recorder", 0)))
+            elif isinstance(v, dict) and v.get("state") is not None and topic.startswith(SENSOR_PREFIX):
+                cont.setdefault(topic, StreamContinuity()).merge(v["state"])
+    out = {}
+    for topic, c in sorted(cont.items()):
+        out[topic] = s = c.summary()
+        if s["missing_from_files"]:
+            info.problems.append(f"{topic}: {s['missing_from_files']} chunks the recorder wrote are not in the "
+                                 "files (cut or damaged)")
+    out["_recorder"] = {"dropped_by_recorder": dropped}
+    return out
+
+
+def resume_state(path, tail_chunks: int = 2000) -> dict:
+    """What a recorder continuing a bag needs: ``files`` (FileInfo, counted from the files),
+    ``topics`` (TopicInfo), ``custom_data``, ``records`` (its completeness records) and ``tail``
+    (per sensor topic the chunk keys, :func:`chunk_key`, of the last ``tail_chunks`` chunks of the
+    last two files: the transient-local history that may arrive again)."""
+    from collections import deque
+    from railvib.io.bag_writer import FileInfo, TopicInfo
+    from railvib.topics import SENSOR_PREFIX, SENSOR_TYPE
+    bag = pathlib.Path(path)
+    info = bag_info(bag, completeness=False)
+    meta, _ = _metadata(bag)
+    files = [f for f in _mcap_files(bag, meta)]
+    topics = {n: TopicInfo(n, t.type, t.offered_qos, t.type_hash) for n, t in info.topics.items()}
+    infos, records = [], []
+    for f in files:
+        fi = FileInfo(f.name)
+        summary = _summary(f)
+        if summary is not None:  # intact: its index counts
+            _s, chans, stats, meta_recs = summary
+            for ch in chans.values():
+                if ch.topic in topics:
+                    topics[ch.topic].count += stats.channel_message_counts.get(ch.id, 0)
+            fi.count = stats.message_count
+            fi.start_ns, fi.end_ns = stats.message_start_time, stats.message_end_time
+            records += [_record(rec) for rec in meta_recs if rec.name == "railvib_completeness"]
+            if fi.count:
+                infos.append(fi)
+            continue
+        for kind, rec in scan_mcap(f):
+            if kind == "message":
+                ch, m = rec
+                if ch is None or ch.topic not in topics:
+                    continue
+                topics[ch.topic].count += 1
+                fi.start_ns = m.log_time if not fi.count else min(fi.start_ns, m.log_time)
+                fi.end_ns = max(fi.end_ns, m.log_time)
+                fi.count += 1
+            elif kind == "metadata" and rec.name == "railvib_completeness":
+                records.append(_record(rec))
+        if fi.count:
+            infos.append(fi)
+    if meta:
+        records.append(_loads((meta.get("custom_data") or {}).get("railvib_completeness", "{}")))
+    sensors = {n for n, t in info.topics.items() if n.startswith(SENSOR_PREFIX) and t.type == SENSOR_TYPE}
+    tail = {n: deque(maxlen=tail_chunks) for n in sensors}
+    if sensors and tail_chunks:
+        dec = Decoder(info)
+        for f in files[-2:]:
+            for topic, c in _sensor_chunks(f, sensors, dec, info):
+                tail[topic].append(chunk_key(c))
+    custom = dict((meta or {}).get("custom_data") or {})
+    return {"files": infos, "topics": topics, "custom_data": custom, "records": records,
+            "tail": {k: list(v) for k, v in tail.items()}, "damaged": [p for p in info.problems if "damaged" in p]}
 
 
 def _summary(path: pathlib.Path):
@@ -363,59 +494,98 @@ class Decoder:
 
 
 def recover(path) -> dict:
-    """Rewrite damaged MCAP files from their complete records; returns what was kept and lost."""
+    """Rewrite each damaged MCAP file from its complete records (the original kept as
+    ``<name>.mcap.damaged``, the rewritten file under the original name; a file with nothing valid
+    is only renamed) and rewrite ``metadata.yaml``. A bag whose files are all intact is left as it
+    is (``healthy``). BagError: no valid MCAP data at all, or not enough free space (nothing is
+    changed then, and no ``.recover/`` folder is left)."""
+    import shutil
+    from railvib.io.bag_writer import RESERVE_BYTES
     bag = pathlib.Path(path)
+    if not bag.is_dir():
+        raise BagError(f"{bag}: not a bag directory")
     meta, _ = _metadata(bag)
     files = _mcap_files(bag, meta)
     if not files:
         raise BagError(f"{bag}: no .mcap files to recover")
-    report = {"files": {}, "messages": 0}
     tmp_dir = bag / ".recover"
-    if tmp_dir.exists():
-        raise BagError(f"{tmp_dir}: exists from an earlier recovery; remove it first")
-    writer = BagWriter(tmp_dir, split_bytes=1 << 62, split_s=1e12)
-    completeness = {}
-    custom = (meta or {}).get("custom_data") or {}
-    for f in files:
-        schemas, n, err = {}, 0, None
-        for kind, rec in scan_mcap(f):
-            if kind == "schema":
-                schemas[rec.id] = rec
-            elif kind == "channel":
-                sch = schemas.get(rec.schema_id)
-                qos = rec.metadata.get("offered_qos_profiles", "")
-                if sch is not None:
-                    writer.add_topic(rec.topic, _type_name(sch.name), yaml.safe_load(qos) if qos else [],
-                                     rec.metadata.get("topic_type_hash", ""))
-            elif kind == "message":
-                ch, m = rec
-                if ch is not None and ch.topic in writer.topics:
-                    writer.write(ch.topic, bytes(m.data), m.log_time, m.publish_time)
-                    n += 1
-            elif kind == "metadata" and rec.name == "railvib_completeness":
-                completeness = json.loads(rec.metadata.get("json", "{}"))
-            elif kind == "end":
-                err = rec
-        report["files"][f.name] = {"messages": n, "damage": err}
-        report["messages"] += n
-    if not completeness:
-        completeness = json.loads(custom.get("railvib_completeness", "{}"))
-    writer.completeness = completeness
-    writer.custom_data = {k: v for k, v in custom.items() if k != "railvib_completeness"}
-    writer.custom_data["recovered_by"] = "railvib bag recover"
-    writer.close()
-    # swap in: originals kept as .damaged, the recovered file takes the bag's name
-    for f in files:
-        f.rename(f.with_suffix(".mcap.damaged"))
-    new = tmp_dir / f"{tmp_dir.name}_0.mcap"
-    target = bag / f"{bag.name}_recovered_0.mcap"
-    new.rename(target)
-    md = yaml.safe_load((tmp_dir / "metadata.yaml").read_text())
-    info = md["rosbag2_bagfile_information"]
-    info["relative_file_paths"] = [target.name]
-    info["files"][0]["path"] = target.name
-    (bag / "metadata.yaml").write_text(yaml.safe_dump(md, sort_keys=False))
-    (tmp_dir / "metadata.yaml").unlink()
-    tmp_dir.rmdir()
-    report["file"] = target.name
+    if tmp_dir.exists():  # left by an interrupted recovery (railvib's own scratch folder)
+        shutil.rmtree(tmp_dir)
+    damaged = [f for f in files if _summary(f) is None]
+    report = {"files": {}, "messages": 0, "healthy": not damaged}
+    if not damaged:
+        for f in files:
+            n = _summary(f)[2].message_count
+            report["files"][f.name] = {"messages": n, "damage": None}
+            report["messages"] += n
+        return report
+    need = sum(f.stat().st_size for f in damaged) + 2 * RESERVE_BYTES
+    free = shutil.disk_usage(bag).free
+    if free < need:
+        raise BagError(f"{bag}: recovering needs about {need / 1e6:.1f} MB free on its disk, {free / 1e6:.1f} MB "
+                       "are; free space, or copy the bag to another disk and recover it there")
+    custom = dict((meta or {}).get("custom_data") or {})
+    rewritten = {}
+    try:
+        tmp_dir.mkdir()
+        for f in damaged:
+            writer = BagWriter(tmp_dir / f.stem, split_bytes=1 << 62, split_s=1e12)
+            schemas, n, err, rec_json = {}, 0, None, None
+            for kind, rec in scan_mcap(f):
+                if kind == "schema":
+                    schemas[rec.id] = rec
+                elif kind == "channel":
+                    sch = schemas.get(rec.schema_id)
+                    qos = rec.metadata.get("offered_qos_profiles", "")
+                    if sch is not None:
+                        writer.add_topic(rec.topic, _type_name(sch.name), yaml.safe_load(qos) if qos else [],
+                                         rec.metadata.get("topic_type_hash", ""))
+                elif kind == "message":
+                    ch, m = rec
+                    if ch is not None and ch.topic in writer.topics:
+                        writer.write(ch.topic, bytes(m.data), m.log_time, m.publish_time)
+                        n += 1
+                elif kind == "metadata" and rec.name == "railvib_completeness":
+                    rec_json = _record(rec)
+                elif kind == "end":
+                    err = rec
+            writer.completeness = rec_json or {}
+            writer.close()
+            report["files"][f.name] = {"messages": n, "damage": err}
+            report["messages"] += n
+            if n:
+                rewritten[f] = tmp_dir / f.stem / f"{f.stem}_0.mcap"
+        if not rewritten and len(damaged) == len(files):
+            first = report["files"][damaged[0].name]["damage"] or "no messages"
+            raise BagError(f"{damaged[0]}: no valid MCAP data ({first})" if len(damaged) == 1 else
+                           f"{bag}: no valid MCAP data in any of its {len(damaged)} files ({first})")
+        # swap in: originals kept as .damaged (a free name), the rewritten file takes the original's name
+        for f in damaged:
+            kept = f.with_name(f.name + ".damaged")
+            i = 1
+            while kept.exists():
+                kept, i = f.with_name(f"{f.name}.damaged.{i}"), i + 1
+            f.rename(kept)
+            if f in rewritten:
+                rewritten[f].rename(f)
+        _rewrite_metadata(bag, custom)
+    except OSError as exc:
+        raise BagError(f"{bag}: recovery failed ({exc}); the bag is as it was"
+                       if not any(f.with_name(f.name + ".damaged").exists() for f in damaged) else
+                       f"{bag}: recovery failed while swapping files in ({exc})") from None
+    finally:
+        shutil.rmtree(tmp_dir, ignore_errors=True)
     return report
+
+
+def _rewrite_metadata(bag: pathlib.Path, custom: dict) -> None:
+    """metadata.yaml from what the files hold now (the recorder's records kept)."""
+    import datetime
+    state = resume_state(bag, tail_chunks=0)
+    custom = {k: v for k, v in custom.items()}
+    custom["recovered_by"] = "railvib bag recover"
+    custom["recovered_at"] = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    w = BagWriter(bag, files=state["files"], topics=state["topics"], custom_data=custom, open_file=False)
+    w.completeness = _loads(custom.get("railvib_completeness", "{}")) or next(
+        (r for r in reversed(state["records"]) if r), {})
+    w.write_metadata()
