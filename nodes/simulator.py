@@ -12,7 +12,11 @@ runs in a worker thread, so the node keeps answering while it computes.
 
 Parameters: vehicle ("t2006"), track ("ballasted"), speed_kmh (30.0), defect_type ("pulse"),
 defect_height_mm (1.0), defect_length_mm (5.0), defect_id (""), output_rate_hz (4096.0),
-cache_size (64), use_detected (true: also predict for detected passages), site_file ("").
+cache_size (64), use_detected (true: also predict for detected passages), site_file (""),
+error_hold_s (60.0). A request that fails (unknown vehicle, bad defect, ...) is answered on
+/diagnostics at once: level ERROR, the reason as the message, the passage in ``failed_passage_id``
+(``railvib announce`` prints it); the level returns to OK with the next good request or after
+``error_hold_s``.
 
 With a ``site_file`` (config/sites/*.yaml: the defect, the receivers and their measured transfer
 mobilities) the node completes the hybrid prediction: the predicted velocity at each receiver,
@@ -58,6 +62,12 @@ class Simulator(Node):
         super().__init__("simulator")
         self.name_for_errors = f"simulator {self.get_name()}"
         self.p = declare(self, PARAMETERS)
+        for name, ok, expected in (("speed_kmh", 0 < self.p["speed_kmh"] <= 360, "a speed in (0, 360] km/h"),
+                                   ("output_rate_hz", self.p["output_rate_hz"] >= 200, "a rate >= 200 Hz"),
+                                   ("cache_size", self.p["cache_size"] >= 1, "an integer >= 1"),
+                                   ("error_hold_s", self.p["error_hold_s"] >= 0, "a duration >= 0 s")):
+            if not ok:  # NaN too
+                raise ValueError(f"parameter '{name}': expected {expected}, got {self.p[name]!r}")
         from railvib.physics import Defect, load_track, load_vehicle
         self.vehicle = load_vehicle(self.p["vehicle"])   # validates the defaults at start
         self.track = load_track(self.p["track"])
@@ -76,7 +86,8 @@ class Simulator(Node):
         self.jobs = queue.Queue()
         self.done_q = queue.Queue()
         self.stats = {"requests": 0, "computed": 0, "cache_hits": 0, "failed": 0, "skipped": 0,
-                      "last_compute_s": 0.0, "max_compute_s": 0.0, "last_error": ""}
+                      "last_compute_s": 0.0, "max_compute_s": 0.0, "last_error": "", "failed_passage_id": ""}
+        self.failing_since = None   # monotonic time of the last failure not yet followed by a good request
         self.seen = set()
         self.incoming = {}
         self.worker = threading.Thread(target=self._work, daemon=True)
@@ -127,33 +138,31 @@ class Simulator(Node):
                 else:
                     self.stats["cache_hits"] += 1
                 rec = force_record(res, self.p["output_rate_hz"])
-            except Exception as exc:  # bad request: reported, the node goes on
-                self.stats["failed"] += 1
-                self.stats["last_error"] = f"passage {pid}: {exc}"
-                self.done_q.put((pid, t0, vehicle, speed, d, None, None, None))
+            except Exception as exc:  # bad request: answered with the reason, the node goes on
+                self.done_q.put((pid, t0, vehicle, speed, d, None, None, None, str(exc).replace("\n", " ")))
                 continue
-            pred = None
+            pred, error = None, ""
             if self.site is not None:
                 try:
                     pred = site_prediction(rec, self.site, rec.fs_hz)[1:]
                 except Exception as exc:  # the forces are still published
-                    self.stats["failed"] += 1
-                    self.stats["last_error"] = f"passage {pid}: prediction: {exc}"
-            self.done_q.put((pid, t0, vehicle, speed, d, res, rec, pred))
+                    error = f"prediction: {exc}".replace("\n", " ")
+            self.done_q.put((pid, t0, vehicle, speed, d, res, rec, pred, error))
 
     def work(self):
         try:
-            pid, t0, vehicle, speed, d, res, rec, pred = self.done_q.get(timeout=0.02)
+            pid, t0, vehicle, speed, d, res, rec, pred, error = self.done_q.get(timeout=0.02)
         except queue.Empty:
             return
+        if error:
+            self.failed(pid, error)
+        else:
+            self.failing_since = None   # a good request: /diagnostics back to OK
         if res is None:
-            self.get_logger().error(self.stats["last_error"])
             return
         self.pub.publish(self.to_msg(pid, t0, vehicle, speed, d, res, rec))
         if pred is not None:
             self.predict(pid, vehicle, speed, d, res, rec.fs_hz, *pred)
-        elif self.site is not None:
-            self.get_logger().error(self.stats["last_error"])
         self.get_logger().info(f"passage {pid}: {vehicle} at {speed * 3.6:.1f} km/h over {d[0]} "
                                f"{d[1] * 1e3:g} mm x {d[2] * 1e3:g} mm: peak {res.peak_force_n.max() / 1e3:.1f} kN")
 
@@ -227,14 +236,32 @@ class Simulator(Node):
         self.pub_passage.publish(out)
         self.get_logger().info("predicted: " + ", ".join(f"{n} PPV {metr[n].ppv_mm_s:.2f} mm/s" for n in names))
 
+    def failed(self, pid: str, error: str):
+        """A request that failed: logged, counted, and answered at once on /diagnostics (ERROR, the
+        reason as the message, ``failed_passage_id``), which ``railvib announce`` prints."""
+        self.stats["failed"] += 1
+        self.stats["last_error"] = f"passage {pid}: {error}"
+        self.stats["failed_passage_id"] = pid
+        self.failing_since = time.monotonic()
+        self.get_logger().error(self.stats["last_error"])
+        self.publish_diagnostics()
+
+    def level(self) -> int:
+        """ERROR from a failed request until the next good one or for ``error_hold_s``; WARN with a
+        queue; else OK."""
+        if self.failing_since is not None and time.monotonic() - self.failing_since < self.p["error_hold_s"]:
+            return ERROR
+        return WARN if self.jobs.qsize() > 2 else OK
+
     def publish_diagnostics(self):
         s = self.stats
-        level = ERROR if s["failed"] else (WARN if self.jobs.qsize() > 2 else OK)
+        level = self.level()
         self.pub_diag.publish(diagnostic_array(self, [status(
-            "railvib simulator", level, s["last_error"] or "ok", hardware_id=self.p["vehicle"],
+            "railvib simulator", level, s["last_error"] if level == ERROR else "ok", hardware_id=self.p["vehicle"],
             queue=self.jobs.qsize(), requests=s["requests"], computed=s["computed"], cache_hits=s["cache_hits"],
             failed=s["failed"], skipped=s["skipped"], last_compute_s=s["last_compute_s"],
-            max_compute_s=s["max_compute_s"], cache_entries=len(self.cache))]))
+            max_compute_s=s["max_compute_s"], cache_entries=len(self.cache), last_error=s["last_error"],
+            failed_passage_id=s["failed_passage_id"])]))
 
 
 def main(argv=None) -> int:

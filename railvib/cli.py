@@ -75,10 +75,10 @@ def output_file(*suffixes):
     created (parents too), a directory or an unwritable folder is refused."""
     def parse(text):
         path = pathlib.Path(text)
-        if suffixes and path.suffix.lower() not in suffixes:
-            raise argparse.ArgumentTypeError(f"{text}: expected a file name ending in {' or '.join(suffixes)}")
         if path.is_dir():
             raise argparse.ArgumentTypeError(f"{text} is a directory: expected a file name")
+        if suffixes and path.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(f"{text}: expected a file name ending in {' or '.join(suffixes)}")
         _make_folder(path.parent, text)
         return path
     return parse

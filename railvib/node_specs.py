@@ -61,6 +61,8 @@ NODE_PARAMETERS = MappingProxyType({
         "cache_size": (int, 64, "results kept, by (vehicle, track, speed, defect)"),
         "use_detected": (bool, True, "predict also for passages the comparator detected"),
         "site_file": (str, "", "config/sites/*.yaml: receivers and mobilities; predicts their velocity too"),
+        "error_hold_s": (float, 60.0, "a failed request keeps /diagnostics in ERROR until the next good one or "
+                                      "for this long [s]"),
     },
 })
 

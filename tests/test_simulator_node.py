@@ -27,7 +27,7 @@ def test_announced_passage_gets_predicted_forces(ros_env):
                    "--length-mm", "5", "--wait-forces", "60")
     assert out.returncode == 0, out.stderr
     out2 = announce(ros_env, "--vehicle", "no_such_tram", "--speed-kmh", "30", "--wait-forces", "5")
-    assert out2.returncode == 1
+    assert out2.returncode == 2 and "no_such_tram" in out2.stderr   # the simulator's reason
     out3 = announce(ros_env, "--vehicle", "t2006", "--speed-kmh", "30", "--wait-forces", "60")
     assert out3.returncode == 0
     forces_out, _ = sub.communicate(timeout=120)
@@ -63,7 +63,8 @@ def test_announced_passage_gets_predicted_forces(ros_env):
     st = [s for line in d_out.splitlines() for s in json.loads(line)["msg"]["status"] if s["name"] == "railvib simulator"]
     vals = {kv["key"]: kv["value"] for kv in st[-1]["values"]}
     assert vals["computed"] == "1" and vals["cache_hits"] == "1" and vals["failed"] == "1"
-    assert "no_such_tram" in st[-1]["message"] and st[-1]["level"] == 2
+    assert any("no_such_tram" in s["message"] and s["level"] == 2 for s in st)   # ERROR for the failed request
+    assert "no_such_tram" in vals["last_error"] and st[-1]["level"] == 0           # OK after the next good one
     assert math.isfinite(float(vals["last_compute_s"]))
 
 
