@@ -48,7 +48,7 @@ def load_yaml(path) -> dict:
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-        raise ConfigError(path, None, f"valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
+        raise ConfigError(path, None, f"valid YAML{line}: {' '.join(str(getattr(exc, 'problem', None) or exc).split())}") from None
     if not isinstance(data, dict):
         raise ConfigError(path, None, "a YAML mapping at the top level", type(data).__name__, has_got=True)
     return data
