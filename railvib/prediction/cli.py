@@ -21,7 +21,7 @@ import sys
 
 import numpy as np
 
-from railvib.cli import PLOT_SUFFIXES, Parser, number, output_file, positive_float
+from railvib.cli import PLOT_SUFFIXES, Parser, number, output_file, parse_args, positive_float
 from railvib.io.tabular import RecordError, read_csv
 
 
@@ -164,7 +164,9 @@ def predict_main(argv=None) -> int:
     ap.add_argument("--out", type=output_file(".csv"), help="write the predicted velocities [m/s] to this CSV")
     ap.add_argument("--plot", type=output_file(*PLOT_SUFFIXES), help="write the predicted velocities and spectra "
                     "(PNG, PDF or SVG)")
-    args = ap.parse_args(argv)
+    args = parse_args(ap, argv)
+    if isinstance(args, int):
+        return args
     try:
         rec, warnings = read_forces_csv(args.forces)
         if args.sample_rate_hz is not None:
