@@ -2,8 +2,9 @@
 
 - each node runs as ``python -m <module> --ros-args -r __node:=<name> --params-file <file>``;
 - its output is forwarded line by line, prefixed ``[name]``;
-- a node that dies (signal or exit code other than 0 and 2) is restarted after a back-off
-  (1, 2, 4 … 10 s) unless ``restart: false``; each restart is reported on /diagnostics
+- a node that dies (signal or exit code other than 0 and 2) is restarted unless ``restart: false``:
+  at once if it had run for 5 s or more, else after a back-off (1, 2, 4 … 10 s) growing with each
+  death in a row soon after its start; each restart is reported on /diagnostics
   (status "railvib up: <name>", level WARN, with the exit code and the restart count);
 - exit code 0 means the node finished its work (e.g. a file replay): it is not restarted;
 - exit code 2 means a configuration error: nothing is restarted, ``up`` stops and exits 2;
@@ -41,6 +42,9 @@ from nodes import qos
 from nodes.ros_util import ERROR, OK, WARN, diagnostic_array, status
 
 BACKOFF_S = (1.0, 2.0, 4.0, 8.0, 10.0)
+#: node types kept warm by a standby process, so that a restart loses the least device data
+WARM_STANDBY = ("sensor_driver",)
+RAN_FINE_S = 5.0  # a node that dies after running this long [s] is restarted at once (no back-off)
 CONFIG_ERROR = 2
 PR_SET_PDEATHSIG = 1
 _LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
@@ -63,6 +67,8 @@ class Child:
         self.spec, self.params_file, self.out = spec, params_file, out
         self.proc = None
         self.restarts = 0
+        self.quick_failures = 0  # deaths within RAN_FINE_S of their start, in a row
+        self.spare = None        # warm standby process (nodes.standby) for the next restart
         self.last_exit = None
         self.started_at = 0.0
         self.next_start = 0.0
@@ -77,16 +83,33 @@ class Child:
         name, (level, msg) = max(self.diag.items(), key=lambda kv: kv[1][0] if kv[1][0] <= ERROR else -1)
         return (level, f"{name}: {msg}") if level <= ERROR else (OK, "")
 
-    def start(self):
-        cmd = [sys.executable, "-m", self.spec.module, "--ros-args", "-r", f"__node:={self.spec.name}",
-               "--params-file", self.params_file]
+    def _spawn(self, standby: bool):
+        args = ["--ros-args", "-r", f"__node:={self.spec.name}", "--params-file", self.params_file]
+        cmd = [sys.executable, "-m", *(("nodes.standby",) if standby else ()), self.spec.module, *args]
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         # started from the main thread only: PR_SET_PDEATHSIG fires when the starting *thread* ends
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     env=env, start_new_session=True, preexec_fn=_die_with_parent(os.getpid()))
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+                                stdin=subprocess.PIPE if standby else subprocess.DEVNULL,
+                                start_new_session=True, preexec_fn=_die_with_parent(os.getpid()))
+        threading.Thread(target=self._pump, args=(proc,), daemon=True).start()
+        return proc
+
+    def start(self):
+        """Start the node: a warm standby's (sensor drivers) if one is ready, else a fresh process."""
+        spare, self.spare = self.spare, None
+        if spare is not None and spare.poll() is None:
+            try:
+                spare.stdin.write("go\n")
+                spare.stdin.flush()
+                self.proc = spare
+            except OSError:
+                spare = None
+        if spare is None or self.proc is not spare:
+            self.proc = self._spawn(standby=False)
         self.started_at = time.monotonic()
         self.diag = {}  # status name -> (level, message) of this run's own /diagnostics
-        threading.Thread(target=self._pump, args=(self.proc,), daemon=True).start()
+        if self.spec.node in WARM_STANDBY and self.spec.restart:
+            self.spare = self._spawn(standby=True)
 
     def _pump(self, proc):
         for line in proc.stdout:
@@ -94,11 +117,12 @@ class Child:
             self.out.flush()
 
     def signal(self, sig):
-        if self.proc and self.proc.poll() is None:
-            try:
-                os.killpg(self.proc.pid, sig)
-            except ProcessLookupError:
-                pass
+        for p in (self.proc, self.spare):
+            if p and p.poll() is None:
+                try:
+                    os.killpg(p.pid, sig)
+                except ProcessLookupError:
+                    pass
 
 
 def write_params(spec, folder) -> str:
@@ -214,9 +238,11 @@ def main(argv=None) -> int:
                         c.finished = True
                         print(f"railvib up: {c.spec.name} exited with {rc}; restart is off", file=out, flush=True)
                         continue
-                    wait = BACKOFF_S[min(c.restarts, len(BACKOFF_S) - 1)]
-                    if now - c.started_at > 60.0:
-                        wait = BACKOFF_S[0]  # it ran fine for a while: start again quickly
+                    if now - c.started_at >= RAN_FINE_S:
+                        c.quick_failures, wait = 0, 0.0  # it ran fine for a while: start again at once
+                    else:  # dies soon after each start: back off
+                        wait = BACKOFF_S[min(c.quick_failures, len(BACKOFF_S) - 1)]
+                        c.quick_failures += 1
                     c.next_start = now + wait
                     print(f"railvib up: {c.spec.name} exited with {rc}; restarting in {wait:.0f} s",
                           file=out, flush=True)
@@ -246,8 +272,9 @@ def main(argv=None) -> int:
                 c.signal(sig)
             deadline = time.monotonic() + wait
         for c in children:
-            if c.proc:
-                c.proc.wait()
+            for p in (c.proc, c.spare):
+                if p:
+                    p.wait()
         publish()
         node.destroy_node()
         rclpy.shutdown()

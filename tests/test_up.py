@@ -176,8 +176,8 @@ def test_sigkill_of_up_ends_every_child(ros_env, tmp_path, two_node_campaign):
         assert _read_until(up, "railvib up: campaign", 30, lines), "".join(lines)
         _read_until(up, "never", 4, lines)  # let the nodes come up (imports, DDS)
         with open(f"/proc/{up.pid}/task/{up.pid}/children") as fh:
-            pids = dict(zip(("daq1", "comparator", "recorder"), map(int, fh.read().split())))
-        assert len(pids) == 3, "".join(lines)
+            pids = {f"child {p}": int(p) for p in fh.read().split()}
+        assert len(pids) >= 3, "".join(lines)   # three nodes (and a driver's warm standby)
         assert all(_alive(p) for p in pids.values()), "".join(lines)
         up.kill()
         up.wait(10)
