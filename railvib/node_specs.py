@@ -44,6 +44,11 @@ NODE_PARAMETERS = MappingProxyType({
     "recorder": {
         "campaign": (str, "railvib", "bag folder bags/<campaign>/<UTC start time>/"),
         "bags_dir": (str, "", "where bags go (empty: <repo>/bags)"),
+        "resume_within_s": (float, 3600.0, "continue the campaign's latest bag if an earlier recorder did not close "
+                                           "it and wrote to it less than this long ago [s] (0: always a new bag)"),
+        "late_s": (float, 0.25, "a message received this long after it was published (history) is logged at "
+                               "its publish time [s]"),
+        "retry_period_s": (float, 5.0, "a recorder that cannot write tries again this often [s]"),
         "split_size_mb": (float, 512.0, "start a new MCAP file after this size [MiB]"),
         "split_duration_s": (float, 3600.0, "start a new MCAP file after this duration [s]"),
         "sync_period_s": (float, 0.5, "close the chunk, flush and fsync at least this often [s]"),
