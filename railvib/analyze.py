@@ -61,10 +61,11 @@ def _short(x: float) -> str:
     return f"{x:.3g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
 
 
-def plausibility_warnings(channels: dict, source: str, hint: str = "") -> list[str]:
+def plausibility_warnings(channels: dict, source: str, hint: str = "",
+                          question: str = "is the file a velocity in m/s?") -> list[str]:
     """Warnings for physically absurd values in a report's channels (name → the dict of
     railvib.evaluation.evaluate): a PPV above MAX_PLAUSIBLE_PPV_M_S. One warning for all channels,
-    naming the largest; ``hint`` is appended (e.g. the option that sets the unit)."""
+    naming the largest, asking ``question``; ``hint`` is appended (e.g. the option that sets the unit)."""
     limit_mm_s = MAX_PLAUSIBLE_PPV_M_S * 1e3
     bad = {n: c["ppv_mm_s"] for n, c in channels.items()
            if c.get("ppv_mm_s") is not None and math.isfinite(c["ppv_mm_s"]) and c["ppv_mm_s"] > limit_mm_s}
@@ -73,7 +74,7 @@ def plausibility_warnings(channels: dict, source: str, hint: str = "") -> list[s
     name = max(bad, key=bad.get)
     more = f", and {len(bad) - 1} more channel{'s' if len(bad) > 2 else ''}" if len(bad) > 1 else ""
     return [f"{source}: channel {name!r}{more}: implausible: PPV {_short(bad[name])} mm/s > {limit_mm_s:g} mm/s — "
-            f"is the file a velocity in m/s?{' ' + hint if hint else ''}"]
+            f"{question}{' ' + hint if hint else ''}"]
 
 
 def force_columns(names) -> list[str]:

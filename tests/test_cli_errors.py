@@ -41,6 +41,7 @@ def files(tmp_path_factory):
     f["drop"] = _csv(d / "drop.csv", ["time", "force", "geo/z"], [force, v])
     f["vel_as_forces"] = _csv(d / "vel_n.csv", ["time_s", "ws1_n"], [v])      # a velocity named like a force
     (d / "empty.csv").write_text("")
+    (d / "short.wav").write_bytes(b"RIFF\x10\x00\x00\x00WAVEfmt ")                     # a WAV cut short
     (d / "nan.csv").write_text("time,geo_z\n0,1\n0.001,nan\n0.002,3\n")
     rng = np.random.default_rng(1)
     for name in ("binary.csv", "binary.yaml", "binary.npz"):
@@ -81,6 +82,8 @@ def cases(f):
         (["analyze", d / "nan.csv"], [str(d / "nan.csv"), "line 3", "geo_z"]),
         (["analyze", d / "binary.yaml"], [str(d / "binary.yaml"), "UTF-8"]),
         (["analyze", vel, "--vehicles", "tram9"], ["tram9"]),
+        (["analyze", d / "short.wav", "--scale", "1"], [str(d / "short.wav"), "WAV"]),
+        (["msgs-json", "--bogus"], ["--bogus"]),
         (["mobility", f["drop"], "--out", d / "m.npz", "--coherence-min", "2"], ["--coherence-min", "(0, 1]", "2"]),
         (["mobility", f["drop"], "--out", d / "m.txt"], ["--out", ".npz"]),
         (["mobility", vel, "--out", d / "m.npz"], [str(vel), "no column 'force'"]),
@@ -176,6 +179,22 @@ def test_plausibility_warnings_threshold():
     assert plausibility_warnings(ch(999.9, 0.1, None), "r") == []
     (w,) = plausibility_warnings(ch(1000.5, 5.0, 2e4, 3e3), "r.csv")
     assert w.startswith("r.csv: channel 'c2', and 2 more channels: implausible: PPV 2e4 mm/s > 1000 mm/s")
+
+
+def test_predict_warns_about_an_absurd_predicted_velocity(files, tmp_path, capsys):
+    """A mobility file 1e6 times too large (µm/s per N stored as m/s per N): the predicted PPV is warned."""
+    from railvib.prediction.mobility import load_mobility
+    code, out, _ = run_cli(["predict", "--forces", files["forces"], "--mobility", MOBILITY, "--json"], capsys)
+    assert code == 0 and not any("implausible" in w for w in json.loads(out)["warnings"])
+    mob = load_mobility(MOBILITY)
+    mob.values = mob.values * 1e6
+    mob.save(tmp_path / "big.npz")
+    code, out, err = run_cli(["predict", "--forces", files["forces"], "--mobility", tmp_path / "big.npz", "--json"],
+                             capsys)
+    assert code == 0
+    (w,) = [w for w in json.loads(out)["warnings"] if "implausible" in w]
+    assert "> 1000 mm/s — are the forces in N and the mobility in (m/s)/N?" in w
+    assert any("implausible" in line for line in err)
 
 
 def test_predict_warns_about_forces_no_vehicle_has(files, capsys):

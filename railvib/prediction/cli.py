@@ -189,6 +189,9 @@ def predict_main(argv=None) -> int:
             rep["receivers"][n]["band_hz"] = list(prediction_band_hz(mob, i, fs))
         rep["forces"] = {"file": str(args.forces), "sample_rate_hz": fs, "contacts_per_row": rec.contacts_per_row,
                          "static_load_n": [float(x) for x in rec.static_n]}
+        from railvib.analyze import plausibility_warnings
+        warnings += plausibility_warnings(rep["receivers"], f"{args.forces} through {args.mobility}",
+                                          question="are the forces in N and the mobility in (m/s)/N?")
         rep["warnings"] = warnings
     except (RecordError, ValueError) as exc:
         print(f"railvib predict: {exc}", file=sys.stderr)
