@@ -112,7 +112,8 @@ def _msgs_json(argv) -> int:
     ap = Parser(prog="railvib msgs-json",
                                  description="Generate or check msgs_json/ from the .msg files.")
     ap.add_argument("--write", action="store_true", help="rewrite msgs_json/")
-    ap.add_argument("--dir", type=pathlib.Path, default=ROOT / "msgs_json", help="the schema folder (default msgs_json/)")
+    ap.add_argument("--dir", type=pathlib.Path, default=ROOT / "msgs_json",
+                    help="the schema folder (default msgs_json/)")
     args = ap.parse_args(argv)
     if args.write:
         for path in msg_schema.write_schemas(args.dir):
