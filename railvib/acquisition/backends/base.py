@@ -87,7 +87,7 @@ class Backend(abc.ABC):
 
 
 #: sensors-file fields of the streaming backends' time guard (with their defaults)
-GUARD_FIELDS = ("max_future_s", "max_past_s", "max_jump_s")
+GUARD_FIELDS = ("max_future_s", "max_past_s")
 
 
 class TimeGuard:
@@ -99,28 +99,53 @@ class TimeGuard:
     - ``time_past``: its first sample is more than ``max_past_s`` behind the host clock
       (0: not checked, for devices without absolute time);
     - ``time_overlap``: it lies wholly within what the stream already delivered;
-    - ``time_jump``: it starts more than ``max_jump_s`` away from where the stream stands and
-      the next block does not continue it. A jump is held back one block: when the next block
-      continues the held one, the device's clock really moved and both pass. The first block of
-      a stream is held the same way, so a lone stray datagram cannot set the stream's origin.
+    - ``time_jump``: it does not continue the stream (a gap, a jump, a partial overlap) and no
+      later block continues it. Such a block is held back as a candidate (at most
+      :data:`MAX_HELD` per channel): when a later block continues it, the device really moved on
+      (samples lost in transport, its clock set) and both pass; a candidate the stream overtakes,
+      or the oldest when there are too many, is dropped. The first block of a stream is held the
+      same way, so a lone stray datagram can neither set the stream's origin nor push it ahead.
     """
 
+    MAX_HELD = 4
+
     def __init__(self, counters: BackendCounters, max_future_s: float = 60.0, max_past_s: float = 0.0,
-                 max_jump_s: float = 10.0, host_clock=time.time):
+                 host_clock=time.time):
         self.counters, self.host_clock = counters, host_clock
-        self.max_future_s, self.max_past_s, self.max_jump_s = max_future_s, max_past_s, max_jump_s
+        self.max_future_s, self.max_past_s = max_future_s, max_past_s
         self._next = {}   # channel → time just after the last passed sample [s]
-        self._held = {}   # channel → a block that jumped, waiting for confirmation
+        self._held = {}   # channel → candidate blocks that did not continue the stream
+
+    @staticmethod
+    def _end(blk: RawBlock) -> float:
+        return blk.t0_s + blk.values.size / blk.fs_hz
 
     @staticmethod
     def _continues(t_next: float, blk: RawBlock) -> bool:
         return abs(blk.t0_s - t_next) <= 0.5 / blk.fs_hz
 
+    def held(self) -> int:
+        """Candidate blocks waiting for confirmation, all channels."""
+        return sum(len(v) for v in self._held.values())
+
+    def _drop_held(self, blk: RawBlock) -> None:
+        self.counters.drop("time_jump", f"{blk.channel}: block at t = {blk.t0_s!r} s did not continue the stream "
+                           "and nothing continued it; dropped")
+
+    def _advance(self, channel: str, t_next: float) -> None:
+        self._next[channel] = t_next
+        keep = []
+        for h in self._held.get(channel, []):
+            if h.t0_s < t_next:
+                self._drop_held(h)
+            else:
+                keep.append(h)
+        self._held[channel] = keep
+
     def check(self, blk: RawBlock) -> list[RawBlock]:
-        """The blocks that may pass now (0, 1 or 2: a confirmed held block and this one)."""
-        n_s = blk.values.size / blk.fs_hz
+        """The blocks that may pass now (0, 1, or a confirmed candidate and this one)."""
         now = self.host_clock()
-        if not (blk.t0_s + n_s <= now + self.max_future_s):
+        if not (self._end(blk) <= now + self.max_future_s):
             self.counters.drop("time_future", f"{blk.channel}: block at t = {blk.t0_s!r} s is more than "
                                f"{self.max_future_s:g} s ahead of the host clock; dropped")
             return []
@@ -129,19 +154,23 @@ class TimeGuard:
                                f"{self.max_past_s:g} s behind the host clock; dropped")
             return []
         nxt = self._next.get(blk.channel)
-        held = self._held.pop(blk.channel, None)
-        if held is not None:
-            if self._continues(held.t0_s + held.values.size / held.fs_hz, blk):
-                self._next[blk.channel] = blk.t0_s + n_s
-                return [held, blk]
-            self.counters.drop("time_jump", f"{held.channel}: block at t = {held.t0_s!r} s jumped away from the "
-                               "stream and was not continued; dropped")
-        if nxt is not None and blk.t0_s + n_s <= nxt + 0.5 / blk.fs_hz:
+        if nxt is not None and self._end(blk) <= nxt + 0.5 / blk.fs_hz:
             self.counters.drop("time_overlap", f"{blk.channel}: block at t = {blk.t0_s!r} s repeats samples "
                                "already delivered; dropped")
             return []
-        if nxt is None or abs(blk.t0_s - nxt) > self.max_jump_s:
-            self._held[blk.channel] = blk
-            return []
-        self._next[blk.channel] = max(nxt, blk.t0_s + n_s)
-        return [blk]
+        if nxt is not None and self._continues(nxt, blk):
+            self._advance(blk.channel, self._end(blk))
+            return [blk]
+        held = self._held.setdefault(blk.channel, [])
+        for h in held:
+            if self._continues(self._end(h), blk):
+                held.remove(h)
+                for other in held:
+                    self._drop_held(other)
+                held.clear()
+                self._next[blk.channel] = self._end(blk)
+                return [h, blk]
+        held.append(blk)
+        if len(held) > self.MAX_HELD:
+            self._drop_held(held.pop(0))
+        return []
