@@ -144,10 +144,12 @@ def read_wav(path, scale_m_s: float) -> Record:
 
 def _npz_columns(path: pathlib.Path) -> tuple[np.ndarray, list, np.ndarray]:
     try:
-        with np.load(path, allow_pickle=False) as d:
+        with open(path, "rb") as fh:   # our own handle: numpy leaves its own open when a damaged archive raises
+            d = np.load(fh, allow_pickle=False)
             if not hasattr(d, "files"):
                 raise ValueError("a single array, not an archive of arrays")
-            arrays = {k: np.asarray(d[k], dtype=np.float64) for k in d.files}
+            with d:
+                arrays = {k: np.asarray(d[k], dtype=np.float64) for k in d.files}
     except Exception as exc:  # zipfile, pickle refusal, dtype, ...: the file is not what we need
         raise RecordError(f"{path}: not a readable NPZ file ({type(exc).__name__}: {str(exc)[:120]})") from None
     if "time" not in arrays:
