@@ -80,8 +80,8 @@ def test_datagram_sample_count_and_size_are_bounded():
 
 # ---------------------------------------------------------------------------- UDP end to end on loopback
 def test_hostile_datagrams_do_not_stop_the_real_data(tmp_path):
-    """A 400-digit count, t0 = 1e300, a 60 kB datagram of ~218 s of future samples, a repeat and a
-    lone jump: each counted, and the real data around them arrive complete with their own stamps."""
+    """A 400-digit count, t0 = 1e300, a 64 kB datagram of ~218 s of future samples, a repeat, a
+    datagram 1 s ahead and one 30 s ahead of the stream: each counted, and the real data around them arrive complete with their own stamps."""
     port = _free_port()
     acq = Acquisition(load_device_config(_udp_yaml(tmp_path, port)))
     acq.start()
@@ -106,8 +106,10 @@ def test_hostile_datagrams_do_not_stop_the_real_data(tmp_path):
     tx.sendto(hostile[3], ("127.0.0.1", port))
     for k in range(4, 8):
         real(k)
+    tx.sendto(_datagram(t0 + 3.0, sent[4]), ("127.0.0.1", port))   # 1 s ahead of the stream (at t0 + 2 s)
+    real(8)
     tx.sendto(hostile[4], ("127.0.0.1", port))
-    for k in range(8, 12):
+    for k in range(9, 12):
         real(k)
     chunks += _drain(acq, 12 - len(chunks))
     acq.stop()
@@ -119,8 +121,8 @@ def test_hostile_datagrams_do_not_stop_the_real_data(tmp_path):
         assert np.allclose(c.samples[0], sent[k] / COUNTS_PER_M_S, rtol=1e-12)
     cnt = acq.backend.counters
     assert cnt.malformed == 2            # the huge count and the 60 kB datagram
-    assert cnt.dropped == {"time_future": 1, "time_overlap": 1, "time_jump": 1}
-    assert cnt.packets == 12 + 5
+    assert cnt.dropped == {"time_future": 1, "time_overlap": 1, "time_jump": 2}
+    assert cnt.packets == 12 + 6
 
 
 def test_a_stray_first_datagram_does_not_set_the_stream_origin(tmp_path):
@@ -439,3 +441,40 @@ def test_sensor_driver_that_cannot_start_exits_2_with_one_line(ros_env, tmp_path
             assert len(lines) == 1 and expected in lines[0] and str(sens) in lines[0], r.stderr
     finally:
         busy.close()
+
+
+def test_os_drops_and_dropped_datagrams_are_on_diagnostics(ros_env, tmp_path):
+    """A burst the driver cannot read in time: /diagnostics carries the kernel's count
+    (os_dropped_datagrams) with a WARN, and the per-reason counter of a future datagram."""
+    from tests.conftest import start, stop
+    port = _free_port()
+    sens = _udp_yaml(tmp_path, port)
+    diag = start(["-m", "nodes.echo", "/diagnostics", "--timeout", "40"], ros_env)
+    drv = start(["-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"], ros_env)
+    try:
+        t_end = time.monotonic() + 30
+        while time.monotonic() < t_end:   # wait until the driver has bound the port
+            with open("/proc/net/udp") as fh:
+                if any(line.split()[1].endswith(f":{port:04X}") for line in fh.readlines()[1:]):
+                    break
+            time.sleep(0.1)
+        time.sleep(3.0)   # the echo discovers the driver (diagnostics are volatile)
+        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        tx.sendto(_datagram(1e300, np.zeros(25)), ("127.0.0.1", port))
+        msg = _datagram(time.time() - 100.0, np.zeros(25))
+        for _ in range(60_000):
+            tx.sendto(msg, ("127.0.0.1", port))
+        time.sleep(0.5)
+        tx.sendto(msg, ("127.0.0.1", port))   # carries the final drop count
+        time.sleep(2.5)
+        tx.close()
+    finally:
+        stop(drv)
+        d_out, _ = stop(diag)
+    dev = [s for line in d_out.splitlines() if line.strip() for s in json.loads(line)["msg"]["status"]
+           if s["name"] == "railvib device shake"]
+    vals = {kv["key"]: kv["value"] for kv in dev[-1]["values"]}
+    assert int(vals["os_dropped_datagrams"]) > 0
+    assert int(vals["packets"]) + int(vals["os_dropped_datagrams"]) == 60_002
+    assert vals["dropped_time_future"] == "1"
+    assert any(s["level"] == 1 and "dropped by the OS" in s["message"] for s in dev), [(s["level"], s["message"]) for s in dev]
