@@ -2,6 +2,9 @@
 # for every detected passage, everything recorded.   ./run railvib up config/campaigns/field_shake.yaml
 campaign: field_shake
 description: free-field Shake beside a tram joint; dwelling of DIN 4150-3 line 2
+# DDS stays on this laptop (the Shake streams UDP to it). For a second host, e.g. a monitoring laptop
+# at 10.0.0.2: discovery_range: subnet, or keep localhost and add static_peers: [10.0.0.2]
+discovery_range: localhost
 nodes:
   - name: recorder
     node: recorder
