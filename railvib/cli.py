@@ -156,6 +156,7 @@ COMMANDS = {
     "predict": (_predict, "predicted receiver velocity: IDFT(M(f) · DFT(forces))"),
     "invert": (_node_main("railvib.prediction.invert_cli"), "the defect (height, type) that explains a recording's passages"),
     "study": (_node_main("railvib.prediction.study"), "PPV/VdB/KB_Fmax over speeds × defect sizes × receivers"),
+    "report": (_node_main("railvib.report.cli"), "the campaign report (HTML, optional PDF) of a bag or a folder of bags"),
     "repair": (_node_main("railvib.prediction.repair"), "rank a line's repairs by exceedances and KB_FTr removed"),
     "announce": (_node_main("nodes.announce"), "announce a passage; the simulator answers with forces"),
     "echo": (_node_main("nodes.echo"), "print messages of railvib topics as JSON lines"),

@@ -1,0 +1,325 @@
+"""The numbers and figures of a campaign report, collected through the core.
+
+Per bag: :func:`railvib.io.bags.bag_info` (files, span, completeness per sensor), ``railvib analyze``'s
+bag analysis (:func:`railvib.analyze.run`, so every number equals ``railvib analyze BAG --json`` with the
+same options) once per DIN 4150-2 period asked for, the recorded ``/railvib/passages`` (measured and
+predicted, as the live comparator published them) and ``/railvib/alarms``, and one pass over the sensor
+chunks for the instruments and the samples around each passage (its dominant frequency for the
+DIN 4150-3 chart; the time histories of the worst passages). Figures come from :mod:`railvib.plots`.
+"""
+from __future__ import annotations
+
+import base64
+import copy
+import datetime
+import io
+import math
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+
+from railvib.io.tabular import RecordError, Record
+
+#: seconds of signal kept before a passage's start and after its end in its time histories [s]
+PRE_S, POST_S = 2.0, 1.0
+#: how far the bag's arrival order may run ahead of a passage's end before it is closed [s]
+ORDER_SLACK_S = 30.0
+
+
+def is_bag(path: pathlib.Path) -> bool:
+    """A rosbag2 directory: metadata.yaml, or MCAP / sqlite3 files in it."""
+    return path.is_dir() and ((path / "metadata.yaml").is_file() or any(path.glob("*.mcap"))
+                              or any(path.glob("*.mcap.zstd")) or any(path.glob("*.db3")))
+
+
+def find_bags(path) -> list[pathlib.Path]:
+    """The bag ``path``, or the bags in the folder ``path`` (its sub-folders, then theirs: the
+    recorder's ``bags_dir/<campaign>/<stamp>/``), sorted by name. RecordError if there is none."""
+    p = pathlib.Path(path)
+    if not p.exists():
+        raise RecordError(f"{p}: no such file or directory: expected a bag or a folder of bags")
+    if not p.is_dir():
+        raise RecordError(f"{p}: not a directory: expected a bag or a folder of bags")
+    if is_bag(p):
+        return [p]
+    bags = sorted(d for d in p.iterdir() if is_bag(d))
+    if not bags:
+        bags = sorted(d for sub in p.iterdir() if sub.is_dir() for d in sub.iterdir() if is_bag(d))
+    if not bags:
+        raise RecordError(f"{p}: no bag in this folder (expected metadata.yaml or .mcap/.db3 files in it or in "
+                          "its sub-folders)")
+    return bags
+
+
+def software_version() -> str:
+    """``railvib <version>`` and, in a git checkout, ``git describe``."""
+    import railvib
+    from railvib.cli import ROOT
+    text = f"railvib {railvib.__version__}"
+    try:
+        out = subprocess.run(["git", "-C", str(ROOT), "describe", "--always", "--dirty", "--tags"],
+                             capture_output=True, text=True, timeout=5)
+        if out.returncode == 0 and out.stdout.strip():
+            text += f" (git {out.stdout.strip()})"
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return text
+
+
+def utc(t_s) -> str:
+    """An epoch time [s] as UTC text; record time (< 1e9 s) as seconds."""
+    if t_s is None or not math.isfinite(t_s):
+        return "-"
+    if t_s > 1e9:
+        return datetime.datetime.fromtimestamp(t_s, datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    return f"t = {t_s:.3f} s"
+
+
+def _num(x, k=1.0):
+    return None if x is None or not math.isfinite(float(x)) else float(x) * k
+
+
+def _stamp(t) -> float:
+    return t.sec + t.nanosec * 1e-9
+
+
+SEVERITIES = {0: "INFO", 1: "WARNING", 2: "ALARM", 3: "CLEAR"}
+SOURCES = {0: "measured", 1: "predicted"}
+
+
+def recorded_messages(bag, info, dec) -> tuple[dict, list, list]:
+    """({passage_id: the last PassageEvent published for it, as a dict}, [alarms as dicts],
+    [problems]) from the bag's /railvib/passages and /railvib/alarms."""
+    from railvib.io.bags import iter_raw
+    from railvib.topics import ALARMS, PASSAGES
+    passages, alarms, problems = {}, [], []
+    topics = [t for t in (PASSAGES, ALARMS) if t in info.topics]
+    for topic, type_name, _t, data in iter_raw(bag, topics, info):
+        if not dec.can_decode(type_name):
+            continue
+        try:
+            m = dec.decode(type_name, data)
+        except Exception as exc:  # noqa: BLE001 - one bad message must not lose the report
+            problems.append(f"{bag}: a message on {topic} does not decode ({exc})")
+            continue
+        if topic == PASSAGES:
+            sensors = [{"sensor_id": s.sensor_id, "axis": s.axis, "measured_ppv_mm_s": _num(s.measured_ppv, 1e3),
+                        "predicted_ppv_mm_s": _num(s.predicted_ppv, 1e3), "measured_kb_fmax": _num(s.measured_kb_fmax),
+                        "predicted_kb_fmax": _num(s.predicted_kb_fmax), "ppv_error_db": _num(s.ppv_error_db)}
+                       for s in m.sensors]
+            old = passages.get(m.passage_id)
+            new = {"passage_id": m.passage_id, "t_start_s": _stamp(m.start), "t_end_s": _stamp(m.end),
+                   "vehicle": m.vehicle, "speed_kmh": _num(m.speed, 3.6),
+                   "speed_uncertainty_kmh": _num(m.speed_uncertainty, 3.6), "speed_method": m.speed_method,
+                   "speed_note": m.speed_note, "defect": {"type": m.defect.type, "height_mm": _num(m.defect.height, 1e3)},
+                   "sensors": sensors}
+            if old is not None and not any(s["predicted_ppv_mm_s"] is not None for s in sensors):
+                new["sensors"] = old["sensors"] if any(s["predicted_ppv_mm_s"] is not None for s in old["sensors"]) \
+                    else sensors
+            passages[m.passage_id] = new
+        else:
+            alarms.append({"t_s": _stamp(m.header.stamp), "severity": SEVERITIES.get(m.severity, str(m.severity)),
+                           "source": SOURCES.get(m.source, str(m.source)), "standard": m.standard, "clause": m.clause,
+                           "sensor_id": m.sensor_id, "axis": m.axis, "quantity": m.quantity, "value": _num(m.value),
+                           "limit": _num(m.limit), "frequency_hz": _num(m.frequency), "passage_id": m.passage_id,
+                           "text": m.text})
+    alarms.sort(key=lambda a: a["t_s"])
+    return passages, alarms, problems
+
+
+class _Window:
+    """The samples of every sensor around one passage [w0, w1] (NaN where none arrived)."""
+
+    def __init__(self, pid, w0, w1):
+        self.pid, self.w0, self.w1 = pid, w0, w1
+        self.data = {}   # sensor → (fs, axes, array [n_axes, n])
+
+    def add(self, sid, t0, fs, axes, x):
+        if sid not in self.data:
+            self.data[sid] = (fs, list(axes), np.full((len(axes), int(round((self.w1 - self.w0) * fs))), np.nan))
+        fs0, axes0, buf = self.data[sid]
+        if fs != fs0 or list(axes) != axes0:
+            return
+        i0 = int(round((t0 - self.w0) * fs))
+        a, b = max(i0, 0), min(i0 + x.shape[1], buf.shape[1])
+        if b > a:
+            buf[:, a:b] = x[:, a - i0:b - i0]
+
+
+def scan_chunks(bag, info, dec, windows: list, on_close) -> dict:
+    """One pass over the sensor chunks: the instruments ({sensor_id: kind, quantity, unit, axes,
+    sample rates, location (frame_id), chunks, first and last sample time}) and, for every window
+    (pid, w0, w1), its samples, handed to ``on_close(window)`` once the bag has moved past it."""
+    from railvib.io.bags import iter_raw
+    from railvib.topics import SENSOR_PREFIX, SENSOR_TYPE
+    kinds = {0: "geophone", 1: "accelerometer", 2: "force"}
+    topics = [t for t, v in info.topics.items() if t.startswith(SENSOR_PREFIX) and v.type == SENSOR_TYPE]
+    pending = sorted(windows, key=lambda w: w[1])
+    open_, k, inst = [], 0, {}
+    for _topic, type_name, _t, data in iter_raw(bag, topics, info):
+        m = dec.decode(type_name, data)
+        t0, fs, n = _stamp(m.header.stamp), float(m.sample_rate), int(m.samples_per_axis)
+        s = inst.setdefault(m.sensor_id, {"sensor_id": m.sensor_id, "kind": kinds.get(int(m.kind), str(m.kind)),
+                                          "quantity": m.quantity, "unit": m.unit, "axes": list(m.axes),
+                                          "sample_rates_hz": [], "location": m.header.frame_id, "chunks": 0,
+                                          "first_s": t0, "last_s": t0})
+        s["chunks"] += 1
+        s["last_s"] = max(s["last_s"], t0 + (n / fs if fs > 0 else 0))
+        s["first_s"] = min(s["first_s"], t0)
+        if fs not in s["sample_rates_hz"]:
+            s["sample_rates_hz"].append(fs)
+        if fs <= 0 or n == 0:
+            continue
+        t1 = t0 + n / fs
+        while k < len(pending) and pending[k][1] <= t1:
+            open_.append(_Window(*pending[k]))
+            k += 1
+        x = None
+        for w in open_:
+            if w.w0 < t1 and t0 < w.w1:
+                if x is None:
+                    x = np.asarray(m.samples, dtype=np.float64).reshape(len(m.axes), n)
+                w.add(m.sensor_id, t0, fs, m.axes, x)
+        for w in [w for w in open_ if w.w1 + ORDER_SLACK_S < t0]:
+            open_.remove(w)
+            on_close(w)
+    for w in open_ + [_Window(*p) for p in pending[k:]]:
+        on_close(w)
+    return inst
+
+
+def _location_of(channel: dict, line: int) -> tuple[str, str]:
+    """(location, duration) of the DIN 4150-3 class the analysis judged a channel by."""
+    from railvib.standards import din4150_3
+    for loc in din4150_3.Location:
+        for dur in din4150_3.Duration:
+            if din4150_3.describe(line, loc, dur) == channel["din4150_3"]["class"]:
+                return loc.value, dur.value
+    return "foundation", "short_term"
+
+
+def figure_uri(fig_writer, suffix=".png") -> str:
+    """A figure written by ``fig_writer(path)`` as a data: URI."""
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix="railvib-report-") as tmp:
+        path = pathlib.Path(tmp) / f"fig{suffix}"
+        fig_writer(path)
+        mime = "image/svg+xml" if suffix == ".svg" else "image/png"
+        return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode()
+
+
+def din4150_3_figure(title, channels: dict, passage_points: dict, location, duration) -> str:
+    """The DIN 4150-3 chart of one sensor (PNG data URI): the guideline lines, each channel's record
+    maximum (large markers, railvib.plots.din4150_3_chart) and every passage (small markers)."""
+    from railvib.plots import _plt, din4150_3_chart
+    plt = _plt()
+
+    def write(path):
+        fig, ax = plt.subplots(figsize=(7.5, 5.0))
+        din4150_3_chart(ax, [(f"{n}: record maximum", c["dominant_frequency_hz"], c["ppv_mm_s"])
+                             for n, c in channels.items()], location, duration)
+        for n, pts in passage_points.items():
+            pts = [(f, p) for f, p in pts if f is not None and p is not None and math.isfinite(f) and p > 0]
+            if pts:
+                ax.plot([f for f, _ in pts], [p for _, p in pts], "x", ms=7, mew=1.4, label=f"{n}: passages ({len(pts)})")
+        ax.set_ylim(top=max(100.0, ax.get_ylim()[1]))
+        ax.legend(fontsize=7)
+        ax.set_title(f"{title} — {ax.get_title()}", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+    return figure_uri(write)
+
+
+def _analyze_args(base, bag, period):
+    ns = copy.copy(base)
+    ns.input, ns.period = pathlib.Path(bag), period
+    return ns
+
+
+def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, progress=sys.stderr) -> dict:
+    """Everything the report shows for a bag or a folder of bags. ``analyze_args``: the namespace of
+    ``railvib analyze``'s parser (its evaluation options); ``periods``: the DIN 4150-2 periods judged
+    (the first is the main analysis); ``worst_n``: passages shown with their time histories."""
+    from railvib import analyze
+    from railvib.io.bags import Decoder, bag_info
+    from railvib.prediction.study import progress_line
+    bags = find_bags(path)
+    total = len(bags) * (2 + len(periods))
+    done = 0
+
+    def step():
+        nonlocal done
+        done += 1
+        progress_line(done, total, progress, label="report", what="steps")
+    progress_line(0, total, progress, label="report", what="steps")
+    out = {"input": str(path), "software": software_version(), "generated": utc(datetime.datetime.now().timestamp()),
+           "settings": None, "periods": list(periods), "worst_n": worst_n, "bags": [], "warnings": []}
+    for bag in bags:
+        info = bag_info(bag)
+        step()
+        runs = {}
+        for period in periods:
+            runs[period] = analyze.run(_analyze_args(analyze_args, bag, period))
+            step()
+        main = runs[periods[0]]
+        out["settings"] = out["settings"] or main["settings"]
+        dec = Decoder(info)
+        recorded, alarms, problems = recorded_messages(bag, info, dec)
+        passages = main["passages"]
+        line = main["settings"]["line"]
+        ev = {n: _location_of(c, line) for n, c in main["channels"].items()}
+        # the worst passages: the largest measured PPV of any axis
+        def peak(p):
+            return max([r[2] for r in p["sensors"] if r[2] is not None] or [0.0])
+        worst = [p["passage_id"] for p in sorted(passages, key=peak, reverse=True)[:worst_n]]
+        windows = [(p["passage_id"], p["t_start_s"] - PRE_S, p["t_end_s"] + POST_S) for p in passages]
+        freq, histories = {}, {}
+
+        def on_close(w: _Window):
+            from railvib.evaluation import EvaluationSettings, evaluate
+            from railvib.signal.meter import analyze_record
+            for sid, (fs, axes, buf) in w.data.items():
+                names = [f"{sid}/{a}" for a in axes]
+                missing = int(np.isnan(buf).any(axis=0).sum())
+                v = np.nan_to_num(buf)
+                if v.shape[1] / fs < 1.0:
+                    continue
+                res = analyze_record(v, fs, names, w.w0, allow_low_rate=True)
+                for n in names:
+                    freq[(w.pid, n)] = _num(res[n].dominant_frequency_hz)
+                if w.pid in worst:
+                    s = main["settings"]
+                    loc, dur = ev.get(names[0], ("foundation", "short_term"))
+                    es = EvaluationSettings(**{**s, "location": loc, "duration": dur, "cycles": "passage"})
+                    rep = {"channels": {n: evaluate(res[n], es) for n in names}}
+                    # time from the passage's start [s]
+                    rec = Record(names, v, fs, -PRE_S, f"passage {w.pid}, sensor {sid} (time from its start)")
+                    from railvib.plots import analyze_figure
+                    histories.setdefault(w.pid, []).append(
+                        {"sensor_id": sid, "missing_samples": missing,
+                         "uri": figure_uri(lambda p: analyze_figure(p, rec, rep, es))})
+        instruments = scan_chunks(bag, info, dec, windows, on_close)
+        step()
+        for p in passages:
+            p["frequency_hz"] = {f"{r[0]}/{r[1]}": freq.get((p["passage_id"], f"{r[0]}/{r[1]}")) for r in p["sensors"]}
+            p["recorded"] = recorded.get(p["passage_id"])
+        only_recorded = [r for pid, r in recorded.items() if pid not in {p["passage_id"] for p in passages}]
+        charts = {}
+        for sid in instruments:
+            chans = {n: c for n, c in main["channels"].items() if n.split("/")[0] == sid}
+            if not chans:
+                continue
+            pts = {n: [(p["frequency_hz"].get(n), r[2] * 1e3 if r[2] is not None else None)
+                       for p in passages for r in p["sensors"] if f"{r[0]}/{r[1]}" == n] for n in chans}
+            loc, dur = ev[next(iter(chans))]
+            charts[sid] = din4150_3_figure(sid, chans, pts, loc, dur)
+        out["bags"].append({"path": str(bag), "info": info, "analysis": runs, "instruments": instruments,
+                            "passages": passages, "only_recorded": only_recorded, "recorded_alarms": alarms,
+                            "has_alarm_topic": any(t.endswith("/alarms") for t in info.topics),
+                            "worst": worst, "histories": histories, "charts": charts,
+                            "locations": ev, "problems": list(info.problems) + problems})
+        out["warnings"] += main["warnings"] + problems
+    return out
