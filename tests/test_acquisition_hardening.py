@@ -87,7 +87,7 @@ def test_hostile_datagrams_do_not_stop_the_real_data(tmp_path):
     acq.start()
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     t0 = round(time.time() - 100.0, 2)    # a real Shake's clock, 100 s behind the host
-    sent = {k: (1000 * np.sin(0.3 * np.arange(25 * k, 25 * (k + 1)))).astype(int) for k in range(12)}
+    sent = {k: (1000 * np.sin(0.3 * np.arange(25 * k, 25 * (k + 1)))).astype(int) for k in range(14)}
 
     def real(k):
         tx.sendto(_datagram(t0 + 0.25 * k, sent[k]), ("127.0.0.1", port))
@@ -109,20 +109,22 @@ def test_hostile_datagrams_do_not_stop_the_real_data(tmp_path):
     tx.sendto(_datagram(t0 + 3.0, sent[4]), ("127.0.0.1", port))   # 1 s ahead of the stream (at t0 + 2 s)
     real(8)
     tx.sendto(hostile[4], ("127.0.0.1", port))
-    for k in range(9, 12):
+    for k in range(9, 14):
         real(k)
-    chunks += _drain(acq, 12 - len(chunks))
+    chunks += _drain(acq, 14 - len(chunks))
     acq.stop()
     tx.close()
-    assert [c.sequence for c in chunks] == list(range(12))
+    assert [c.sequence for c in chunks] == list(range(14))
     for k, c in enumerate(chunks):
         assert c.t0_s == pytest.approx(t0 + 0.25 * k, abs=1e-6)
         assert c.flags == 0 and c.samples.shape == (1, 25)
         assert np.allclose(c.samples[0], sent[k] / COUNTS_PER_M_S, rtol=1e-12)
     cnt = acq.backend.counters
     assert cnt.malformed == 2            # the huge count and the 60 kB datagram
-    assert cnt.dropped == {"time_future": 1, "time_overlap": 1, "time_jump": 2}
-    assert cnt.packets == 12 + 6
+    # the 1 s jump is dropped once the stream passes it; the 30 s one still waits for a continuation
+    assert cnt.dropped == {"time_future": 1, "time_overlap": 1, "time_jump": 1}
+    assert acq.backend.guard.held() == 1
+    assert cnt.packets == 14 + 6
 
 
 def test_a_stray_first_datagram_does_not_set_the_stream_origin(tmp_path):
