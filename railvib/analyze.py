@@ -26,8 +26,19 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--area", default="residential",
                     choices=["industrial", "commercial", "mixed", "residential", "special"], help="DIN 4150-2 area")
     ap.add_argument("--period", default="day", choices=["day", "night"])
-    ap.add_argument("--source", default="surface_tram", choices=["general", "rail", "surface_tram"],
-                    help="DIN 4150-2 rules: general, rail traffic, or surface tram (×1.5)")
+    ap.add_argument("--source", default="surface_tram",
+                    choices=["general", "road", "rail", "surface_tram", "underground_rail"],
+                    help="DIN 4150-2 rules: general (rest hours weighted), road, rail traffic, surface tram "
+                         "(1999: A_u and A_r ×1.5), underground rail (night investigation value 0.3)")
+    ap.add_argument("--edition", default="1999", choices=["1999", "2023"],
+                    help="DIN 4150-2 edition: 1999, or the 2023 draft (rail: one interval per passage, "
+                         "KB_Fmax = 1.5 KB_FTm,Zug, weighting by --train-kind; needs --cycles passage and "
+                         "--trains-per-hour)")
+    ap.add_argument("--train-kind", default="tram_metro",
+                    choices=["tram_metro", "s_bahn", "passenger", "freight", "freight_long"],
+                    help="2023 draft, rail: the kind of train of Table 2 (its weighting factor)")
+    ap.add_argument("--strict-a-u", action="store_true",
+                    help="1999: do not apply the 15 %% measurement-uncertainty rule above A_u (5.4)")
     ap.add_argument("--cycles", default="clock", choices=["clock", "passage"],
                     help="30 s clock cycles, or the whole record as one cycle (one passage)")
     ap.add_argument("--trains-per-hour", type=number(0, 120),
@@ -298,7 +309,9 @@ def _refuse_low_rate(report, args):
 def run(args) -> dict:
     settings = EvaluationSettings(line=args.line, location=args.location, duration=args.duration, area=args.area,
                                   period=args.period, source=args.source, cycles=args.cycles,
-                                  trains_per_hour=args.trains_per_hour, frequency_method=args.frequency_method)
+                                  trains_per_hour=args.trains_per_hour, frequency_method=args.frequency_method,
+                                  edition=args.edition, train_kind=args.train_kind,
+                                  uncertainty_rule=not args.strict_a_u)
     cs = comparator_settings(settings, vehicles=parse_vehicles(args.vehicles), nominal_speed_kmh=args.nominal_speed_kmh)
     if args.input.is_dir() or args.input.suffix.lower() in (".yaml", ".yml"):
         ignored = [o for o, v in (("--plot", args.plot), ("--ppv-highpass-hz", args.ppv_highpass_hz),

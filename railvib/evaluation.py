@@ -12,7 +12,9 @@ from dataclasses import asdict, dataclass
 
 
 from railvib.signal.meter import ChannelResult, spectrum_dominant_frequency
-from railvib.standards import din4150_2, din4150_3
+from railvib.standards import din4150_2, din4150_2_2023, din4150_3, din45669_1
+
+EDITIONS = ("1999", "2023")   #: DIN 4150-2 (1999) and the draft E DIN 4150-2:2023-08
 
 
 @dataclass(frozen=True)
@@ -22,14 +24,27 @@ class EvaluationSettings:
     duration: str = "short_term"           # short_term | long_term
     area: str = "residential"              # DIN 4150-2 Table 1 row
     period: str = "day"                    # day | night
-    source: str = "surface_tram"           # general | rail | surface_tram
+    source: str = "surface_tram"           # general | road | rail | surface_tram | underground_rail
     cycles: str = "clock"                  # clock: 30 s cycles | passage: the record is one cycle
     trains_per_hour: float | None = None   # None: the record stands for the whole period
     frequency_method: str = "zero_crossings"  # zero_crossings | spectrum
+    edition: str = "1999"                  # DIN 4150-2 edition: 1999 | 2023 (draft)
+    train_kind: str = "tram_metro"         # 2023, rail: row of Table 2 (α)
+    uncertainty_rule: bool = True          # 1999: KB_Fmax within 15 % above A_u is met as a rule
 
     def __post_init__(self):
         din4150_3.guideline_mm_s(10.0, self.line, self.location, self.duration)  # validates
         din4150_2.limits(self.area, self.period, self.source)
+        if self.edition not in EDITIONS:
+            raise ValueError(f"DIN 4150-2 edition {self.edition!r}: expected 1999 or 2023")
+        if self.edition == "2023":
+            din4150_2_2023.train_weighting(self.train_kind)
+            if self.source == "surface_tram":
+                raise ValueError("source surface_tram is the 1999 edition's ×1.5 rule; the 2023 draft weights "
+                                 "trains by kind instead: use source rail (or underground_rail) and train_kind")
+            if self.is_rail and (self.cycles != "passage" or self.trains_per_hour is None):
+                raise ValueError("the 2023 draft counts one interval per passage (6.5.3.2): rail needs "
+                                 "cycles passage and trains_per_hour")
         if self.cycles not in ("clock", "passage"):
             raise ValueError(f"cycles {self.cycles!r}: expected 'clock' or 'passage'")
         if self.frequency_method not in ("zero_crossings", "spectrum"):
@@ -38,12 +53,21 @@ class EvaluationSettings:
             raise ValueError(f"trains per hour {self.trains_per_hour}: expected 0 < n <= 120")
 
     @property
+    def is_rail(self) -> bool:
+        return din4150_2.Source(self.source) in din4150_2.RAIL_SOURCES
+
+    @property
+    def alignment(self) -> str:
+        return "underground" if self.source == "underground_rail" else "surface"
+
+    @property
     def din4150_3_class(self) -> str:
         return din4150_3.describe(self.line, self.location, self.duration)
 
     @property
     def din4150_2_class(self) -> str:
-        return f"{self.area}, {self.period}, {self.source.replace('_', ' ')}"
+        extra = f", {self.train_kind.replace('_', ' ')}" if self.edition == "2023" and self.is_rail else ""
+        return f"{self.area}, {self.period}, {self.source.replace('_', ' ')}{extra} (DIN 4150-2:{self.edition})"
 
 
 def ppv_limit_m_s(frequency_hz: float, s: EvaluationSettings) -> float:
@@ -83,9 +107,19 @@ def evaluate(result: ChannelResult, s: EvaluationSettings, v_m_s=None, fs_hz=Non
         exposure = t_r
     else:
         exposure = min(t_r, s.trains_per_hour * t_r / 3600.0 * cycles_per_train * din4150_2.CYCLE_S)
-    kb_ftr = din4150_2.kb_ftr([kb_ftm], [exposure], s.period) if math.isfinite(kb_ftm) else math.nan
-    lim = din4150_2.limits(s.area, s.period, s.source)
-    a2 = din4150_2.assess(result.kb_fmax, kb_ftr, lim, period=s.period, cycle_maxima=maxima)
+    notes = list(v3.notes)
+    within = False
+    if s.edition == "2023":
+        kb_fmax_assessed, kb_ftr, lim, a2, kb_ftm = _assess_2023(result, s, maxima, exposure)
+    else:
+        kb_fmax_assessed = result.kb_fmax
+        kb_ftr = din4150_2.kb_ftr([kb_ftm], [exposure], s.period) if math.isfinite(kb_ftm) else math.nan
+        lim = din4150_2.limits(s.area, s.period, s.source)
+        a2 = din4150_2.assess(result.kb_fmax, kb_ftr, lim, period=s.period, cycle_maxima=maxima,
+                              uncertainty_rule=s.uncertainty_rule)
+        within = a2.within_uncertainty
+    if result.kb_indicative:
+        notes.append(f"KB values {din45669_1.INDICATIVE_NOTE}")
     return {
         "ppv_mm_s": result.ppv_mm_s,
         "peak_time_s": result.peak_time_s,
@@ -97,12 +131,31 @@ def evaluate(result: ChannelResult, s: EvaluationSettings, v_m_s=None, fs_hz=Non
         "frequency_method": method,
         "vdb_max": _num(result.vdb_max),
         "din4150_3": {"class": s.din4150_3_class, "limit_mm_s": v3.limit_mm_s,
-                      "utilisation": v3.utilisation, "verdict": v3.verdict},
-        "din4150_2": {"class": s.din4150_2_class, "a_u": lim.a_u,
+                      "utilisation": v3.utilisation, "verdict": v3.verdict, "notes": list(v3.notes)},
+        "din4150_2": {"class": s.din4150_2_class, "edition": s.edition, "a_u": lim.a_u,
                       "a_o": lim.a_o, "a_o_is_criterion": lim.a_o_is_criterion, "a_r": lim.a_r,
+                      "kb_fmax_assessed": _num(kb_fmax_assessed),
                       "kb_ftr": _num(kb_ftr), "exposure_s": exposure, "verdict": a2.verdict,
-                      "reason": a2.reason, "investigate": a2.investigate},
+                      "reason": a2.reason, "investigate": getattr(a2, "investigate", False),
+                      "within_uncertainty": within, "notes": notes},
     }
+
+
+def _assess_2023(result, s: EvaluationSettings, maxima, exposure_s):
+    """E DIN 4150-2:2023: rail as one interval per passage with KB_Fmax = 1.5 KB_FTm,Zug and α of
+    Table 2; other sources: the draft's Table 1 and procedure (no 15 % shortcut)."""
+    if s.is_rail:
+        k = din4150_2_2023.category_kb_ftm(maxima)
+        trains = round(s.trains_per_hour * din4150_2.REFERENCE_PERIOD_S[s.period] / 3600.0)
+        alpha = din4150_2_2023.train_weighting(s.train_kind, s.alignment)
+        kb_ftr = din4150_2_2023.railway_kb_ftr([k], [trains], [alpha], s.period)
+        kb_fmax = din4150_2_2023.railway_kb_fmax([k])
+        lim = din4150_2_2023.limits(s.area, s.period, rail=True, alignment=s.alignment)
+        return kb_fmax, kb_ftr, lim, din4150_2_2023.assess(kb_fmax, kb_ftr, lim), k
+    kb_ftm = din4150_2.kb_ftm(maxima)
+    kb_ftr = din4150_2.kb_ftr([kb_ftm], [exposure_s], s.period) if math.isfinite(kb_ftm) else math.nan
+    lim = din4150_2_2023.limits(s.area, s.period, rail=False)
+    return result.kb_fmax, kb_ftr, lim, din4150_2_2023.assess(result.kb_fmax, kb_ftr, lim), kb_ftm
 
 
 def _din4150_3_part(result, s, freq, method, v3) -> dict:

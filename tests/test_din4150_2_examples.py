@@ -243,3 +243,26 @@ def test_draft_new_line_night_upper_value_and_no_uncertainty_shortcut():
     assert b.verdict == "met"
     c = d23.assess(0.115, 0.08, d23.limits("mixed", "night", rail=False))     # A_u 0.10 exceeded, A_r 0.07
     assert c.verdict == "not met" and "A_r" in c.reason
+
+
+def test_evaluation_settings_choose_the_edition():
+    """``railvib analyze --edition 2023 --source rail --cycles passage --trains-per-hour 12``: one
+    passage of KB_Fmax k is one interval, KB_Fmax assessed = 1.5 k, KB_FTr = 0.7 k sqrt(192/1920) for
+    a tram (α 0.7, 12 trains an hour over 16 h); the 2023 draft refuses the 1999 tram factor and
+    clock cycles for rail."""
+    from railvib.evaluation import EvaluationSettings, evaluate
+    fs = 2048.0
+    t = np.arange(int(10 * fs)) / fs
+    res = analyze_record(2e-3 * np.exp(-((t - 5) / 1.0) ** 2) * np.sin(2 * np.pi * 20 * t), fs, ["z"])["z"]
+    k = res.kb_fmax
+    e = evaluate(res, EvaluationSettings(edition="2023", source="rail", cycles="passage", trains_per_hour=12))
+    d2 = e["din4150_2"]
+    assert d2["edition"] == "2023" and d2["a_o_is_criterion"]
+    assert d2["kb_fmax_assessed"] == pytest.approx(1.5 * k)
+    assert d2["kb_ftr"] == pytest.approx(0.7 * k * math.sqrt(192 / 1920))
+    with pytest.raises(ValueError, match="×1.5 rule"):
+        EvaluationSettings(edition="2023", source="surface_tram", cycles="passage", trains_per_hour=12)
+    with pytest.raises(ValueError, match="one interval per passage"):
+        EvaluationSettings(edition="2023", source="rail")
+    e99 = evaluate(res, EvaluationSettings(cycles="passage", trains_per_hour=12))["din4150_2"]
+    assert e99["edition"] == "1999" and e99["kb_fmax_assessed"] == pytest.approx(k)

@@ -69,6 +69,7 @@ class ChannelResult:
     cycle_maxima: list = field(default_factory=list)   # KB_FTi of complete cycles
     kb_ftm: float = _NAN
     vdb_max: float = _NAN
+    kb_indicative: bool = False   # KB from the indicative chain (fs < 200 Hz): din45669_1.INDICATIVE_NOTE
 
     @property
     def ppv_mm_s(self) -> float:
@@ -279,6 +280,7 @@ class VibrationMeter:
                                 if self.kb_fmax_index[i] >= 0 and self.kb_valid else _NAN),
                 cycle_maxima=maxima, kb_ftm=din4150_2.kb_ftm(maxima),
                 vdb_max=float(fta.vdb(math.sqrt(self.vms2_max[i]))) if np.isfinite(self.vms2_max[i]) else _NAN,
+                kb_indicative=self.kb_indicative,
             )
         return out
 
