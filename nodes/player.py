@@ -61,7 +61,7 @@ def main(argv=None) -> int:
         print(f"railvib play: --start-offset {args.start_offset}: expected seconds >= 0", file=sys.stderr)
         return 2
     try:
-        info = bag_info(args.bag)
+        info = bag_info(args.bag, completeness=False)
     except BagError as exc:
         print(f"railvib play: {exc}", file=sys.stderr)
         return 2

@@ -101,7 +101,7 @@ FORMATS = ("csv", "jsonl")
 
 
 def export(bag, out_dir, topics=None, formats=FORMATS) -> list[pathlib.Path]:
-    info = bag_info(bag)
+    info = bag_info(bag, completeness=False)
     bad = [f for f in formats if f not in FORMATS]
     if bad:
         raise BagError(f"--format {','.join(bad)}: expected csv, jsonl or both (csv,jsonl)")

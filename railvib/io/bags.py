@@ -417,7 +417,7 @@ def iter_raw(path, topics=None, info: BagInfo | None = None) -> Iterator[tuple[s
     """(topic, type, log_time_ns, serialized CDR bytes) in file order (log time order within a file);
     every message, whatever its time against metadata's; compressed messages decompressed."""
     bag = pathlib.Path(path)
-    info = info or bag_info(bag)
+    info = info or bag_info(bag, completeness=False)
     wanted = None if topics is None else set(topics)
     if wanted is not None and not wanted:
         return
