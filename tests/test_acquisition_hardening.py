@@ -144,6 +144,15 @@ def test_a_stray_first_datagram_does_not_set_the_stream_origin(tmp_path):
     assert acq.backend.counters.dropped == {"time_jump": 1}
 
 
+def _read_all(acq):
+    """Poll until nothing more is waiting on the socket."""
+    while True:
+        before = acq.backend.counters.packets
+        acq.step(0.0)
+        if acq.backend.counters.packets == before:
+            return
+
+
 def test_kernel_drops_are_counted_from_so_rxq_ovfl(tmp_path):
     """Datagrams sent while the driver does not read overflow the receive buffer: every one that
     was sent is either received or counted by the kernel."""
@@ -157,10 +166,11 @@ def test_kernel_drops_are_counted_from_so_rxq_ovfl(tmp_path):
         for _ in range(20_000):
             tx.sendto(payload, ("127.0.0.1", port))
         n += 20_000
-        acq.step(0.0)        # read everything waiting (the drop count rides on a received datagram)
+        _read_all(acq)        # the drop count rides on a received datagram
     tx.sendto(payload, ("127.0.0.1", port))   # one more, after the buffer drained: carries the total
     n += 1
     acq.step(0.2)
+    _read_all(acq)
     acq.stop()
     tx.close()
     c = acq.backend.counters

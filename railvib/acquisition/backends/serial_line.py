@@ -126,14 +126,14 @@ class SerialBackend(Backend):
     FIELDS = ("type", "port", "baud", "max_samples") + GUARD_FIELDS
 
     def __init__(self, port: str, baud: int = 921600, max_samples: int | None = None, max_future_s: float = 60.0,
-                 max_past_s: float = 0.0, max_jump_s: float = 10.0, host_clock=None):
+                 max_past_s: float = 0.0, host_clock=None):
         super().__init__()
         if baud not in _BAUD:
             raise ValueError(f"baud {baud}: expected one of {sorted(_BAUD)}")
         self.port, self.baud = port, baud
         self.max_samples = int(max_samples) if max_samples else None  # None: 1 s at the header's rate
         kw = {"host_clock": host_clock} if host_clock else {}
-        self.guard = TimeGuard(self.counters, max_future_s, max_past_s, max_jump_s, **kw)
+        self.guard = TimeGuard(self.counters, max_future_s, max_past_s, **kw)
         self.fd = None
         self._buf = b""
         self._header = None
@@ -143,7 +143,7 @@ class SerialBackend(Backend):
         """Most samples per channel a data line may carry now."""
         if self.max_samples:
             return self.max_samples
-        return max(1, int(round(self._header[0]))) if self._header else 100_000
+        return max(1, int(round(self._header[0]))) if self._header else 1000
 
     def start(self):
         try:

@@ -83,16 +83,17 @@ def parse_datagram(data: bytes, max_samples: int = 1000) -> tuple[str, float, np
 
 class ShakeUdpBackend(Backend):
     FIELDS = ("type", "host", "port", "sample_rate_hz", "max_samples") + GUARD_FIELDS
+    MAX_PER_POLL = 5000   # datagrams read per poll at most
 
     def __init__(self, port: int, sample_rate_hz: float = 100.0, host: str = "0.0.0.0", channels=None,
                  max_samples: int | None = None, max_future_s: float = 60.0, max_past_s: float = 0.0,
-                 max_jump_s: float = 10.0, host_clock=None):
+                 host_clock=None):
         super().__init__()
         self.host, self.port, self.fs_hz = host, int(port), float(sample_rate_hz)
         self.max_samples = int(max_samples) if max_samples else max(1, int(round(self.fs_hz)))
         self.known = set(channels or [])
         kw = {"host_clock": host_clock} if host_clock else {}
-        self.guard = TimeGuard(self.counters, max_future_s, max_past_s, max_jump_s, **kw)
+        self.guard = TimeGuard(self.counters, max_future_s, max_past_s, **kw)
         self.sock = None
         self._bufsize = max_datagram_bytes(self.max_samples) + 1  # one more: a longer datagram shows as too long
 
@@ -134,7 +135,7 @@ class ShakeUdpBackend(Backend):
         ready, _, _ = select.select([self.sock], [], [], max(0.0, timeout_s))
         if not ready:
             return out
-        while True:
+        for _ in range(self.MAX_PER_POLL):   # a flood must not keep the driver from publishing
             got = self._recv()
             if got is None:
                 break
