@@ -1,7 +1,7 @@
 """``file`` backend: replay of recorded CSV, WAV or NPZ files, at real-time pace or as fast as possible.
 
 - CSV: header row, first column the time [s], one column per channel.
-- WAV: one channel per WAV channel (names ch0, ch1, ...), values in full-scale units (±1).
+- WAV: one channel per WAV channel (names ch0, ch1, ...), values in full-scale units (±1; 8-bit PCM centred on 128).
 - NPZ: an array ``time`` [s] and one array per channel (e.g. the smartphone records of
   shared/data/hsr-station-vibration: ``ax``, ``ay``, ``az`` in m/s²).
 
@@ -10,6 +10,8 @@ longer than ``gap_factor`` × median is a gap (the replay jumps, the chunker fla
 jitter of the remaining steps is removed by linear interpolation onto the regular grid of the
 mean rate of each gap-free segment. How much was resampled is reported in ``counters.notes``.
 Stamps are ``epoch_s`` (sensors file; default 0) plus the file's time column.
+All three are read by the validated reader :func:`railvib.io.tabular.read_columns`; a restarted replay
+can resume where it stopped (:class:`railvib.acquisition.driver.Acquisition`, ``state_path``).
 """
 from __future__ import annotations
 
