@@ -5,7 +5,7 @@
     silence_timeout_s: 1.0     # no data for this long: an ERROR on /diagnostics (checked every 0.5 s)
     backend: {type: udp, port: 8888, sample_rate_hz: 100}
     # udp and serial also take max_samples (per datagram/line and channel; default 1 s of samples),
-    # max_future_s (60), max_past_s (0: off), max_jump_s (10): see backends/base.py TimeGuard
+    # max_future_s (60), max_past_s (0: off): see backends/base.py TimeGuard
     sensors:
       - id: geo_found           # topic /railvib/sensors/geo_found
         kind: geophone          # geophone | accelerometer
@@ -98,7 +98,6 @@ def _guard_fields(b: Fields) -> None:
             raise ConfigError(b.path, "backend.max_samples", "an integer <= 1000000", n, has_got=True)
     b.number("max_future_s", 60.0, positive=True)
     b.number("max_past_s", 0.0, nonnegative=True)
-    b.number("max_jump_s", 10.0, positive=True)
 
 
 def load_device_config(path) -> DeviceConfig:
