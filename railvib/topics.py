@@ -1,6 +1,7 @@
 """Topic names: the public contract of railvib (see README, "Topics and QoS")."""
 
 SENSOR_PREFIX = "/railvib/sensors/"
+PREVIEW_PREFIX = "/railvib/preview/"
 FORCES = "/railvib/forces"
 METRICS = "/railvib/metrics"
 ALARMS = "/railvib/alarms"
@@ -19,6 +20,7 @@ TOPIC_TYPES = {
     CLOCK: "rosgraph_msgs/msg/Clock",
 }
 SENSOR_TYPE = "railvib_msgs/msg/VibrationChunk"
+PREVIEW_TYPE = "railvib_msgs/msg/VibrationPreview"
 
 
 def sensor_topic(sensor_id: str) -> str:
@@ -26,3 +28,8 @@ def sensor_topic(sensor_id: str) -> str:
     if not sensor_id or not all(c.isalnum() or c == "_" for c in sensor_id) or sensor_id[0].isdigit():
         raise ValueError(f"sensor id {sensor_id!r}: expected letters, digits and '_' (not starting with a digit)")
     return SENSOR_PREFIX + sensor_id
+
+
+def preview_topic(sensor_id: str) -> str:
+    """Topic of one sensor's decimated preview (VibrationPreview)."""
+    return PREVIEW_PREFIX + sensor_topic(sensor_id)[len(SENSOR_PREFIX):]

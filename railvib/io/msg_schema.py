@@ -29,6 +29,7 @@ PUBLISHED_TYPES = (
     "railvib_msgs/msg/VibrationMetrics",
     "railvib_msgs/msg/VibrationAlarm",
     "railvib_msgs/msg/PassageEvent",
+    "railvib_msgs/msg/VibrationPreview",
     "diagnostic_msgs/msg/DiagnosticArray",
     "rosgraph_msgs/msg/Clock",
 )

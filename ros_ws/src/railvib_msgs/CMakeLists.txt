@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/VibrationAlarm.msg"
   "msg/SensorPassageResult.msg"
   "msg/PassageEvent.msg"
+  "msg/VibrationPreview.msg"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 
