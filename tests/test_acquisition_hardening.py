@@ -490,3 +490,18 @@ def test_os_drops_and_dropped_datagrams_are_on_diagnostics(ros_env, tmp_path):
     assert int(vals["packets"]) + int(vals["os_dropped_datagrams"]) == 60_002
     assert vals["dropped_time_future"] == "1"
     assert any(s["level"] == 1 and "dropped by the OS" in s["message"] for s in dev), [(s["level"], s["message"]) for s in dev]
+
+
+def test_a_campaign_passes_state_path_to_the_driver(tmp_path):
+    from railvib.campaign import load_campaign
+    rec = _record(tmp_path, n=100)
+    sens = _file_yaml(tmp_path, rec)
+    camp = tmp_path / "c.yaml"
+    camp.write_text(f"campaign: c\nnodes:\n  - name: drv\n    node: sensor_driver\n"
+                    f"    params: {{sensors_file: {sens.name}, state_path: {tmp_path / 'drv.json'}}}\n")
+    (spec,) = load_campaign(camp).nodes
+    assert spec.params["state_path"] == str(tmp_path / "drv.json")
+    camp.write_text(f"campaign: c\nnodes:\n  - name: drv\n    node: sensor_driver\n"
+                    f"    params: {{sensors_file: {sens.name}, state_path: 3}}\n")
+    with pytest.raises(ConfigError, match="state_path"):
+        load_campaign(camp)
