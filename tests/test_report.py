@@ -109,7 +109,8 @@ def report(ros_env, tmp_path_factory):
         pdf = ["--pdf", out / "report.pdf"] if chromium_path() else []
         r = railvib("report", bag, "--out", out / "report.html", "--worst", 2, *pdf)
         assert r.returncode == 0, r.stderr
-        _CACHE.update(html=out / "report.html", pdf=out / "report.pdf" if pdf else None, stderr=r.stderr)
+        _CACHE.update(html=out / "report.html", pdf=out / "report.pdf" if pdf else None, stderr=r.stderr,
+                      day=json.loads(railvib("analyze", bag, "--json").stdout))
     return bag, sensors, _CACHE["html"]
 
 
@@ -124,7 +125,7 @@ def test_report_numbers_equal_analyze_json_and_the_files(ros_env, tmp_path_facto
                                                                               if not x.startswith(("data:", "#"))]
     assert v.scripts == 0 and not re.search(r"""(src|href)\s*=\s*["']?\s*(https?:|//)""", text, re.I)
     assert v.sections == [a for a, _ in SECTIONS]
-    day = json.loads(railvib("analyze", bag, "--json").stdout)
+    day = _CACHE["day"]
     night = json.loads(railvib("analyze", bag, "--period", "night", "--json").stdout)
     assert len(day["passages"]) >= 1                             # the world's tram at ~8 s
     assert v.get("passages", "passage_count") == [len(day["passages"])]
@@ -173,7 +174,7 @@ def test_report_in_headless_chromium(ros_env, tmp_path_factory, tmp_path):
         shots = {sid: b.screenshot(x, y, w, min(h, 4000)) for sid, x, y, w, h in boxes}
         urls = b.requested_urls()
     # one DIN 4150-3 chart per sensor and, for each of the worst passages shown, one figure per sensor
-    worst = min(2, len(json.loads(railvib("analyze", bag, "--json").stdout)["passages"]))
+    worst = min(2, len(_CACHE["day"]["passages"]))
     assert len(widths) == n_sensors * (1 + worst) and all(w > 0 for w in widths), widths
     assert urls and all(u.startswith(("file://", "data:")) for u in urls), [u[:60] for u in urls]
     from matplotlib.image import imread
@@ -195,7 +196,8 @@ def test_report_of_a_folder_of_bags(ros_env, tmp_path_factory, tmp_path):
     assert r.returncode == 0, r.stderr
     v = Values()
     v.feed((tmp_path / "c.html").read_text())
-    n = len(json.loads(railvib("analyze", bag, "--json").stdout)["passages"])
+    n = len(json.loads(railvib("analyze", bag, "--json").stdout)["passages"]) if "day" not in _CACHE else \
+        len(_CACHE["day"]["passages"])
     assert v.get("passages", "passage_count") == [2 * n] and v.get("campaign", "bags") == [2]
     assert {c.get("data-bag") for c in v.cells if c["section"] == "din4150-3"} == {"0", "1"}
     assert not v.get("din4150-2", "kb_fmax", period="night")
