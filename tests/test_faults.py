@@ -256,3 +256,37 @@ def test_device_fault_is_flagged_and_nothing_crashes(ros_env, tmp_path, fault):
         assert {c["sample_rate"] for c in chunks} == {fs, new_fs}
         assert any("1 rate changes" in s["message"] for _t, s in sensor)
         print(f"FAULT rate_change: 1 chunk flagged FLAG_RATE_CHANGE ({fs:g} -> {new_fs:g} Hz)")
+
+
+def test_full_disk_under_up_reports_the_recorder_as_error(ros_env, tmp_path):
+    """The recorder keeps running on a full disk but writes nothing: ``up`` must say so (the
+    recorder's own ERROR on /diagnostics), not report it OK."""
+    from tests.helpers.records import sensors_yaml, write_csv
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(disk)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("full disk: mounting a 256 KiB tmpfs is not permitted here")
+    try:
+        fs, cols = 4096.0, [f"c{i}" for i in range(8)]
+        t = np.arange(int(20 * fs)) / fs
+        rng = np.random.default_rng(3)
+        rec = write_csv(tmp_path / "rec.csv", t, {c: 1e-4 * rng.standard_normal(t.size) for c in cols})
+        sens = sensors_yaml(tmp_path / "s.yaml", rec, pace="realtime", columns=cols)
+        camp = tmp_path / "c.yaml"
+        camp.write_text(f"campaign: full\nnodes:\n"
+                        f"  - {{name: recorder, node: recorder, params: {{campaign: full, bags_dir: {disk}}}}}\n"
+                        f"  - {{name: daq1, node: sensor_driver, params: {{sensors_file: {sens}}}}}\n")
+        up = Up(camp, ros_env)
+        diag = start(["-m", "nodes.echo", "/diagnostics", "--timeout", "40"], ros_env)
+        try:
+            line = up.wait_for(r"recorder reports ERROR: .*", 35).group(0)
+            time.sleep(2.0)
+        finally:
+            out = up.stop()
+            d_out, _ = stop(diag)
+        mine = [s for r in _records(d_out) for s in r["msg"]["status"] if s["name"] == "railvib up: recorder"]
+        assert any(s["level"] == 2 and "but reports ERROR" in s["message"] for s in mine), mine[-3:]
+        print(f"FAULT full disk: up says '{line.strip()}'")
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], capture_output=True)
