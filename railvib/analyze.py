@@ -291,7 +291,8 @@ def analyze_device_file(path, settings: EvaluationSettings, comp_settings=None) 
     n = acq.backend.counters.notes
     notes = [f"{path}: the file backend resampled {n['median_step_s']:.6g} s median steps "
              f"({n['min_step_s']:.6g}..{n['max_step_s']:.6g} s, {n['gaps']} gaps) onto {n['resampled_to_hz']:.6g} Hz "
-             f"(clock offset up to {n['max_clock_offset_samples']:.3g} samples)"] if n else []
+             f"(clock offset up to {n['max_clock_offset_samples']:.3g} samples)"] if "median_step_s" in n else []
+    notes += getattr(acq.backend, "problems", [])
     if acq.unknown_channels:
         notes.append(f"{path}: channels not in the sensors file, ignored: {sorted(acq.unknown_channels)}")
     return analyze_chunks(out, settings, str(path), notes, comp_settings=comp_settings)
@@ -358,7 +359,7 @@ def run(args) -> dict:
     report = {"input": str(args.input), "sample_rate_hz": record.fs_hz, "duration_s": record.v_m_s.shape[1] / record.fs_hz,
               "settings": settings_dict(settings), "channels": channels, "worst": worst(channels),
               "peak_vector_sum_mm_s": {g.replace("+", ","): v * 1e3 for g, v in pvs.items()},
-              "warnings": warnings + plausibility_warnings(
+              "warnings": (record.problems or []) + warnings + plausibility_warnings(
                   channels, str(args.input), "(for mm/s: --unit mm/s)" if args.unit == "m/s" and
                   args.input.suffix.lower() == ".csv" else "(--scale is m/s per full scale)" if args.scale else "")}
     _refuse_low_rate(report, args)

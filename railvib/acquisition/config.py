@@ -6,6 +6,9 @@
     backend: {type: udp, port: 8888, sample_rate_hz: 100}
     # udp and serial also take max_samples (per datagram/line and channel; default 1 s of samples),
     # max_future_s (60), max_past_s (0: off): see backends/base.py TimeGuard
+    # seedlink: host, port, response_file (StationXML), channels NET.STA.LOC.CHA (backends/seedlink.py);
+    # audio: device, sample_rate_hz, output_rate_hz, volts_full_scale, channels ch0.. (backends/audio.py);
+    # file: CSV, WAV, NPZ, miniSEED or SAC (channels of the last two: their SEED ids)
     sensors:
       - id: geo_found           # topic /railvib/sensors/geo_found
         kind: geophone          # geophone | accelerometer
@@ -100,6 +103,21 @@ def _guard_fields(b: Fields) -> None:
     b.number("max_past_s", 0.0, nonnegative=True)
 
 
+def _response_fields(path, b: Fields, backend: dict) -> None:
+    """``response_file`` (StationXML, resolved against the sensors file) and ``response_frequency_hz``."""
+    if b.raw("response_file", None) is not None:
+        rp = pathlib.Path(b.string("response_file"))
+        backend["response_file"] = str(rp if rp.is_absolute() else (path.parent / rp).resolve())
+        if not pathlib.Path(backend["response_file"]).is_file():
+            raise ConfigError(path, "backend.response_file", "an existing StationXML file", b.data["response_file"],
+                              has_got=True)
+    if b.raw("response_frequency_hz", None) is not None:
+        if b.raw("response_file", None) is None:
+            raise ConfigError(path, "backend.response_frequency_hz", "only with a response_file",
+                              b.data["response_frequency_hz"], has_got=True)
+        b.number("response_frequency_hz", positive=True)
+
+
 def load_device_config(path) -> DeviceConfig:
     path = pathlib.Path(path)
     top = Fields(load_yaml(path), path)
@@ -114,10 +132,52 @@ def load_device_config(path) -> DeviceConfig:
         p = pathlib.Path(b.string("path"))
         backend["path"] = str(p if p.is_absolute() else (path.parent / p).resolve())
         if not pathlib.Path(backend["path"]).is_file():
-            raise ConfigError(path, "backend.path", "an existing CSV, WAV or NPZ file", b.data["path"], has_got=True)
+            raise ConfigError(path, "backend.path", "an existing CSV, WAV, NPZ, miniSEED or SAC file", b.data["path"],
+                              has_got=True)
         b.string("pace", "realtime", choices=("realtime", "fast"))
         b.boolean("loop", False)
         b.number("epoch_s", 0.0)
+        from railvib.io.tabular import SEISMIC_SUFFIXES
+        seismic = pathlib.Path(backend["path"]).suffix.lower() in SEISMIC_SUFFIXES
+        if seismic and b.raw("epoch_s", None) is not None:
+            raise ConfigError(path, "backend.epoch_s", "no epoch_s for a miniSEED or SAC file (it carries its own "
+                              "time)", b.data["epoch_s"], has_got=True)
+        if not seismic and b.raw("response_file", None) is not None:
+            raise ConfigError(path, "backend.response_file", "a StationXML response only for a miniSEED or SAC file",
+                              b.data["response_file"], has_got=True)
+        _response_fields(path, b, backend)
+    elif btype == "seedlink":
+        _check_host(path, b.string("host", "127.0.0.1"))
+        port = b.integer("port", 18000, minimum=1)
+        if port > 65535:
+            raise ConfigError(path, "backend.port", "a TCP port 1..65535", port, has_got=True)
+        b.number("network_timeout_s", 10.0, positive=True, maximum=3600.0)
+        b.number("max_backoff_s", 30.0, positive=True, maximum=3600.0)
+        b.integer("max_queue_records", 10000, minimum=1)
+        _response_fields(path, b, backend)
+        _guard_fields(b)
+    elif btype == "audio":
+        from railvib.acquisition.backends.audio import MAX_RATE_HZ, decimation_factor, default_output_rate
+        dev = b.raw("device", None)
+        if dev is not None and (isinstance(dev, bool) or not isinstance(dev, (int, str)) or
+                                (isinstance(dev, int) and dev < 0)):
+            raise ConfigError(path, "backend.device", "a device index >= 0 or a part of its name", dev, has_got=True)
+        fs = b.number("sample_rate_hz", 48000.0, positive=True)
+        if fs > MAX_RATE_HZ:
+            raise ConfigError(path, "backend.sample_rate_hz", f"a device rate of at most {MAX_RATE_HZ:g} Hz", fs,
+                              has_got=True)
+        fo = b.number("output_rate_hz", default_output_rate(fs), positive=True)
+        if fo > fs:
+            raise ConfigError(path, "backend.output_rate_hz", f"the chain's rate, at most the device rate "
+                              f"sample_rate_hz {fs:g} Hz", fo, has_got=True)
+        if decimation_factor(fs, fo) is None:
+            k = max(1, int(fs // fo))
+            raise ConfigError(path, "backend.output_rate_hz", f"sample_rate_hz {fs:g} divided by an integer "
+                              f"(e.g. {fs / k:g} or {fs / (k + 1):g})", fo, has_got=True)
+        b.number("volts_full_scale", 1.0, positive=True)
+        b.number("block_s", 0.02, positive=True, maximum=1.0)
+        b.number("max_queue_s", 10.0, positive=True, maximum=600.0)
+        b.number("max_backoff_s", 30.0, positive=True, maximum=3600.0)
     elif btype == "udp":
         port = b.integer("port", minimum=1)
         if port > 65535:
@@ -183,6 +243,19 @@ def load_device_config(path) -> DeviceConfig:
                                     tuple(axes)))
     if not sensors:
         raise ConfigError(path, "sensors", "at least one sensor")
+    if btype == "seedlink":
+        from railvib.acquisition.backends.seedlink import split_seed_id
+        for ch, where in seen_channels.items():
+            try:
+                split_seed_id(ch)
+            except ValueError as exc:
+                raise ConfigError(path, where, str(exc).rsplit(", got", 1)[0], ch, has_got=True) from None
+    if btype == "audio":
+        from railvib.acquisition.backends.audio import CHANNEL_RE
+        for ch, where in seen_channels.items():
+            if not CHANNEL_RE.match(ch):
+                raise ConfigError(path, where, "an audio input ch0, ch1, ... (the interface's inputs)", ch,
+                                  has_got=True)
     if btype == "sim":
         for ch, where in seen_channels.items():
             if ch not in world_chans:
@@ -196,6 +269,10 @@ def make_backend(cfg: DeviceConfig):
     from railvib.acquisition.backends import registry
     kw = {k: v for k, v in cfg.backend.items() if k != "type"}
     cls = registry()[cfg.backend["type"]]
-    if cfg.backend["type"] in ("udp", "sim"):
+    if cfg.backend["type"] in ("udp", "sim", "seedlink", "audio"):
         kw["channels"] = list(cfg.channel_map())
+    if cfg.backend.get("response_file"):
+        kw["calibrations"] = {a.channel: a.calibration for s in cfg.sensors for a in s.axes}
+        kw["calibration_fields"] = {a.channel: f"sensors[{i}].axes[{j}].calibration"
+                                    for i, s in enumerate(cfg.sensors) for j, a in enumerate(s.axes)}
     return cls(**kw)

@@ -3,7 +3,10 @@
 CSV: a header row; the first column ``time`` in s; every other column one channel of velocity
 (m/s, or mm/s with unit="mm/s"). WAV: integer or float PCM, one channel per WAV channel, scaled
 by ``scale`` (m/s per full scale; 8-bit PCM is unsigned, centred on 128). NPZ: an array ``time``
-[s] and one array per channel.
+[s] and one array per channel. miniSEED and SAC (read by ObsPy, imported only for them): one
+trace per channel, named by its SEED id ``NET.STA.LOC.CHA``, with the file's own start times and
+rates (:func:`read_seismic`; gaps and overlaps are reported, overlapping samples after the first
+data are dropped).
 
 :func:`read_columns` gives the raw, validated columns of any of the three (the file backend of
 the sensor driver replays them, irregular or gapped records too); :func:`read_record` a
@@ -36,6 +39,7 @@ class Record:
     fs_hz: float
     t0_s: float
     source: str
+    problems: list = None   # what the reader found and resolved (e.g. overlaps), one line each
 
 
 def _csv_columns(path: pathlib.Path) -> tuple[np.ndarray, list, np.ndarray]:
@@ -189,15 +193,136 @@ def read_columns(path) -> tuple[np.ndarray, list, np.ndarray]:
 
 
 def read_record(path, unit: str = "m/s", scale_m_s: float | None = None) -> Record:
-    """Read a CSV or WAV record by its suffix."""
+    """Read a CSV, WAV, miniSEED or SAC record by its suffix."""
     path = pathlib.Path(path)
     if not path.exists():
         raise RecordError(f"{path}: no such file")
     suffix = path.suffix.lower()
     if suffix == ".csv":
         return read_csv(path, unit)
+    if suffix in SEISMIC_SUFFIXES:
+        return read_seismic_record(path, unit)
     if suffix == ".wav":
         if scale_m_s is None:
             raise RecordError(f"{path}: a WAV file needs --scale (m/s per full scale)")
         return read_wav(path, scale_m_s)
-    raise RecordError(f"{path}: unknown record type {suffix!r}; expected .csv, .wav or a bag directory")
+    raise RecordError(f"{path}: unknown record type {suffix!r}; expected .csv, .wav, "
+                      f"{', '.join(SEISMIC_SUFFIXES)} or a bag directory")
+
+
+#: file endings read as seismic recorder files (ObsPy: miniSEED, SAC)
+SEISMIC_SUFFIXES = (".mseed", ".miniseed", ".sac")
+
+
+@dataclass
+class Segment:
+    """Contiguous samples of one channel as recorded: ``values`` from ``t0_s`` [epoch s] at ``fs_hz``."""
+    channel: str
+    t0_s: float
+    fs_hz: float
+    values: np.ndarray
+
+
+def _utc(t_s: float) -> str:
+    import datetime
+    return datetime.datetime.fromtimestamp(t_s, datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%f")[:-3] + "Z"
+
+
+def read_seismic(path) -> tuple[dict, list]:
+    """({SEED id: [Segment, ...] in time order}, problems) of a miniSEED or SAC file (ObsPy).
+
+    Values are as recorded (counts, or the unit the recorder wrote). Segments of one channel that
+    continue each other (within half a sample) are joined; a gap stays a gap between two segments
+    (one problem line each: where, how long, how many samples); where segments overlap, the first
+    data are kept and the later samples of the overlap dropped (one problem line each, with the
+    number dropped). A sample rate that changes within a channel is an error.
+    """
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise RecordError(f"{path}: no such file")
+    fmt = "SAC" if path.suffix.lower() == ".sac" else "MSEED"
+    try:
+        from obspy import read
+        stream = read(str(path), format=fmt)
+    except Exception as exc:  # ObsPy raises many kinds on a damaged or foreign file
+        raise RecordError(f"{path}: not a readable {'SAC' if fmt == 'SAC' else 'miniSEED'} file "
+                          f"({type(exc).__name__}: {str(exc)[:120]})") from None
+    by_id: dict = {}
+    for tr in stream:
+        fs = float(tr.stats.sampling_rate)
+        if not (np.isfinite(fs) and fs > 0):
+            raise RecordError(f"{path}: trace {tr.id}: sample rate {fs!r} Hz; expected a finite rate > 0")
+        v = np.asarray(tr.data, dtype=np.float64)
+        if v.size == 0:
+            continue
+        if not np.isfinite(v).all():
+            raise RecordError(f"{path}: trace {tr.id}: sample {int(np.argmin(np.isfinite(v)))} is not finite")
+        by_id.setdefault(tr.id, []).append(Segment(tr.id, float(tr.stats.starttime.timestamp), fs, v))
+    if not by_id:
+        raise RecordError(f"{path}: no samples in any trace")
+    problems, out = [], {}
+    for cid, segs in by_id.items():
+        segs.sort(key=lambda s: s.t0_s)
+        merged = [segs[0]]
+        for s in segs[1:]:
+            last = merged[-1]
+            if abs(s.fs_hz - last.fs_hz) > 1e-6 * last.fs_hz:
+                raise RecordError(f"{path}: trace {cid}: sample rate changes from {last.fs_hz:g} Hz to "
+                                  f"{s.fs_hz:g} Hz at {_utc(s.t0_s)}; expected one rate per channel")
+            end = last.t0_s + last.values.size / last.fs_hz
+            lag = (s.t0_s - end) * last.fs_hz      # in samples: > 0 gap, < 0 overlap
+            if lag < -0.5:
+                cut = int(round(-lag))
+                problems.append(f"{path}: {cid}: overlap of {cut / last.fs_hz:.6g} s at {_utc(s.t0_s)}: the first "
+                                f"data kept, {min(cut, s.values.size)} later samples dropped")
+                if cut >= s.values.size:
+                    continue
+                s = Segment(cid, s.t0_s + cut / s.fs_hz, s.fs_hz, s.values[cut:])
+                lag = (s.t0_s - end) * last.fs_hz
+            if lag > 0.5:
+                problems.append(f"{path}: {cid}: gap of {lag / last.fs_hz:.6g} s ({int(round(lag))} samples) "
+                                f"at {_utc(end)}")
+                merged.append(s)
+            else:
+                merged[-1] = Segment(cid, last.t0_s, last.fs_hz, np.concatenate([last.values, s.values]))
+        out[cid] = merged
+    return out, problems
+
+
+def read_seismic_record(path, unit: str = "m/s") -> Record:
+    """A regularly sampled velocity record (the analyzer) of a miniSEED or SAC file: every trace a
+    channel named by its SEED id, values in ``unit`` (the file carries none; the caller states it).
+    Traces must share one rate and have no gap; they are cut to their common time span (what is
+    cut and every overlap resolved is in ``problems``)."""
+    path = pathlib.Path(path)
+    if unit not in UNITS_TO_M_S:
+        raise RecordError(f"{path}: unit {unit!r}: expected one of {', '.join(UNITS_TO_M_S)}")
+    segs, problems = read_seismic(path)
+    gapped = [cid for cid, s in segs.items() if len(s) > 1]
+    if gapped:
+        first_gap = next(p for p in problems if ": gap of " in p)
+        raise RecordError(f"{first_gap.split(': ', 1)[1]}; analyze needs gap-free traces: give it a sensors file "
+                          f"with a file backend on {path.name} (each gap becomes a flagged chunk)")
+    names = sorted(segs)
+    rates = {cid: segs[cid][0].fs_hz for cid in names}
+    fs = rates[names[0]]
+    odd = [cid for cid in names if abs(rates[cid] - fs) > 1e-6 * fs]
+    if odd:
+        raise RecordError(f"{path}: trace {odd[0]} at {rates[odd[0]]:g} Hz, {names[0]} at {fs:g} Hz; analyze needs "
+                          "one rate: give it a sensors file with a file backend (each channel at its own rate)")
+    t0 = max(segs[c][0].t0_s for c in names)
+    t1 = min(segs[c][0].t0_s + segs[c][0].values.size / fs for c in names)
+    n = int(np.floor((t1 - t0) * fs + 0.5))
+    if n < 2:
+        raise RecordError(f"{path}: the traces {', '.join(names)} share {max(n, 0)} samples; expected at least 2")
+    cols = []
+    for c in names:
+        s = segs[c][0]
+        k = int(round((t0 - s.t0_s) * fs))
+        if k or s.values.size - k != n:
+            problems.append(f"{path}: {c}: cut to the common time span of the traces: {k} samples before "
+                            f"{_utc(t0)} and {s.values.size - k - n} after {_utc(t0 + n / fs)} not analyzed")
+        cols.append(s.values[k:k + n])
+    problems.append(f"{path}: values taken as {unit} (miniSEED and SAC carry no unit; --unit, or a sensors file "
+                    "with the calibration or a StationXML response)")
+    return Record(names, np.array(cols) * UNITS_TO_M_S[unit], fs, t0, str(path), problems)
