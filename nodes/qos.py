@@ -19,6 +19,12 @@ ALARMS = _reliable(100, transient_local=True)
 #: Passages and predicted forces: reliable + transient-local, last 50 kept.
 PASSAGES = _reliable(50, transient_local=True)
 FORCES = PASSAGES
+#: DIN 4150-2 period verdicts and interval records: reliable + transient local, so a late
+#: subscriber (a recorder, a report) gets the last ones.
+ASSESSMENT = _reliable(100, transient_local=True)
+INTERVALS = _reliable(50, transient_local=True)
+#: The live preview (VibrationPreview, ~20 Hz per sensor): reliable, volatile, depth 10.
+PREVIEW = _reliable(10, transient_local=False)
 #: Metrics (1 Hz): reliable, volatile.
 METRICS = _reliable(50, transient_local=False)
 #: /diagnostics as ROS 2 diagnostic tools publish it: reliable, volatile.

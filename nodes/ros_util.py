@@ -45,7 +45,8 @@ def qos_for(topic: str):
     return {
         topics.ALARMS: qos.ALARMS, topics.PASSAGES: qos.PASSAGES, topics.FORCES: qos.FORCES,
         topics.METRICS: qos.METRICS, topics.DIAGNOSTICS: qos.DIAGNOSTICS, topics.CLOCK: qos.CLOCK,
-    }.get(topic, qos.METRICS)
+        topics.ASSESSMENT: qos.ASSESSMENT, topics.INTERVALS: qos.INTERVALS,
+    }.get(topic, qos.PREVIEW if topic.startswith(topics.PREVIEW_PREFIX) else qos.METRICS)
 
 
 def status(name: str, level: int, message: str, hardware_id: str = "", **values) -> DiagnosticStatus:

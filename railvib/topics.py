@@ -6,6 +6,9 @@ FORCES = "/railvib/forces"
 METRICS = "/railvib/metrics"
 ALARMS = "/railvib/alarms"
 PASSAGES = "/railvib/passages"
+ASSESSMENT = "/railvib/assessment"   #: DIN 4150-2 verdict of each ended day/night period per sensor
+INTERVALS = "/railvib/intervals"     #: interval records: VibrationMetrics every interval_s (not in TOPIC_TYPES,
+                                     #: which maps each type to one topic)
 DIAGNOSTICS = "/diagnostics"
 CLOCK = "/clock"
 ROSOUT = "/rosout"
@@ -16,6 +19,7 @@ TOPIC_TYPES = {
     METRICS: "railvib_msgs/msg/VibrationMetrics",
     ALARMS: "railvib_msgs/msg/VibrationAlarm",
     PASSAGES: "railvib_msgs/msg/PassageEvent",
+    ASSESSMENT: "railvib_msgs/msg/AssessmentPeriod",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     CLOCK: "rosgraph_msgs/msg/Clock",
 }

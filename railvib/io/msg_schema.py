@@ -30,6 +30,7 @@ PUBLISHED_TYPES = (
     "railvib_msgs/msg/VibrationAlarm",
     "railvib_msgs/msg/PassageEvent",
     "railvib_msgs/msg/VibrationPreview",
+    "railvib_msgs/msg/AssessmentPeriod",
     "diagnostic_msgs/msg/DiagnosticArray",
     "rosgraph_msgs/msg/Clock",
 )

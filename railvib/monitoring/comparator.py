@@ -9,13 +9,35 @@ carries the metrics; per sensor axis two :class:`~railvib.monitoring.episodes.Ep
 - DIN 4150-2: the chunk's KB_Fmax against A_u (WARNING: "KB_FTr decides") and, for the general
   rules, A_o (ALARM); for rail traffic at night a KB_F above 0.6 (ALARM: investigate the cause).
 
+DIN 4150-3 per axis: the sensor's location (its sensors file, or the chunk's frame_id) and which axis
+is vertical (``vertical_axis`` of the sensors file; default z) decide which axes are judged
+(:func:`din4150_3_axes`): at the foundation every axis by the foundation curve; on the top floor
+the horizontal axes by the top-floor value (the vertical axis is not judged by it); on a floor slab
+the vertical axis by 20 mm/s (the horizontal axes are not judged by it). The configured duration
+(short-term / long-term) applies; where DIN 4150-3 gives no long-term value (foundation, floor
+slab) the sensor is judged by the short-term values and a note says so. Alarm levels (fractions of
+the guideline value, increasing, with a minimum duration above a level) come from the settings
+and the per-sensor overrides (:mod:`railvib.monitoring.alarm_rules`).
+
+DIN 4150-2 over real time: every complete 30 s cycle of a sensor goes into its
+:class:`~railvib.monitoring.periods.PeriodAssessor` (``time_zone``); the verdict of a period
+(day 06–22, night 22–06 local time) is produced when it ends (:meth:`Comparator.take_periods`).
+With ``period = "clock"`` the live thresholds are those of the period in force at the sample time.
+Below 200 Hz the KB values are indicative (:data:`~railvib.standards.din45669_1.INDICATIVE_NOTE`),
+and every output says so.
+
+Interval records (online): the maxima of every ``interval_s`` per axis — PPV and the frequency at
+that peak, KB_Fmax, the largest 1 s VdB — from the metrics intervals (:meth:`Comparator.take_intervals`).
+
 Passages: a sensor is active from the first chunk with KB_F above ``onset_kb`` or |v| above
 ``onset_ppv_m_s`` until both have stayed below half of that for ``passage_hold_s``; a passage
 spans the union of active sensors and reports the measured PPV and KB_Fmax per sensor axis.
 Each sensor buffers its samples from ``pre_roll_s`` before it became active until it is quiet
 again (at most ``max_passage_s``); when the passage closes, these segments give the speed and the
 vehicle from the axle-impact train (:mod:`railvib.monitoring.axle_speed`, the layouts of
-``vehicles``), or say why not (method ``nominal``, "no vehicle matched").
+``vehicles``), or say why not (method ``nominal``, "no vehicle matched"), and the DIN 45672-2 values
+of every axis (:func:`railvib.standards.din45672_2.evaluate_passage` in ``working_range``: T1/T2/T3,
+interval r.m.s., v_E, L_vE, third octaves) — once per passage, when it has ended, not per chunk.
 
 Bad chunks: NaN/Inf (FLAG_INVALID) are excluded (the meter skips them); lost chunks are counted by
 the one continuity core (:mod:`railvib.monitoring.continuity`: sequence jumps within a driver run,
@@ -26,6 +48,7 @@ reported.
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -36,9 +59,11 @@ from railvib.acquisition.chunker import FLAG_GAP, FLAG_INVALID
 from railvib.evaluation import EvaluationSettings, ppv_limit_m_s
 from railvib.monitoring import axle_speed
 from railvib.monitoring.continuity import StreamContinuity
-from railvib.monitoring.episodes import ALARM, WARNING, Episode
+from railvib.monitoring import periods
+from railvib.monitoring.alarm_rules import AlarmRule
+from railvib.monitoring.episodes import ALARM, WARNING, Episode, set_levels
 from railvib.signal.meter import VibrationMeter
-from railvib.standards import din4150_2
+from railvib.standards import din4150_2, din4150_3, din45669_1, din45672_2
 
 LOCATIONS = ("foundation", "top_floor", "floor_slab")
 
@@ -73,6 +98,7 @@ class AlarmOut:
     frequency_hz: float
     passage_id: str
     text: str
+    level: float = 1.0       # the alarm level crossed, fraction of the limit [-]
 
 
 @dataclass
@@ -81,6 +107,31 @@ class MetricsOut:
     t_start_s: float
     t_end_s: float
     axes: list               # list of dicts per axis (AxisMetrics fields)
+    din4150_3_class: str = ""
+    din4150_2_class: str = ""
+    period: str = ""         # DIN 4150-2 period whose limits are in force: day | night
+    kb_note: str = ""        # "" or din45669_1.INDICATIVE_NOTE
+    running: object = None   # the running assessment period so far (periods.PeriodVerdict) or None
+
+
+@dataclass
+class PeriodOut:
+    """The DIN 4150-2 verdict of one sensor over one assessment period (see periods.PeriodVerdict)."""
+    sensor_id: str
+    verdict: periods.PeriodVerdict
+    din4150_2_class: str
+    kb_note: str = ""
+
+    def as_dict(self) -> dict:
+        """JSON form (``analyze --json`` ``periods``; NaN → None)."""
+        v = self.verdict
+        num = (lambda x: None if x is None or not math.isfinite(x) else float(x))  # noqa: E731
+        return {"sensor_id": self.sensor_id, "period": v.period, "date": v.date, "start_s": v.start_s,
+                "end_s": v.end_s, "complete": v.complete, "coverage": v.coverage, "class": self.din4150_2_class,
+                "limits": v.limits, "overall": v.overall, "kb_note": self.kb_note,
+                "axes": {a: {"kb_fmax": num(v.kb_fmax[a]), "kb_ftm": num(getattr(v, "kb_ftm", {}).get(a, math.nan)),
+                             "kb_ftr": num(v.kb_ftr[a]), "verdict": v.verdict[a], "reason": v.reason[a],
+                             "investigate": bool(v.investigate[a])} for a in v.kb_fmax}}
 
 
 @dataclass
@@ -100,6 +151,8 @@ class PassageOut:
     speed_method: str = axle_speed.UNKNOWN
     speed_note: str = ""
     vdb: dict = field(default_factory=dict)   # "<sensor>/<axis>" → VdB of the passage's buffered samples [dB]
+    din45672_2: dict = field(default_factory=dict)  # "<sensor>/<axis>" → passage_din45672_2() of its samples
+    kb_note: str = ""                         # "" or din45669_1.INDICATIVE_NOTE (a sensor below 200 Hz)
 
     def speed_dict(self) -> dict:
         """The passage as JSON (NaN → None; speeds also in km/h): the ``analyze --json`` form."""
@@ -111,7 +164,8 @@ class PassageOut:
                 "speed_kmh": num(self.speed_m_s, 3.6), "speed_uncertainty_kmh": num(self.speed_uncertainty_m_s, 3.6),
                 "speed_method": self.speed_method, "speed_note": self.speed_note,
                 "sensors": [list(r) for r in self.sensors],
-                "vdb": {k: num(v) for k, v in self.vdb.items()}}
+                "vdb": {k: num(v) for k, v in self.vdb.items()}, "din45672_2": self.din45672_2,
+                "kb_note": self.kb_note}
 
 
 @dataclass
@@ -131,6 +185,14 @@ class SensorStats:
     notes: list = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class SensorOptions:
+    """What the sensors file says about one sensor: its DIN 4150-3 location ("" = the chunk's
+    frame_id), its vertical axis (None: z if it has one; "" = none, every axis horizontal)."""
+    location: str = ""
+    vertical_axis: str | None = None
+
+
 @dataclass
 class ComparatorSettings:
     evaluation: EvaluationSettings = field(default_factory=EvaluationSettings)
@@ -147,6 +209,84 @@ class ComparatorSettings:
     pre_roll_s: float = 1.0                # samples kept before a sensor becomes active [s]
     max_passage_s: float = 60.0            # longest sensor segment buffered for the estimate [s]
     estimate_in_process: bool = True       # False: the caller runs Comparator.estimate (e.g. in a thread)
+    sensor_options: dict = field(default_factory=dict)   # sensor id → SensorOptions (from the sensors files)
+    alarm: AlarmRule | None = None         # DIN 4150-3 alarm levels (None: warning_fraction and 1.0)
+    alarm_overrides: dict = field(default_factory=dict)  # sensor id → AlarmRule
+    period_mode: str = "fixed"             # fixed: evaluation.period | clock: the period at the sample time
+    time_zone: str = "UTC"                 # IANA zone of the DIN 4150-2 day/night periods
+    holidays: tuple = ()                   # ISO dates weighted like Sundays
+    din45672_2: bool = True                # DIN 45672-2 values of each passage
+    working_range: str = "railway"         # DIN 45669-1 working range of the DIN 45672-2 values
+    interval_s: float = 60.0               # interval records (online) [s], 5 s to 20 min
+    indicative_kb: bool = True             # 50-200 Hz: an indicative KB_F (flagged) instead of none
+
+    def __post_init__(self):
+        periods.zone(self.time_zone)     # ValueError naming the zone
+        if self.period_mode not in ("fixed", "clock"):
+            raise ValueError(f"period mode {self.period_mode!r}: expected fixed or clock")
+        if self.working_range not in din45669_1.WORKING_RANGES_HZ:
+            raise ValueError(f"working_range {self.working_range!r}: expected "
+                             + " or ".join(din45669_1.WORKING_RANGES_HZ))
+        check_interval(self.interval_s)
+
+
+MIN_INTERVAL_S, MAX_INTERVAL_S = 5.0, 1200.0   #: interval records: 5 s to 20 min
+
+
+def check_interval(x: float) -> float:
+    """The interval of the interval records [s]; ValueError unless 5 s <= x <= 20 min."""
+    if not (isinstance(x, (int, float)) and math.isfinite(x) and MIN_INTERVAL_S <= x <= MAX_INTERVAL_S):
+        raise ValueError(f"interval_s {x!r}: expected {MIN_INTERVAL_S:g} s to {MAX_INTERVAL_S:g} s (20 min)")
+    return float(x)
+
+
+#: what the output says about an axis DIN 4150-3 does not judge at that location
+NOT_JUDGED_TOP_FLOOR = "top floor: DIN 4150-3 judges the horizontal axes; the vertical axis is not judged by it"
+NOT_JUDGED_FLOOR_SLAB = "floor slab: DIN 4150-3 judges the vertical axis (20 mm/s); horizontal axes are not judged by it"
+NO_VERTICAL_AXIS = "no vertical axis known (sensors file: vertical_axis)"
+
+
+def vertical_axis_of(axes, vertical_axis=None):
+    """The vertical axis among ``axes``: ``vertical_axis`` if given ("" = none), else z if present."""
+    if vertical_axis is None:
+        return "z" if "z" in axes else None
+    return vertical_axis if vertical_axis in axes else None
+
+
+def din4150_3_axes(location: str, axes, vertical_axis=None) -> dict:
+    """DIN 4150-3 per axis: axis → "" (judged against the guideline of ``location``) or the note
+    why it is not judged there. Foundation: every axis; top floor: the horizontal axes; floor slab:
+    the vertical axis."""
+    vert = vertical_axis_of(list(axes), vertical_axis)
+    out = {}
+    for a in axes:
+        if location == "top_floor":
+            out[a] = NOT_JUDGED_TOP_FLOOR if a == vert else ""
+        elif location == "floor_slab":
+            out[a] = "" if a == vert else (NOT_JUDGED_FLOOR_SLAB if vert is not None
+                                           else NOT_JUDGED_FLOOR_SLAB + "; " + NO_VERTICAL_AXIS)
+        else:
+            out[a] = ""
+    return out
+
+
+def passage_din45672_2(v_m_s, fs_hz: float, working_range: str = "railway") -> dict:
+    """DIN 45672-2 values of one axis of a passage (JSON form: durations [s], velocities [m/s],
+    levels [dB re 5e-8 m/s], third octaves by nominal centre [Hz]); below the rate the working
+    range needs: ``evaluated`` False and the note saying so."""
+    f_o = din45669_1.WORKING_RANGES_HZ[working_range][1]
+    if fs_hz < 2 * f_o:
+        return {"evaluated": False, "working_range": working_range,
+                "note": f"DIN 45672-2 not evaluated: the {working_range} working range (up to {f_o:g} Hz) needs a "
+                        f"sample rate of at least {2 * f_o:g} Hz, the sensor has {fs_hz:g} Hz"}
+    e = din45672_2.evaluate_passage(v_m_s, fs_hz, working_range)
+    num = (lambda x: float(x) if math.isfinite(x) else None)  # noqa: E731
+    return {"evaluated": True, "working_range": working_range, "reference": e.reference,
+            "t1_s": e.t1_s, "t2_s": e.t2_s, "t3_s": e.t3_s, "rms_t1_m_s": e.rms_t1_m_s, "rms_t2_m_s": e.rms_t2_m_s,
+            "rms_t3_m_s": e.rms_t3_m_s, "v_e_m_s": e.v_e_m_s, "l_ve_db": num(e.l_ve_db),
+            "v_fmax_m_s": e.v_fmax_m_s, "l_vfmax_db": num(e.l_vfmax_db),
+            "third_octave_interval_db": {str(k): num(v) for k, v in e.third_octave_interval_db.items()},
+            "third_octave_max_db": {str(k): num(v) for k, v in e.third_octave_max_db.items()}, "note": ""}
 
 
 def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float) -> float:
@@ -186,31 +326,44 @@ def _segment(ss, items) -> axle_speed.SensorSegment:
 class _SensorState:
     def __init__(self, sensor_id, axes, fs_hz, t0_s, s: ComparatorSettings, location: str = ""):
         self.sensor_id, self.axes, self.fs_hz = sensor_id, list(axes), fs_hz
+        self.s = s
+        opt = s.sensor_options.get(sensor_id, SensorOptions())
+        location = opt.location or location
         ev = s.evaluation
+        self.notes3 = []
         if location in LOCATIONS and location != ev.location:
-            ev = dataclasses.replace(ev, location=location, duration="short_term")
+            ev = dataclasses.replace(ev, location=location)
+        try:
+            din4150_3.guideline_mm_s(10.0, ev.line, ev.location, ev.duration)
+        except ValueError as exc:      # e.g. long-term at the foundation: no value in DIN 4150-3 (1999)
+            self.notes3.append(f"{sensor_id}: {exc}; judged by the short-term values")
+            ev = dataclasses.replace(ev, duration="short_term")
         self.evaluation = ev
+        self.vertical_axis = vertical_axis_of(self.axes, opt.vertical_axis)
+        self.judge3 = din4150_3_axes(ev.location, self.axes, opt.vertical_axis)   # axis → "" | why not judged
+        if ev.location == "floor_slab" and ev.line == 3:
+            self.notes3.append(din4150_3.FLOOR_SLAB_LINE_3_NOTE)
         self.min_ppv_limit = min(ppv_limit_m_s(f, ev) for f in (1.0, 10.0, 50.0, 100.0))
         groups = [tuple(a for a in ("x", "y", "z"))] if {"x", "y", "z"} <= set(self.axes) else []
-        self.meter = VibrationMeter(fs_hz, self.axes, t0_s, allow_low_rate=True, vector_groups=groups)
+        self.meter = VibrationMeter(fs_hz, self.axes, t0_s, allow_low_rate=True, vector_groups=groups,
+                                    indicative_kb=s.indicative_kb)
+        self.kb_note = din45669_1.INDICATIVE_NOTE if self.meter.kb_indicative else ""
         self.t_next = t0_s                                # sample time expected next
         self.recent = []                                  # last chunks (≥ 1 s) for the frequency estimate
         self.recent_n = 0
-        mk = lambda: Episode(s.warning_fraction, s.clear_fraction, s.hold_s)  # noqa: E731
-        self.ep3 = {a: mk() for a in axes}
-        self.ep2 = {a: mk() for a in axes}
-        lim2 = din4150_2.limits(ev.area, ev.period, ev.source)
-        if ev.source == "general":     # A_u: WARNING (KB_FTr decides), A_o: ALARM
-            self.lim2_value, self.lim2_name, max_sev = lim2.a_o, "A_o", ALARM
-        elif ev.period == "night":     # rail at night: KB_F above 0.6 asks to investigate
-            self.lim2_value, self.lim2_name, max_sev = din4150_2.RAIL_NIGHT_INVESTIGATE, "night investigation value", ALARM
-        else:                          # rail by day: A_o is no criterion; A_u advisory only
-            self.lim2_value, self.lim2_name, max_sev = lim2.a_u, "A_u", WARNING
-        self.kb_warn = lim2.a_u
-        for ep in self.ep2.values():
-            ep.warning_fraction = min(lim2.a_u / self.lim2_value, 1.0)
-            ep.max_severity = max_sev
+        rule = s.alarm_overrides.get(sensor_id) or s.alarm or AlarmRule(
+            (s.warning_fraction, 1.0) if s.warning_fraction < 1 else (1.0,))
+        self.rule = rule
+        self.ep3 = {a: Episode(clear_fraction=s.clear_fraction, hold_s=s.hold_s, levels=rule.levels,
+                               min_duration_s=rule.min_duration_s) for a in axes}
+        self.ep2 = {a: Episode(clear_fraction=s.clear_fraction, hold_s=s.hold_s,
+                               min_duration_s=rule.min_duration_s) for a in axes}
+        self.period, self.period_end_s = None, -math.inf
+        self.set_period(ev.period if s.period_mode == "fixed" else self._clock_period(t0_s))
         self.interval_start = t0_s
+        self.vms2 = np.full(len(self.axes), np.nan)      # largest 1 s mean square of the record (online)
+        self.iv = None                                    # interval record being built (online)
+        self.preview = None                               # (t_end, interval, peak, last, kb_f) of the last chunk
         self.active = False
         self.quiet_since = None
         self.passage_end = None
@@ -223,6 +376,37 @@ class _SensorState:
         self.capture_truncated = False                    # the passage outlasted max_passage_s
         self.capture_gap = False                          # samples missing (lost, invalid, device gap)
         self.capture_start_missed = False                 # too little clean stream before the onset
+
+    def _clock_period(self, t_s: float) -> str:
+        """The DIN 4150-2 period at UTC time t_s [s] in the settings' time zone; remembers its end."""
+        tz = periods.zone(self.s.time_zone)
+        period, _date, start = periods.period_of(t_s, tz)
+        end = start + datetime.timedelta(hours=16 if period == "day" else 8)
+        self.period_end_s = end.timestamp()
+        return period
+
+    def follow_clock(self, t_s: float) -> None:
+        """period = clock: switch the DIN 4150-2 thresholds when the sample time enters a new period."""
+        if self.s.period_mode == "clock" and t_s >= self.period_end_s:
+            self.set_period(self._clock_period(t_s))
+
+    def set_period(self, period: str) -> None:
+        """DIN 4150-2 thresholds of ``period`` (day | night) for the live episodes."""
+        if period == self.period:
+            return
+        ev = self.evaluation = dataclasses.replace(self.evaluation, period=period)
+        self.period = period
+        lim2 = self.lim2 = din4150_2.limits(ev.area, ev.period, ev.source)
+        if ev.source == "general":     # A_u: WARNING (KB_FTr decides), A_o: ALARM
+            self.lim2_value, self.lim2_name, max_sev = lim2.a_o, "A_o", ALARM
+        elif ev.period == "night":     # rail at night: KB_F above 0.6 asks to investigate
+            self.lim2_value, self.lim2_name, max_sev = din4150_2.RAIL_NIGHT_INVESTIGATE, "night investigation value", ALARM
+        else:                          # rail by day: A_o is no criterion; A_u advisory only
+            self.lim2_value, self.lim2_name, max_sev = lim2.a_u, "A_u", WARNING
+        self.kb_warn = lim2.a_u
+        w = min(lim2.a_u / self.lim2_value, 1.0)
+        for ep in self.ep2.values():
+            set_levels(ep, (w, 1.0) if w < 1 else (1.0,), max_sev)
 
     def history(self) -> np.ndarray:
         """Samples of the recent chunks [n_axes, n] (up to about 1 s)."""
@@ -261,9 +445,61 @@ class Comparator:
         self._active: set[str] = set()  # sensors active in the open passage
         self._ended: dict = {}          # sensor → (end, ppv, kb) of its last activity
         ev = self.s.evaluation
-        self.lim2 = din4150_2.limits(ev.area, ev.period, ev.source)  # for metrics (same for every sensor)
+        self.lim2 = din4150_2.limits(ev.area, ev.period, ev.source)  # of the configured period
         # axle layouts for the speed estimate (ConfigError naming the file if one is bad)
         self.layouts = [] if self.s.vehicles == () else axle_speed.load_layouts(self.s.vehicles)
+        self._buffering = bool(self.layouts) or self.s.din45672_2   # keep each passage's samples
+        self.assessors: dict[str, periods.PeriodAssessor] = {}     # sensor → DIN 4150-2 periods
+        self._periods: list[PeriodOut] = []
+        self._intervals: list[MetricsOut] = []
+        self._previews: list = []
+
+    def take_periods(self) -> list[PeriodOut]:
+        """The DIN 4150-2 verdicts of the periods that ended since the last call."""
+        out, self._periods = self._periods, []
+        return out
+
+    def take_intervals(self) -> list[MetricsOut]:
+        """The interval records (every ``interval_s``, online) completed since the last call."""
+        out, self._intervals = self._intervals, []
+        return out
+
+    def take_previews(self) -> list:
+        """(sensor_id, t_end_s, interval_s, peak [m/s], last sample [m/s], KB_F) of every chunk judged
+        since the last call (online only): the VibrationPreview content."""
+        out, self._previews = self._previews, []
+        return out
+
+    def running_periods(self) -> list[PeriodOut]:
+        """The running period of every sensor so far (``complete`` False)."""
+        out = []
+        for sid, a in self.assessors.items():
+            v = a.current()
+            if v is not None:
+                ss = self.sensors.get(sid)
+                out.append(PeriodOut(sid, v, self._class2(ss, v.period), ss.kb_note if ss else ""))
+        return out
+
+    def _class2(self, ss, period) -> str:
+        ev = dataclasses.replace(ss.evaluation if ss else self.s.evaluation, period=period)
+        return ev.din4150_2_class
+
+    def _cycles(self, ss: _SensorState, n_before: int, k_before: int) -> None:
+        """The 30 s cycles the last feed completed → the sensor's PeriodAssessor."""
+        m = ss.meter
+        new = m.cycle_maxima[k_before:]
+        if not new or not m.kb_valid:
+            return
+        a = self.assessors.get(ss.sensor_id)
+        if a is None:
+            a = self.assessors[ss.sensor_id] = periods.PeriodAssessor(
+                self.s.time_zone, self.s.evaluation.area, self.s.evaluation.source, self.s.holidays)
+        L = m._cycle_len
+        last = m.n_seen // L            # cycles [0, last) have ended; the new ones are the last len(new)
+        for j, x in enumerate(new):
+            idx = last - len(new) + j
+            for v in a.add_cycle(m.t0_s + idx * L / m.fs_hz, {ax: float(x[i]) for i, ax in enumerate(ss.axes)}):
+                self._periods.append(PeriodOut(ss.sensor_id, v, self._class2(ss, v.period), ss.kb_note))
 
     # ------------------------------------------------------------------------------------------
     def process(self, c: ChunkIn):
@@ -317,9 +553,13 @@ class Comparator:
         if ss is None:
             ss = self.sensors[c.sensor_id] = _SensorState(c.sensor_id, c.axes, c.fs_hz, c.t0_s, self.s, c.location)
             st.fs_hz, st.kb_valid = c.fs_hz, ss.meter.kb_valid
+            st.notes += [n for n in ss.notes3 if n not in st.notes]
             if not ss.meter.kb_valid:
                 st.notes.append(f"sample rate {c.fs_hz:g} Hz is below 200 Hz: DIN 45669-1 / DIN 4150-2 "
                                 "(KB_F) not evaluated; PPV and VdB only")
+            elif ss.kb_note:
+                st.notes.append(f"sample rate {c.fs_hz:g} Hz is below 200 Hz: KB_F {ss.kb_note}, band-limited "
+                                f"below {din45669_1.INDICATIVE_LOWPASS_FRACTION * c.fs_hz:g} Hz")
         n = c.samples.shape[1]
         # gaps: lost chunks, or samples missing on the device, leave the meter a hole to skip
         missing = int(round((c.t0_s - ss.t_next) * c.fs_hz))
@@ -378,6 +618,7 @@ class Comparator:
                     ss.t_next = d.t0_s + n / d.fs_hz
                     run.append(idxs[k + len(run)])
             block = c.samples if len(run) == 1 else np.concatenate([chunks[i].samples for i in run], axis=1)
+            n_before, k_before = ss.meter.n_seen, len(ss.meter.cycle_maxima)
             ss.meter.feed(block, check=False, segment=n)
             peaks = ss.meter.segment_peak
             kbs = ss.meter.segment_kb_fmax if ss.meter.kb_valid else None
@@ -385,11 +626,16 @@ class Comparator:
                 d = chunks[i]
                 t_end = d.t0_s + n / d.fs_hz
                 pk, kb = peaks[j], (kbs[j] if kbs is not None else None)
+                ss.follow_clock(d.t0_s)
                 alarms = self._check_limits(ss, d, t_end, pk, kb)
                 per_chunk[i] = (alarms, self._buffer(ss, d, self._sensor_passage(ss, d, t_end, pk, kb)))
-                if self.emit_metrics and t_end - ss.interval_start >= self.s.metrics_period_s - 0.5 / d.fs_hz:
-                    metrics.append(self._metrics(ss, t_end))
+                if self.emit_metrics:
+                    ss.preview = (t_end, n / d.fs_hz, pk, d.samples[:, -1], ss.meter.kb_f_now)
+                    self._previews.append((ss.sensor_id, *ss.preview))
+                    if t_end - ss.interval_start >= self.s.metrics_period_s - 0.5 / d.fs_hz:
+                        metrics.append(self._metrics(ss, t_end))
                 ss.remember(d.samples)
+            self._cycles(ss, n_before, k_before)
             k += len(run)
 
     # ------------------------------------------------------------------------------------------
@@ -402,7 +648,7 @@ class Comparator:
             hist = ss.history()
             absv = np.abs(c.samples)
             for i, axis in enumerate(ss.axes):
-                if not (pk[i] > gate3 or ss.ep3[axis].level):
+                if ss.judge3[axis] or not (pk[i] > gate3 or ss.ep3[axis].level):
                     continue
                 k_pk = int(np.argmax(absv[i]))
                 x = np.concatenate([hist[i], c.samples[i]])
@@ -447,7 +693,7 @@ class Comparator:
 
     def _buffer(self, ss: _SensorState, d: ChunkIn, trans):
         """Keep the sensor's samples around its activity; an 'off' transition gets the segment."""
-        if not self.layouts:
+        if not self._buffering:
             return trans
         n = d.samples.shape[1]
         item = (d.t0_s, d.samples)
@@ -492,6 +738,10 @@ class Comparator:
             return p
         p._segments = None
         p.vdb = self._segment_vdb(segs)
+        if self.s.din45672_2:
+            p.din45672_2 = self._segment_din45672_2(segs)
+        if not self.layouts:
+            return p
         if not segs:
             p.speed_method, p.speed_note = axle_speed.NOMINAL, "no sensor segment buffered"
             p.speed_m_s = self.s.speed.nominal_speed_m_s
@@ -505,6 +755,29 @@ class Comparator:
         p.vehicle, p.vehicle_score, p.speed_m_s = e.vehicle, e.vehicle_score, e.speed_m_s
         p.speed_uncertainty_m_s, p.speed_method, p.speed_note = e.speed_uncertainty_m_s, e.speed_method, e.note
         return p
+
+    def _segment_din45672_2(self, segs) -> dict:
+        """DIN 45672-2 of each axis of the passage's buffered segments (passage_din45672_2)."""
+        out = {}
+        for sg in segs:
+            axes = self.sensors[sg.sensor_id].axes if sg.sensor_id in self.sensors else []
+            for i, a in enumerate(axes):
+                if sg.samples.shape[-1] < 2:
+                    continue
+                try:
+                    r = passage_din45672_2(sg.samples[i], sg.fs_hz, self.s.working_range)
+                except ValueError as exc:
+                    r = {"evaluated": False, "working_range": self.s.working_range, "note": f"DIN 45672-2: {exc}"}
+                extra = []
+                if sg.truncated:
+                    extra.append(f"passage longer than the {self.s.max_passage_s:g} s buffered: T3 is its first "
+                                 f"{self.s.max_passage_s:g} s")
+                if sg.gap_samples:
+                    extra.append("samples missing in the passage (filled with 0)")
+                if extra:
+                    r["note"] = "; ".join([x for x in (r.get("note"), *extra) if x])
+                out[f"{sg.sensor_id}/{a}"] = r
+        return out
 
     def _segment_vdb(self, segs) -> dict:
         """VdB of each axis of the passage's buffered segments, by the same meter as every other
@@ -546,7 +819,9 @@ class Comparator:
         self._ended.clear()
         self._passage = None
         p = PassageOut(pid, t0, t1, rows)
-        if self.layouts:
+        notes = {self.sensors[r[0]].kb_note for r in rows if r[0] in self.sensors}
+        p.kb_note = din45669_1.INDICATIVE_NOTE if din45669_1.INDICATIVE_NOTE in notes else ""
+        if self._buffering:
             p._segments = segs
             if self.s.estimate_in_process:
                 self.estimate(p)
@@ -554,33 +829,70 @@ class Comparator:
 
     def _alarm(self, e, standard, clause, ss, axis, quantity, pid, limit_name="") -> AlarmOut:
         sev = {0: "INFO", 1: "WARNING", 2: "ALARM", 3: "CLEAR"}[e.severity]
+        lvl = f"level {e.level * 100:g} %"
         if quantity == "ppv":
             f = f" at {e.frequency_hz:.1f} Hz" if math.isfinite(e.frequency_hz) else " (frequency unknown)"
-            what = f"PPV {e.value * 1e3:.2f} mm/s{f}, limit {e.limit * 1e3:.2f} mm/s"
+            what = (f"PPV {e.value * 1e3:.2f} mm/s{f}, {lvl}: {e.limit * 1e3:.2f} mm/s"
+                    if e.severity != 3 else f"PPV {e.value * 1e3:.2f} mm/s{f}, limit {e.limit * 1e3:.2f} mm/s")
         else:
-            what = f"KB_F {e.value:.3f}, {'A_u' if e.severity == WARNING else limit_name} {e.limit:.3g}"
+            what = f"KB_F {e.value:.3f}, {'A_u' if e.level < 1 or e.severity == WARNING else limit_name} {e.limit:.3g}"
+            if ss.kb_note:
+                what += f" (KB {ss.kb_note})"
         if e.severity == 3:
             text = f"CLEAR {standard} {clause}: {ss.sensor_id}/{axis} back below; episode peak {what}"
         else:
             text = f"{sev} {standard} {clause}: {ss.sensor_id}/{axis} {what}"
         return AlarmOut(e.severity, e.episode_id, e.t_s, standard, clause, ss.sensor_id, axis, quantity,
-                        e.value, e.limit, e.frequency_hz, pid, text)
+                        e.value, e.limit, e.frequency_hz, pid, text, e.level)
 
     # ------------------------------------------------------------------------------------------
     def _metrics(self, ss: _SensorState, t_end) -> MetricsOut:
+        """The metrics of the interval just ended (and, every ``interval_s``, an interval record)."""
+        from railvib.standards import fta
         res, kb_int = ss.meter.take_interval()
         rec = ss.meter.results()
+        vms2 = ss.meter.vms2_max.copy()          # this interval's largest 1 s mean square
+        ss.meter.vms2_max[:] = np.nan            # (windows ending in the next interval count there)
+        ss.vms2 = np.fmax(ss.vms2, vms2)
+        running = self.assessors[ss.sensor_id].current() if ss.sensor_id in self.assessors else None
+        vdb = (lambda x: float(fta.vdb(math.sqrt(x))) if np.isfinite(x) else math.nan)  # noqa: E731
         axes = []
         for i, a in enumerate(ss.axes):
             r = res[a]
             axes.append({
                 "axis": a, "kb_f": rec[a].kb_f_now, "kb_fmax": float(kb_int[i]), "kb_ftm": rec[a].kb_ftm,
                 "ppv": r.ppv_m_s, "dominant_frequency": r.dominant_frequency_hz,
-                "frequency_method": r.frequency_method, "vdb_max": rec[a].vdb_max,
-                "ppv_limit": ppv_limit_m_s(r.dominant_frequency_hz, ss.evaluation),
-                "a_u": self.lim2.a_u, "a_o": self.lim2.a_o, "a_r": self.lim2.a_r})
-        out = MetricsOut(ss.sensor_id, ss.interval_start, t_end, axes)
+                "frequency_method": r.frequency_method, "vdb_max": vdb(ss.vms2[i]), "vdb": vdb(vms2[i]),
+                "ppv_limit": ppv_limit_m_s(r.dominant_frequency_hz, ss.evaluation) if not ss.judge3[a] else math.nan,
+                "din4150_3_note": ss.judge3[a],
+                "a_u": ss.lim2.a_u, "a_o": ss.lim2.a_o, "a_r": ss.lim2.a_r,
+                "period_kb_fmax": running.kb_fmax.get(a, math.nan) if running else math.nan,
+                "period_kb_ftr": running.kb_ftr.get(a, math.nan) if running else math.nan,
+                "period_verdict": running.verdict.get(a, "") if running else ""})
+        out = MetricsOut(ss.sensor_id, ss.interval_start, t_end, axes, ss.evaluation.din4150_3_class,
+                         ss.evaluation.din4150_2_class, ss.period, ss.kb_note, running)
         ss.interval_start = t_end
+        self._interval_record(ss, out)
         return out
+
+    def _interval_record(self, ss: _SensorState, m: MetricsOut) -> None:
+        """Fold a metrics interval into the interval record; emit it every ``interval_s``."""
+        if ss.iv is None:
+            ss.iv = dataclasses.replace(m, axes=[dict(a) for a in m.axes])
+        else:
+            for acc, a in zip(ss.iv.axes, m.axes):
+                if a["ppv"] > acc["ppv"]:
+                    for k in ("ppv", "dominant_frequency", "frequency_method", "ppv_limit"):
+                        acc[k] = a[k]
+                acc["kb_fmax"] = float(np.fmax(acc["kb_fmax"], a["kb_fmax"]))
+                acc["vdb"] = float(np.fmax(acc["vdb"], a["vdb"]))
+                for k in ("kb_f", "kb_ftm", "vdb_max", "a_u", "a_o", "a_r", "period_kb_fmax", "period_kb_ftr",
+                          "period_verdict"):
+                    acc[k] = a[k]
+            ss.iv.t_end_s, ss.iv.period, ss.iv.running = m.t_end_s, m.period, m.running
+            ss.iv.din4150_2_class = m.din4150_2_class
+        if ss.iv.t_end_s - ss.iv.t_start_s >= self.s.interval_s - 0.5 / ss.fs_hz:
+            self._intervals.append(ss.iv)
+            ss.iv = None
 
 

@@ -54,6 +54,7 @@ class PeriodVerdict:
     coverage: float                # measured cycles / cycles of T_r [-]
     kb_fmax: dict = field(default_factory=dict)     # axis → KB_Fmax [-]
     kb_ftr: dict = field(default_factory=dict)      # axis → KB_FTr [-]
+    kb_ftm: dict = field(default_factory=dict)      # axis → KB_FTm over the period's measured cycles [-]
     verdict: dict = field(default_factory=dict)     # axis → "met" | "not met" | "undetermined"
     reason: dict = field(default_factory=dict)
     investigate: dict = field(default_factory=dict)  # axis → night rail KB_FTi above the value
@@ -129,5 +130,6 @@ class PeriodAssessor:
             ftr = math.sqrt(a["sum"][axis] / t_r)
             res = din4150_2.assess(a["max"][axis], ftr, lim, period=period, cycle_maxima=a["maxima"][axis])
             v.kb_fmax[axis], v.kb_ftr[axis] = a["max"][axis], ftr
+            v.kb_ftm[axis] = din4150_2.kb_ftm(a["maxima"][axis])
             v.verdict[axis], v.reason[axis], v.investigate[axis] = res.verdict, res.reason, res.investigate
         return v

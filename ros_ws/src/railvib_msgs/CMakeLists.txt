@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SensorPassageResult.msg"
   "msg/PassageEvent.msg"
   "msg/VibrationPreview.msg"
+  "msg/AssessmentPeriod.msg"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

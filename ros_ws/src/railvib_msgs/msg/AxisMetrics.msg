@@ -29,3 +29,13 @@ float64 a_r
 uint32 compared_passages
 float64 ppv_error_db_mean
 float64 ppv_error_db_std
+# Largest FTA velocity level (1 s r.m.s. re 1 micro-inch/s) of the windows ending in this interval [VdB].
+float64 vdb
+# Why DIN 4150-3 does not judge this axis at the sensor's location (e.g. the vertical axis on the
+# top floor); empty when it does (ppv_limit is then NaN otherwise).
+string din4150_3_note
+# DIN 4150-2 over the running assessment period (day 06-22 / night 22-06 local time) so far:
+# KB_Fmax, KB_FTr (with T_r of the whole period) and the verdict so far (empty before the first cycle).
+float64 period_kb_fmax
+float64 period_kb_ftr
+string period_verdict

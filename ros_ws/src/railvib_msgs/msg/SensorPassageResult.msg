@@ -21,3 +21,24 @@ float64 predicted_vdb
 float64 ppv_error_db
 float64 kb_fmax_error_db
 float64 vdb_error_db
+# "" or "indicative (fs < 200 Hz)": measured_kb_fmax comes from the indicative chain.
+string kb_note
+# DIN 45672-2 of the measured passage (DIN 45669-1 working range din45672_2_range: railway 4-315 Hz,
+# building 1-80 Hz); false with the reason in din45672_2_note (e.g. a sample rate below 630 Hz).
+bool din45672_2_evaluated
+string din45672_2_range
+string din45672_2_note
+# Stretches T1 (about 4 s around the maximum), T2 (the passage), T3 (the event) [s].
+float64 t1
+float64 t2
+float64 t3
+# Interval r.m.s. over T1 and T2 [m/s], event value v_E [m/s] and its level L_vE [dB re 5e-8 m/s].
+float64 rms_t1
+float64 rms_t2
+float64 v_e
+float64 l_ve
+# Third-octave bands 4-315 Hz (nominal centres) [Hz]: level over T1 and maximum of the running
+# r.m.s. of each band [dB re 5e-8 m/s].
+float32[] third_octave_hz
+float32[] third_octave_interval_db
+float32[] third_octave_max_db

@@ -36,3 +36,7 @@ float64 frequency
 string passage_id
 # One sentence a person can read, with values in the standard's units.
 string text
+# The alarm level crossed, as a fraction of the limit (e.g. 0.5, 0.8, 1.0 of the DIN 4150-3
+# guideline value; the levels are per sensor, see the comparator's alarm_levels) [-]; for a CLEAR
+# the highest level the episode reached.
+float64 level

@@ -12,3 +12,9 @@ string din4150_3_class
 string din4150_2_class
 # One entry per axis, in the sensor's axis order.
 AxisMetrics[] axes
+# DIN 4150-2 period whose limits are in force: day | night.
+string period
+# Share of the running assessment period measured so far [-].
+float64 period_coverage
+# "" or "indicative (fs < 200 Hz)": the KB values come from the indicative chain below 200 Hz.
+string kb_note
