@@ -160,6 +160,7 @@ COMMANDS = {
     "repair": (_node_main("railvib.prediction.repair"), "rank a line's repairs by exceedances and KB_FTr removed"),
     "announce": (_node_main("nodes.announce"), "announce a passage; the simulator answers with forces"),
     "echo": (_node_main("nodes.echo"), "print messages of railvib topics as JSON lines"),
+    "view": (_node_main("nodes.view"), "the live view in the browser: metrics, alarms, passages, recorder, health"),
 }
 
 

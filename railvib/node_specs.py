@@ -69,8 +69,17 @@ NODE_PARAMETERS = MappingProxyType({
         "error_hold_s": (float, 60.0, "a failed request keeps /diagnostics in ERROR until the next good one or "
                                       "for this long [s]"),
     },
+    "view": {
+        "host": (str, "127.0.0.1", "address the live view listens on (beyond the loopback, e.g. 0.0.0.0, it needs a token)"),
+        "port": (int, 8080, "TCP port of the live view (0: any free port, printed)"),
+        "token": (str, "", "every HTTP and WebSocket request must carry it (?token= or header X-Railvib-Token); "
+                           "required beyond the loopback; at least 8 of A-Z a-z 0-9 - . _ ~"),
+        "history_s": (float, 600.0, "metrics kept and plotted per sensor [s of sample time]"),
+        "waveform_s": (float, 30.0, "decimated waveform (preview) kept per sensor [s of sample time]"),
+    },
 })
 
 #: module of each node type (run as ``python -m <module>``)
 NODE_MODULES = MappingProxyType({"sensor_driver": "nodes.sensor_driver", "comparator": "nodes.comparator",
-                                 "recorder": "nodes.recorder", "simulator": "nodes.simulator"})
+                                 "recorder": "nodes.recorder", "simulator": "nodes.simulator",
+                                 "view": "nodes.view"})
