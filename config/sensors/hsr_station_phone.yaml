@@ -11,6 +11,9 @@ sensors:
   - id: phone_platform
     kind: accelerometer
     location: floor_slab
+    # the phone lay flat: its z axis is vertical, judged against the 20 mm/s floor-slab value (DIN 4150-3);
+    # x and y are horizontal and not judged by it
+    vertical_axis: z
     axes:
       - {axis: z, channel: az, calibration: {input: acceleration, unit: m/s^2, integration_highpass_hz: 2.0}}
       - {axis: x, channel: ax, calibration: {input: acceleration, unit: m/s^2, integration_highpass_hz: 2.0}}

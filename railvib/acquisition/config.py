@@ -40,6 +40,7 @@ class SensorConfig:
     kind: str
     location: str
     axes: tuple
+    vertical_axis: str | None = None   # the vertical axis ("" = none: every axis horizontal)
 
 
 @dataclass(frozen=True)
@@ -116,6 +117,23 @@ def _response_fields(path, b: Fields, backend: dict) -> None:
             raise ConfigError(path, "backend.response_frequency_hz", "only with a response_file",
                               b.data["response_frequency_hz"], has_got=True)
         b.number("response_frequency_hz", positive=True)
+
+
+def _vertical_axis(path, s: Fields, location: str, axes: list):
+    """``vertical_axis``: an axis of the sensor, or ``none`` (every axis horizontal); default z if it
+    has one. DIN 4150-3 needs it on the top floor and on floor slabs (which axes are judged)."""
+    v = s.raw("vertical_axis", None)
+    if v is None:
+        if "z" in axes or location == "foundation":
+            return None
+        raise ConfigError(path, s.name("vertical_axis"), f"the vertical axis ({', '.join(axes)} or none) of a "
+                          f"{location} sensor without a z axis (DIN 4150-3 judges axes by orientation there)")
+    if v == "none":
+        return ""
+    if v not in axes:
+        raise ConfigError(path, s.name("vertical_axis"), f"one of this sensor's axes ({', '.join(axes)}) or none",
+                          v, has_got=True)
+    return v
 
 
 def load_device_config(path) -> DeviceConfig:
@@ -215,7 +233,7 @@ def load_device_config(path) -> DeviceConfig:
     sensors = []
     seen_channels, seen_ids = {}, set()
     for s in top.items("sensors"):
-        s.reject_unknown(("id", "kind", "location", "axes"))
+        s.reject_unknown(("id", "kind", "location", "axes", "vertical_axis"))
         sid = s.string("id")
         try:
             sensor_topic(sid)
@@ -240,7 +258,7 @@ def load_device_config(path) -> DeviceConfig:
             raise ConfigError(path, s.name("location"), "a DIN 4150-3 location: one of " + ", ".join(LOCATIONS),
                               location, has_got=True)
         sensors.append(SensorConfig(sid, s.string("kind", choices=("geophone", "accelerometer")), location,
-                                    tuple(axes)))
+                                    tuple(axes), _vertical_axis(path, s, location, [a.axis for a in axes])))
     if not sensors:
         raise ConfigError(path, "sensors", "at least one sensor")
     if btype == "seedlink":
