@@ -241,9 +241,12 @@ def read_seismic(path) -> tuple[dict, list]:
     if not path.is_file():
         raise RecordError(f"{path}: no such file")
     fmt = "SAC" if path.suffix.lower() == ".sac" else "MSEED"
+    import warnings
     try:
         from obspy import read
-        stream = read(str(path), format=fmt)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            stream = read(str(path), format=fmt)
     except Exception as exc:  # ObsPy raises many kinds on a damaged or foreign file
         raise RecordError(f"{path}: not a readable {'SAC' if fmt == 'SAC' else 'miniSEED'} file "
                           f"({type(exc).__name__}: {str(exc)[:120]})") from None
@@ -260,7 +263,7 @@ def read_seismic(path) -> tuple[dict, list]:
         by_id.setdefault(tr.id, []).append(Segment(tr.id, float(tr.stats.starttime.timestamp), fs, v))
     if not by_id:
         raise RecordError(f"{path}: no samples in any trace")
-    problems, out = [], {}
+    problems, out = [f"{path}: {str(w.message)[:200]}" for w in caught[:4]], {}   # e.g. a failed Steim check
     for cid, segs in by_id.items():
         segs.sort(key=lambda s: s.t0_s)
         merged = [segs[0]]
