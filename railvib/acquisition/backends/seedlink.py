@@ -48,6 +48,8 @@ class _LogTap(logging.Handler):
         self.backend = backend
 
     def emit(self, record):
+        if self.backend._stop.is_set():
+            return
         try:
             msg = record.getMessage()
         except Exception:
@@ -107,6 +109,10 @@ class SeedLinkBackend(Backend):
         from obspy.clients.seedlink.client.seedlinkconnection import SeedLinkConnection
 
         class _Connection(SeedLinkConnection):
+            def is_connected(self, timeout=1.0):
+                # ObsPy passes its collect timeout, None here (a collect() without end)
+                return super().is_connected(5.0 if timeout is None else timeout)
+
             def receive_data(self, maxbytes, code):
                 data = self.socket.recv(maxbytes)
                 if not data:   # a blocking socket that reads nothing: the server closed the connection
