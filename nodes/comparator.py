@@ -2,10 +2,16 @@
 /railvib/passages and /diagnostics.
 
 Parameters (DIN 4150 classes as in ``railvib analyze``):
-  line (int, 2), location ("foundation"), duration ("short_term")        DIN 4150-3
-  area ("residential"), period ("day"), source ("surface_tram")          DIN 4150-2
+  line (int, 2), location ("foundation"), duration ("short_term")        DIN 4150-3 (per axis)
+  sensors_files ([]): each sensor's location and vertical_axis
+  area ("residential"), period ("day" | "night" | "clock"), source       DIN 4150-2
+  time_zone ("UTC"), holidays ([])                                       day/night periods → /railvib/assessment
   warning_fraction (0.8), clear_fraction (0.7), hold_s (2.0)             alarm episodes
-  metrics_period_s (1.0)                                                 /railvib/metrics, sample clock
+  alarm_levels (""), alarm_min_duration_s (0), alarm_overrides ([])      DIN 4150-3 alarm levels per sensor
+  metrics_period_s (1.0), interval_s (60)                                /railvib/metrics, /railvib/intervals
+  din45672_2 (true), working_range ("railway")                           DIN 45672-2 per passage
+  indicative_kb (true), preview (true)                                   < 200 Hz; /railvib/preview/<id>
+  snapshot_pre_s, snapshot_post_s (0: off), snapshot_on, snapshots_dir   event snapshot bags
   onset_kb (0.1), onset_ppv_mm_s (0.3), passage_hold_s (2.0)             passage detection
   sensors (string[], empty = every sensor topic that appears)
   silence_timeout_s (2.0), campaign ("railvib")
@@ -31,6 +37,7 @@ flowing; the PassageEvent is published when it is done, in passage order.
 from __future__ import annotations
 
 import math
+import pathlib
 import queue
 import sys
 import threading
@@ -39,15 +46,16 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from railvib_msgs.msg import (AxisMetrics, PassageEvent, SensorPassageResult, VibrationAlarm,
-                              VibrationChunk, VibrationMetrics, WheelRailForce)
+from railvib_msgs.msg import (AssessmentPeriod, AxisMetrics, PassageEvent, SensorPassageResult, VibrationAlarm,
+                              VibrationChunk, VibrationMetrics, VibrationPreview, WheelRailForce)
 
 from railvib import topics
 from railvib.node_specs import NODE_PARAMETERS
 from railvib.evaluation import EvaluationSettings
 from railvib.monitoring import axle_speed
 from railvib.evaluation import ppv_limit_m_s
-from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSettings
+from railvib.monitoring.comparator import ChunkIn, Comparator
+from railvib.monitoring.comparator_params import settings_from_params
 from railvib.monitoring.passage_compare import (ErrorStats, compare, force_record_of_histories, measured_of_passage,
                                                 predicted_of_forces)
 from nodes import qos
@@ -61,15 +69,9 @@ class ComparatorNode(Node):
         super().__init__("comparator")
         self.name_for_errors = f"comparator {self.get_name()}"
         p = self._params()
-        ev = EvaluationSettings(line=p["line"], location=p["location"], duration=p["duration"], area=p["area"],
-                                period=p["period"], source=p["source"])
         nominal = p["nominal_speed_kmh"] / 3.6 if p["nominal_speed_kmh"] > 0 else math.nan
-        self.settings = ComparatorSettings(ev, p["warning_fraction"], p["clear_fraction"], p["hold_s"],
-                                           p["metrics_period_s"], p["onset_kb"], p["onset_ppv_mm_s"] * 1e-3,
-                                           p["passage_hold_s"], p["campaign"],
-                                           vehicles=(tuple(p["vehicles"]) or None) if p["estimate_speed"] else (),
-                                           speed=axle_speed.SpeedSettings(nominal_speed_m_s=nominal),
-                                           estimate_in_process=False)
+        self.settings = settings_from_params(p)     # ParamError naming the parameter
+        self.settings.estimate_in_process = False
         self.silence_timeout_s = p["silence_timeout_s"]
         self.core = Comparator(self.settings, p["sensors"] or None)
         self.nominal_m_s = nominal
@@ -83,6 +85,20 @@ class ComparatorNode(Node):
         self.pub_metrics = self.create_publisher(VibrationMetrics, topics.METRICS, qos.METRICS)
         self.pub_passage = self.create_publisher(PassageEvent, topics.PASSAGES, qos.PASSAGES)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.pub_period = self.create_publisher(AssessmentPeriod, topics.ASSESSMENT, qos.ASSESSMENT)
+        self.pub_interval = self.create_publisher(VibrationMetrics, topics.INTERVALS, qos.INTERVALS)
+        self.preview = p["preview"]
+        self.pub_preview = {}
+        self.snap = None
+        if p["snapshot_pre_s"] > 0 or p["snapshot_post_s"] > 0:
+            from railvib.monitoring.snapshots import Snapshotter
+            self.snap = Snapshotter(p["snapshot_pre_s"], p["snapshot_post_s"])
+            self.snap_on = {x.strip() for x in p["snapshot_on"].split(",")}
+            self.snap_dir = pathlib.Path(p["snapshots_dir"] or pathlib.Path(__file__).resolve().parents[1] / "bags"
+                                         / p["campaign"] / "snapshots")
+            self.snapshots = {"written": 0, "incomplete": 0, "failed": 0, "last": "", "last_error": ""}
+            self.snap_jobs = queue.Queue()
+            threading.Thread(target=self._snapshot_worker, daemon=True).start()
         self.subs = {}
         self.last_rx = {}
         self.lag_s = {}
@@ -154,6 +170,18 @@ class ComparatorNode(Node):
                         samples.reshape(len(m.axes), n), m.sequence, m.flags, m.gap_samples, m.header.frame_id,
                         m.run_id)
         alarms, metrics, passages = self.core.process(chunk)
+        previews, onsets = self.core.take_previews(), self.core.take_onsets()
+        if self.preview:
+            for pv in previews:
+                self._publish_preview(pv, m.header.frame_id)
+        for po in self.core.take_periods():
+            self.pub_period.publish(self.period_msg(po))
+            self.get_logger().info(f"DIN 4150-2 {po.verdict.period} {po.verdict.date} {po.sensor_id}: "
+                                   f"{po.verdict.overall} (coverage {po.verdict.coverage:.0%})")
+        for mo in self.core.take_intervals():
+            self.pub_interval.publish(self.metrics_msg(mo))
+        if self.snap is not None:
+            self._snapshot_chunk(m, t0, n, alarms, onsets)
         for a in alarms:
             self.pub_alarm.publish(self.alarm_msg(a))
             if a.severity in (VibrationAlarm.SEVERITY_WARNING, VibrationAlarm.SEVERITY_ALARM):
@@ -167,6 +195,80 @@ class ComparatorNode(Node):
                 self.pending += 1
             self.estimates.put(po)
         self.proc_s.append(time.perf_counter() - t)
+
+    def _publish_preview(self, pv, frame_id):
+        """VibrationPreview of one chunk on /railvib/preview/<id> (volatile, depth 10)."""
+        sid, t_end, interval, peak, last, kb = pv
+        pub = self.pub_preview.get(sid)
+        if pub is None:
+            pub = self.pub_preview[sid] = self.create_publisher(VibrationPreview, topics.preview_topic(sid), qos.PREVIEW)
+        msg = VibrationPreview()
+        msg.header.stamp = to_stamp(t_end)
+        msg.header.frame_id = frame_id
+        msg.sensor_id, msg.axes, msg.interval_s = sid, list(self.core.sensors[sid].axes), float(interval)
+        msg.peak_m_s = [float(x) for x in peak]
+        msg.v_m_s = [float(x) for x in last]
+        msg.kb_f = [float(x) for x in kb]
+        pub.publish(msg)
+
+    def _snapshot_chunk(self, m, t0, n, alarms, onsets):
+        """Event snapshots: triggers (ALARM, passage onset) and the chunk into the pre-trigger buffer."""
+        if "alarm" in self.snap_on:
+            for a in alarms:
+                if a.severity == VibrationAlarm.SEVERITY_ALARM:
+                    self.snap.trigger(a.t_s, f"alarm {a.standard} {a.sensor_id}/{a.axis} level {a.level * 100:g} %")
+        if "passage" in self.snap_on:
+            for pid, t in onsets:
+                self.snap.trigger(t, f"passage {pid}")
+        if m.sample_rate > 0:
+            for s in self.snap.add(topics.sensor_topic(m.sensor_id), t0, m.sample_rate, n, m):
+                self.snap_jobs.put(s)
+
+    def _snapshot_worker(self):
+        """Write each completed snapshot as a bag of its own (trimmed chunks, original CDR layout)."""
+        from rclpy.serialization import serialize_message
+        from railvib.io.bag_writer import qos_to_dict
+        from railvib.monitoring.snapshots import snapshot_dir, write_snapshot
+        while True:
+            s = self.snap_jobs.get()
+            if s is None:
+                return
+            try:
+                items = []
+                for topic, msg, i0, i1, t_first in s.items:
+                    c = VibrationChunk()
+                    for f in ("sensor_id", "kind", "quantity", "unit", "axes", "sample_rate", "sequence", "run_id",
+                              "flags", "gap_samples"):
+                        setattr(c, f, getattr(msg, f))
+                    c.header.frame_id = msg.header.frame_id
+                    c.header.stamp = to_stamp(t_first)
+                    n = msg.samples_per_axis
+                    c.samples_per_axis = i1 - i0
+                    c.samples = [float(x) for a in range(len(msg.axes)) for x in msg.samples[a * n + i0:a * n + i1]]
+                    t_ns = c.header.stamp.sec * 1_000_000_000 + c.header.stamp.nanosec
+                    items.append((topic, serialize_message(c), t_ns))
+                self.snap_dir.mkdir(parents=True, exist_ok=True)
+                d = snapshot_dir(self.snap_dir, self.settings.campaign, s)
+                k = 1
+                while d.exists():
+                    d = d.with_name(f"{d.name.split('~')[0]}~{k}")
+                    k += 1
+                write_snapshot(d, items, {t: topics.SENSOR_TYPE for t, _d, _n in items},
+                               {t: [qos_to_dict(qos.SENSOR)] for t, _d, _n in items},
+                               {"campaign": self.settings.campaign, "snapshot_start_s": f"{s.start_s:.6f}",
+                                "snapshot_end_s": f"{s.end_s:.6f}", "reasons": "; ".join(s.reasons),
+                                "complete": str(s.complete).lower()})
+                self.snapshots["written"] += 1
+                self.snapshots["incomplete"] += not s.complete
+                self.snapshots["last"] = str(d)
+                self.get_logger().info(f"snapshot {d} ({s.end_s - s.start_s:.1f} s: {'; '.join(s.reasons)})")
+            except Exception as exc:  # noqa: BLE001 - a failed snapshot must not stop the node
+                self.snapshots["failed"] += 1
+                self.snapshots["last_error"] = f"snapshot: {exc}"
+                try:
+                    self.get_logger().error(self.snapshots["last_error"])
+                except Exception:  # noqa: BLE001
+                    pass
 
     def _estimate_worker(self):
         """Speed and vehicle of each closed passage, then its PassageEvent (in passage order)."""
@@ -281,11 +383,24 @@ class ComparatorNode(Node):
         self.pub_alarm.publish(a)
 
     def close(self):
-        """Publish the passages still being estimated (up to 10 s), then stop the worker."""
+        """Publish the passages still being estimated (up to 10 s) and the running DIN 4150-2 periods
+        (complete false), write the open snapshots, then stop the workers."""
+        try:
+            for po in self.core.running_periods():
+                self.pub_period.publish(self.period_msg(po))
+        except Exception:  # noqa: BLE001 - shutting down
+            pass
         t_end = time.monotonic() + 10.0
         while self.pending > 0 and time.monotonic() < t_end:
             time.sleep(0.05)
         self.estimates.put(None)
+        if self.snap is not None:       # what the open snapshots have so far, marked incomplete
+            for s in self.snap.flush():
+                self.snap_jobs.put(s)
+            self.snap_jobs.put(None)
+            t_end = time.monotonic() + 10.0
+            while not self.snap_jobs.empty() and time.monotonic() < t_end:
+                time.sleep(0.05)
 
     def alarm_msg(self, a) -> VibrationAlarm:
         m = VibrationAlarm()
@@ -294,7 +409,28 @@ class ComparatorNode(Node):
         m.severity, m.source, m.episode_id = a.severity, VibrationAlarm.SOURCE_MEASURED, a.episode_id
         m.standard, m.clause, m.sensor_id, m.axis, m.quantity = a.standard, a.clause, a.sensor_id, a.axis, a.quantity
         m.value, m.limit, m.frequency = float(a.value), float(a.limit), float(a.frequency_hz)
-        m.passage_id, m.text = a.passage_id, a.text
+        m.passage_id, m.text, m.level = a.passage_id, a.text, float(a.level)
+        return m
+
+    def period_msg(self, po) -> AssessmentPeriod:
+        """The DIN 4150-2 verdict of one period of one sensor."""
+        v = po.verdict
+        m = AssessmentPeriod()
+        m.header.stamp = to_stamp(v.end_s)
+        m.header.frame_id = po.sensor_id
+        m.sensor_id, m.period, m.date = po.sensor_id, v.period, v.date
+        m.start, m.end = to_stamp(v.start_s), to_stamp(v.end_s)
+        m.complete, m.coverage, m.din4150_2_class = bool(v.complete), float(v.coverage), po.din4150_2_class
+        m.a_u, m.a_o, m.a_r = (float(v.limits[k]) for k in ("a_u", "a_o", "a_r"))
+        m.overall, m.kb_note = v.overall, po.kb_note
+        axes = list(v.kb_fmax)
+        m.axes = axes
+        m.kb_fmax = [float(v.kb_fmax[a]) for a in axes]
+        m.kb_ftm = [float(v.kb_ftm.get(a, math.nan)) for a in axes]
+        m.kb_ftr = [float(v.kb_ftr[a]) for a in axes]
+        m.verdict = [v.verdict[a] for a in axes]
+        m.reason = [v.reason[a] for a in axes]
+        m.investigate = [bool(v.investigate[a]) for a in axes]
         return m
 
     def metrics_msg(self, mo) -> VibrationMetrics:
@@ -303,8 +439,10 @@ class ComparatorNode(Node):
         m.header.frame_id = mo.sensor_id
         m.sensor_id = mo.sensor_id
         m.interval_start = to_stamp(mo.t_start_s)
-        m.din4150_3_class = self.core.sensors[mo.sensor_id].evaluation.din4150_3_class
-        m.din4150_2_class = self.settings.evaluation.din4150_2_class
+        m.din4150_3_class = mo.din4150_3_class
+        m.din4150_2_class = mo.din4150_2_class
+        m.period, m.kb_note = mo.period, mo.kb_note
+        m.period_coverage = float(mo.running.coverage) if mo.running is not None else 0.0
         m.axes = [AxisMetrics(**{k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in ax.items()})
                   for ax in mo.axes]
         for ax in m.axes:
@@ -329,7 +467,18 @@ class ComparatorNode(Node):
         for s, a, ppv, kb in po.sensors:
             c = by.get(f"{s}/{a}")
             pred, err = (c.predicted, c.error_db) if c else ({}, {})
+            d = po.din45672_2.get(f"{s}/{a}", {})
+            ev = bool(d.get("evaluated"))
+            g = (lambda k: float(d[k]) if ev and d.get(k) is not None else nan)  # noqa: E731
+            bands = list(d.get("third_octave_interval_db", {})) if ev else []
+            ss = self.core.sensors.get(s)
             m.sensors.append(SensorPassageResult(
+                kb_note=ss.kb_note if ss else "", din45672_2_evaluated=ev, din45672_2_range=d.get("working_range", ""),
+                din45672_2_note=d.get("note", "") or ("" if d else "not evaluated (no samples buffered)"),
+                t1=g("t1_s"), t2=g("t2_s"), t3=g("t3_s"), rms_t1=g("rms_t1_m_s"), rms_t2=g("rms_t2_m_s"),
+                v_e=g("v_e_m_s"), l_ve=g("l_ve_db"), third_octave_hz=[float(b) for b in bands],
+                third_octave_interval_db=[_f(d["third_octave_interval_db"][b]) for b in bands],
+                third_octave_max_db=[_f(d["third_octave_max_db"][b]) for b in bands],
                 sensor_id=s, axis=a, measured_ppv=ppv, predicted_ppv=float(pred.get("ppv", nan)),
                 measured_kb_fmax=kb, predicted_kb_fmax=float(pred.get("kb_fmax", nan)),
                 measured_vdb=float(po.vdb.get(f"{s}/{a}", nan)), predicted_vdb=float(pred.get("vdb", nan)),
@@ -371,6 +520,12 @@ class ComparatorNode(Node):
                           speed_estimates=len(self.estimate_s), speed_estimate_max_ms=float(est.max() * 1e3),
                           speed_vehicles=",".join(lay.vehicle_id for lay in self.core.layouts),
                           unknown_sensor_chunks=sum(unknown.values())))
+        if self.snap is not None:
+            sn = self.snapshots
+            sts.append(status("railvib comparator: snapshots", WARN if sn["failed"] else OK,
+                              sn["last_error"] or (f"last {sn['last']}" if sn["last"] else "none yet"),
+                              written=sn["written"], incomplete=sn["incomplete"], failed=sn["failed"],
+                              open=len(self.snap.pending), directory=str(self.snap_dir)))
         if self.site is not None:
             pr = self.predictions
             sts.append(status("railvib comparator: prediction", WARN if pr["failed"] else OK,
@@ -378,6 +533,10 @@ class ComparatorNode(Node):
                               failures=pr["failed"], forces_of_unknown_passages=pr["unknown_passage"]))
         self.proc_s = self.proc_s[-1000:]
         self.pub_diag.publish(diagnostic_array(self, sts))
+
+
+def _f(x) -> float:
+    return float("nan") if x is None else float(x)
 
 
 def main(argv=None) -> int:

@@ -56,6 +56,15 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--site", type=pathlib.Path, default=None,
                     help="a bag: compare each passage with its prediction from the recorded /railvib/forces through "
                          "this site's mobilities (config/sites/*.yaml), as the live comparator does")
+    ap.add_argument("--time-zone", default="UTC",
+                    help="IANA time zone of the DIN 4150-2 day (06-22) and night (22-06) periods of a bag or sensors "
+                         "file: the verdict of every period of a multi-day record (default UTC)")
+    ap.add_argument("--working-range", default="railway", choices=["railway", "building"],
+                    help="DIN 45669-1 working range of the DIN 45672-2 passage values: railway 4-315 Hz (needs "
+                         "fs >= 630 Hz), building 1-80 Hz")
+    ap.add_argument("--indicative-kb", action="store_true",
+                    help="with --allow-low-rate, 50-200 Hz: an indicative KB_F (band-limited below 0.4 fs), flagged "
+                         "'indicative (fs < 200 Hz)' in every output")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--plot", type=output_file(*PLOT_SUFFIXES),
                     help="write velocity, KB_F, spectrum and DIN 4150-3 chart (PNG, PDF or SVG)")
@@ -108,7 +117,8 @@ def triaxial_groups(names) -> list[tuple]:
 
 
 def comparator_settings(settings: EvaluationSettings, campaign: str = "railvib", vehicles=None,
-                        nominal_speed_kmh=None):
+                        nominal_speed_kmh=None, time_zone: str = "UTC", working_range: str = "railway",
+                        indicative_kb: bool = False):
     """ComparatorSettings of an offline analysis: ``vehicles`` a list of ids (None: all; []: no speed
     estimate), ``nominal_speed_kmh`` the fallback speed [km/h] (None: none)."""
     import math
@@ -117,9 +127,13 @@ def comparator_settings(settings: EvaluationSettings, campaign: str = "railvib",
     if nominal_speed_kmh is not None and not (math.isfinite(nominal_speed_kmh) and nominal_speed_kmh > 0):
         raise ValueError(f"--nominal-speed-kmh {nominal_speed_kmh:g}: expected a speed > 0")
     nominal = nominal_speed_kmh / 3.6 if nominal_speed_kmh else math.nan
-    return ComparatorSettings(evaluation=settings, campaign=campaign,
-                              vehicles=None if vehicles is None else tuple(vehicles),
-                              speed=SpeedSettings(nominal_speed_m_s=nominal))
+    try:
+        return ComparatorSettings(evaluation=settings, campaign=campaign,
+                                  vehicles=None if vehicles is None else tuple(vehicles),
+                                  speed=SpeedSettings(nominal_speed_m_s=nominal), time_zone=time_zone,
+                                  working_range=working_range, indicative_kb=indicative_kb)
+    except ValueError as exc:
+        raise ValueError(f"--time-zone: {exc}" if "time zone" in str(exc) else str(exc)) from None
 
 
 def parse_vehicles(text):
@@ -164,16 +178,45 @@ def analyze_chunks(chunks, settings: EvaluationSettings, source: str, problems=(
         for v in ss.meter.pvs_m_s.values():
             pvs[sid] = v * 1e3
         for axis in ss.axes:
-            channels[f"{sid}/{axis}"] = evaluate(res[axis], ss.evaluation)
+            ch = channels[f"{sid}/{axis}"] = evaluate(res[axis], ss.evaluation)
+            if ss.judge3[axis]:    # DIN 4150-3 does not judge this axis at the sensor's location
+                ch["din4150_3"].update(limit_mm_s=None, utilisation=None, verdict="not judged",
+                                       notes=[ss.judge3[axis]])
             dur = max(dur, res[axis].duration_s)
+    judged = {k: v for k, v in channels.items() if v["din4150_3"]["utilisation"] is not None}
+    periods = [po.as_dict() for po in comp.take_periods()] + [po.as_dict() for po in comp.running_periods()]
     alarms.sort(key=lambda a: a.t_s)
     return {"input": source, "sample_rate_hz": fs, "duration_s": dur,
-            "settings": settings_dict(settings), "channels": channels, "worst": worst(channels),
+            "settings": settings_dict(settings), "channels": channels,
+            "worst": worst(judged) if judged else {}, "periods": periods,
             "peak_vector_sum_mm_s": pvs, "alarms": [asdict(a) for a in alarms],
             "passages": [p.speed_dict() for p in passages],
+            "din45672_2_classes": passage_class_averages([p.speed_dict() for p in passages]),
             "sensor_stats": {k: asdict(v) for k, v in comp.stats.items()},
             "warnings": [n for st in comp.stats.values() for n in st.notes] + list(problems)
             + plausibility_warnings(channels, source, "(the sensor's calibration)")}
+
+
+def passage_class_averages(passages) -> dict:
+    """DIN 45672-2 energy averages over the passages of each vehicle class ("unidentified" when no
+    vehicle matched), per channel: the count, v_E and the interval r.m.s. over T1 and T2 [m/s]
+    averaged energetically (sqrt of the mean square), and L_vE of the averaged v_E [dB re 5e-8 m/s]."""
+    from railvib.standards import din45672_2 as d
+    by: dict = {}
+    for p in passages:
+        for ch, r in (p.get("din45672_2") or {}).items():
+            if r.get("evaluated"):
+                by.setdefault(p.get("vehicle") or "unidentified", {}).setdefault(ch, []).append(r)
+    out = {}
+    for cls, chans in by.items():
+        out[cls] = {}
+        for ch, rs in chans.items():
+            v_e = d.energy_average([r["v_e_m_s"] for r in rs])
+            out[cls][ch] = {"passages": len(rs), "v_e_m_s": v_e, "l_ve_db": float(d.level_db(v_e)),
+                            "rms_t1_m_s": d.energy_average([r["rms_t1_m_s"] for r in rs]),
+                            "rms_t2_m_s": d.energy_average([r["rms_t2_m_s"] for r in rs]),
+                            "reference": d.V0_NAME}
+    return out
 
 
 def record_passages(record, comp_settings, chunk_s: float = 0.05) -> list[dict]:
@@ -279,6 +322,10 @@ def analyze_device_file(path, settings: EvaluationSettings, comp_settings=None) 
     cfg = load_device_config(path)
     if cfg.backend["type"] != "file":
         raise RecordError(f"{path}: backend {cfg.backend['type']!r}; only a 'file' backend can be analyzed offline")
+    from dataclasses import replace
+    from railvib.monitoring.comparator import ComparatorSettings, SensorOptions
+    opts = {s.id: SensorOptions(s.location, s.vertical_axis) for s in cfg.sensors}
+    comp_settings = replace(comp_settings or ComparatorSettings(evaluation=settings), sensor_options=opts)
     acq = Acquisition(cfg)
     acq.backend.pace = "fast"
     acq.start()
@@ -313,7 +360,11 @@ def run(args) -> dict:
                                   trains_per_hour=args.trains_per_hour, frequency_method=args.frequency_method,
                                   edition=args.edition, train_kind=args.train_kind,
                                   uncertainty_rule=not args.strict_a_u)
-    cs = comparator_settings(settings, vehicles=parse_vehicles(args.vehicles), nominal_speed_kmh=args.nominal_speed_kmh)
+    if args.indicative_kb and not args.allow_low_rate:
+        raise RecordError("--indicative-kb: applies with --allow-low-rate (records below 200 Hz)")
+    cs = comparator_settings(settings, vehicles=parse_vehicles(args.vehicles), nominal_speed_kmh=args.nominal_speed_kmh,
+                             time_zone=args.time_zone, working_range=args.working_range,
+                             indicative_kb=args.indicative_kb)
     if args.input.is_dir() or args.input.suffix.lower() in (".yaml", ".yml"):
         ignored = [o for o, v in (("--plot", args.plot), ("--ppv-highpass-hz", args.ppv_highpass_hz),
                                   ("--scale", args.scale), ("--unit", args.unit != "m/s")) if v]
@@ -342,12 +393,17 @@ def run(args) -> dict:
                           f"{args.input} ({record.fs_hz / 2:g} Hz)")
     groups = triaxial_groups(record.channels)
     results = analyze_record(record.v_m_s, record.fs_hz, record.channels, record.t0_s, args.ppv_highpass_hz,
-                             vector_groups=groups, allow_low_rate=True)
+                             vector_groups=groups, allow_low_rate=True, indicative_kb=args.indicative_kb)
     pvs = results.pop("_pvs", {})
     channels = {name: evaluate(results[name], settings, record.v_m_s[i], record.fs_hz)
                 for i, name in enumerate(record.channels)}
     warnings = []
-    if record.fs_hz < din45669_1.MIN_SAMPLE_RATE_HZ:
+    if record.fs_hz < din45669_1.MIN_SAMPLE_RATE_HZ and args.indicative_kb:
+        warnings.append(f"{args.input}: sample rate {record.fs_hz:.6g} Hz is below the 200 Hz DIN 45669-1 needs: KB "
+                        f"values {din45669_1.INDICATIVE_NOTE}, band-limited below "
+                        f"{din45669_1.INDICATIVE_LOWPASS_FRACTION * record.fs_hz:g} Hz")
+        dev = 0.0
+    elif record.fs_hz < din45669_1.MIN_SAMPLE_RATE_HZ:
         warnings.append(f"{args.input}: sample rate {record.fs_hz:.6g} Hz is below the 200 Hz DIN 45669-1 needs: "
                         "KB_F (DIN 4150-2) not evaluated; PPV, dominant frequency and VdB only")
         dev = 0.0
@@ -364,6 +420,7 @@ def run(args) -> dict:
                   args.input.suffix.lower() == ".csv" else "(--scale is m/s per full scale)" if args.scale else "")}
     _refuse_low_rate(report, args)
     report["passages"] = record_passages(record, cs)
+    report["din45672_2_classes"] = passage_class_averages(report["passages"])
     if args.plot:
         from railvib.plots import analyze_figure
         analyze_figure(args.plot, record, report, settings)
@@ -390,12 +447,22 @@ def print_table(report, out=None):
            f"{'KB_Fmax':>9}{'KB_FTm':>8}{'KB_FTr':>8}  {'4150-2':<13}{'VdB':>6}")
     print(hdr, file=out)
     fmt = lambda x, p: "-" if x is None else f"{x:.{p}f}"  # noqa: E731
+    notes = []
     for name, c in report["channels"].items():
         d3, d2 = c["din4150_3"], c["din4150_2"]
-        print(f"{name:<14}{c['ppv_mm_s']:>10.3f}{fmt(c['dominant_frequency_hz'], 1):>8}{d3['limit_mm_s']:>11.2f}"
-              f"{d3['utilisation']:>7.2f}  {d3['verdict']:<9}{fmt(c['kb_fmax'], 3):>9}{fmt(c['kb_ftm'], 3):>8}"
+        print(f"{name:<14}{c['ppv_mm_s']:>10.3f}{fmt(c['dominant_frequency_hz'], 1):>8}{fmt(d3['limit_mm_s'], 2):>11}"
+              f"{fmt(d3['utilisation'], 2):>7}  {d3['verdict']:<9}{fmt(c['kb_fmax'], 3):>9}{fmt(c['kb_ftm'], 3):>8}"
               f"{fmt(d2['kb_ftr'], 3):>8}  {d2['verdict'] + ('*' if d2['investigate'] else ''):<13}"
               f"{fmt(c['vdb_max'], 1):>6}", file=out)
+        notes += [f"{name}: {n}" for n in d3.get("notes", []) + d2.get("notes", []) if f"{name}: {n}" not in notes]
+    for n in notes:
+        print(f"note {n}", file=out)
+    for pv in report.get("periods", []):
+        axes = ", ".join(f"{a} KB_Fmax {fmt(x['kb_fmax'], 3)} KB_FTm {fmt(x['kb_ftm'], 3)} KB_FTr {fmt(x['kb_ftr'], 3)} "
+                         f"{x['verdict']}" for a, x in pv["axes"].items())
+        print(f"DIN 4150-2 {pv['period']:<5} {pv['date']} {pv['sensor_id']}: {pv['overall']}"
+              f"{'' if pv['complete'] else ' (period not ended)'}, coverage {pv['coverage']:.0%}; {axes}"
+              f"{'; KB ' + pv['kb_note'] if pv.get('kb_note') else ''}", file=out)
     for a in report.get("alarms", []):
         print(f"{_when(a['t_s'])}  {a['text']}", file=out)
     for p in report.get("passages", []):
@@ -408,7 +475,19 @@ def print_table(report, out=None):
         else:
             what = ""
         print(f"{_when(p['t_start_s'])}  PASSAGE {p['passage_id']}, {p['t_end_s'] - p['t_start_s']:.2f} s"
-              + (f"; {what}" if what else ""), file=out)
+              + (f"; {what}" if what else "") + (f"; KB {p['kb_note']}" if p.get("kb_note") else ""), file=out)
+        for ch, r in (p.get("din45672_2") or {}).items():
+            if r.get("evaluated"):
+                print(f"    DIN 45672-2 {ch}: T1 {r['t1_s']:.2f} s, T2 {r['t2_s']:.2f} s, T3 {r['t3_s']:.2f} s, "
+                      f"v_T1 {r['rms_t1_m_s'] * 1e3:.3f} mm/s, v_T2 {r['rms_t2_m_s'] * 1e3:.3f} mm/s, "
+                      f"L_vE {fmt(r['l_ve_db'], 1)} dB {r['reference']}" + (f" ({r['note']})" if r["note"] else ""),
+                      file=out)
+            else:
+                print(f"    DIN 45672-2 {ch}: {r['note']}", file=out)
+    for cls, chans in report.get("din45672_2_classes", {}).items():
+        for ch, r in chans.items():
+            print(f"DIN 45672-2 energy average {cls} {ch}: {r['passages']} passages, L_vE {r['l_ve_db']:.1f} dB "
+                  f"{r['reference']}", file=out)
     for g, v in report.get("peak_vector_sum_mm_s", {}).items():
         print(f"peak vector sum {g}: {v:.3f} mm/s", file=out)
 

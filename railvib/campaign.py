@@ -157,9 +157,10 @@ def _check_node(path, p: Fields, kind: str, params: dict) -> None:
         if params.get("site_file"):
             from railvib.prediction.site import load_site
             load_site(params["site_file"])
-        from railvib.evaluation import EvaluationSettings
+        from railvib.monitoring.comparator_params import ParamError, settings_from_params
         try:
-            EvaluationSettings(**{k: params[k] for k in ("line", "location", "duration", "area", "period", "source")
-                                  if k in params})
+            settings_from_params(params)   # DIN classes, time zone, intervals, alarm levels, sensors files
+        except ParamError as exc:
+            raise ConfigError(path, p.name(exc.param.split("/")[0]), str(exc).split(": ", 1)[1]) from None
         except ValueError as exc:
             raise ConfigError(path, p.prefix, str(exc)) from None

@@ -19,12 +19,35 @@ NODE_PARAMETERS = MappingProxyType({
         "location": (str, "foundation", "DIN 4150-3 location: foundation | top_floor | floor_slab"),
         "duration": (str, "short_term", "DIN 4150-3 duration: short_term | long_term"),
         "area": (str, "residential", "DIN 4150-2 area: industrial | commercial | mixed | residential | special"),
-        "period": (str, "day", "DIN 4150-2 period: day | night"),
+        "period": (str, "day", "DIN 4150-2 period of the live thresholds: day | night | clock (the period of the "
+                               "local clock in time_zone at the sample time: a 24 h campaign judges nights as nights)"),
+        "time_zone": (str, "UTC", "IANA time zone of the DIN 4150-2 day (06-22) and night (22-06) periods, "
+                                  "e.g. Europe/Berlin"),
+        "holidays": (list, [], "ISO dates weighted like Sundays in the rest hours (DIN 4150-2 general rules)"),
         "source": (str, "surface_tram", "DIN 4150-2 rules: general | rail | surface_tram"),
         "warning_fraction": (float, 0.8, "fraction of a limit that starts a WARNING"),
         "clear_fraction": (float, 0.7, "an episode clears below this fraction of the warning threshold"),
         "hold_s": (float, 2.0, "... held for this long [s]"),
         "metrics_period_s": (float, 1.0, "period of /railvib/metrics in sample time [s]"),
+        "interval_s": (float, 60.0, "interval records on /railvib/intervals: maxima per axis (PPV, frequency at the "
+                                    "peak, KB_Fmax, VdB) every N s of sample time, 5 s to 20 min"),
+        "alarm_levels": (str, "", "DIN 4150-3 alarm levels, fractions of the guideline value, increasing, e.g. "
+                                  "0.5,0.8,1.0 (below 1: WARNING, from 1: ALARM; empty: warning_fraction,1.0)"),
+        "alarm_min_duration_s": (float, 0.0, "time a level must be exceeded before it fires [s], 0 to 60"),
+        "alarm_overrides": (list, [], "per-sensor levels: <sensor_id>=<levels>[;min_duration_s=<s>], e.g. "
+                                      "geo_top=0.5,0.8,1.0"),
+        "sensors_files": (list, [], "sensors files (config/sensors/*.yaml) of the campaign: each sensor's location "
+                                    "and vertical_axis (DIN 4150-3 per axis); empty: the chunk's location, z vertical"),
+        "din45672_2": (bool, True, "DIN 45672-2 values of every passage (T1/T2/T3, v_E, L_vE, third octaves)"),
+        "working_range": (str, "railway", "DIN 45669-1 working range of the DIN 45672-2 values: railway (4-315 Hz, "
+                                          "needs fs >= 630 Hz) | building (1-80 Hz)"),
+        "indicative_kb": (bool, True, "below 200 Hz (>= 50 Hz) an indicative KB_F, flagged 'indicative (fs < 200 Hz)'"),
+        "preview": (bool, True, "publish VibrationPreview on /railvib/preview/<id> once per chunk"),
+        "snapshot_pre_s": (float, 0.0, "event snapshots: seconds before an alarm or a passage onset (0 and "
+                                       "snapshot_post_s 0: off)"),
+        "snapshot_post_s": (float, 0.0, "... seconds after it"),
+        "snapshot_on": (str, "alarm,passage", "what triggers a snapshot: alarm (severity ALARM), passage, or both"),
+        "snapshots_dir": (str, "", "where snapshot bags go (empty: <repo>/bags/<campaign>/snapshots)"),
         "onset_kb": (float, 0.1, "KB_F that starts a passage"),
         "onset_ppv_mm_s": (float, 0.3, "|v| that starts a passage [mm/s]"),
         "passage_hold_s": (float, 2.0, "quiet time that ends a passage [s]"),

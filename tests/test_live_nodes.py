@@ -210,7 +210,8 @@ def test_example_alarm_subscriber_prints_schema_valid_json(ros_env, tmp_path):
     pub = start(["tests/helpers/publish_examples.py", str(tmp_path / "sent.json"), "7", "30"], ros_env)
     # publish_examples waits for a subscriber on every topic: give it one on each, then let it publish
     others = echo(ros_env, "/railvib/sensors/geo_1", "/railvib/forces", "/railvib/metrics", "/railvib/passages",
-                  "/diagnostics", "/clock", "/railvib/alarms", timeout=20, count=7)
+                  "/diagnostics", "/clock", "/railvib/alarms", "/railvib/assessment", "/railvib/preview/geo_1",
+                  timeout=20, count=9)
     others.communicate(timeout=60)
     out_file = tmp_path / "alarms.jsonl"
     with open(out_file, "w") as fh:

@@ -453,6 +453,12 @@ class Comparator:
         self._periods: list[PeriodOut] = []
         self._intervals: list[MetricsOut] = []
         self._previews: list = []
+        self._onsets: list = []        # (passage_id, t_start_s) of passages opened (snapshot triggers)
+
+    def take_onsets(self) -> list:
+        """(passage_id, start time [s]) of the passages opened since the last call."""
+        out, self._onsets = self._onsets, []
+        return out
 
     def take_periods(self) -> list[PeriodOut]:
         """The DIN 4150-2 verdicts of the periods that ended since the last call."""
@@ -802,6 +808,7 @@ class Comparator:
             if self._passage is None:
                 self._passage_count += 1
                 self._passage = (f"{self.s.campaign}-{t:.3f}-{self._passage_count:04d}", t)
+                self._onsets.append(self._passage)
             return []
         self._active.discard(sensor_id)
         self._ended[sensor_id] = (t, *peaks)

@@ -23,6 +23,7 @@ from tests.helpers.random_messages import random_message
 
 TOPIC_OF = {t: topic for topic, t in topics.TOPIC_TYPES.items()}
 TOPIC_OF[topics.SENSOR_TYPE] = topics.sensor_topic("geo_1")
+TOPIC_OF[topics.PREVIEW_TYPE] = topics.preview_topic("geo_1")
 
 
 def main(out_path, seed, linger_s=3.0):
