@@ -115,31 +115,43 @@ class VibrationMeter:
             raise ValueError("no channels")
         self.t0_s = float(t0_s)
         self.n_seen = 0
-        self._zi = np.zeros((n, self.sos.shape[0], 2))
         self._a = math.exp(-1.0 / (self.fs_hz * din4150_2.TAU_S))
-        self._kbf2 = np.zeros(n)                       # KB_F² now
-        self._kbmax2 = np.zeros(n)                     # KB_Fmax²
-        self.kb_fmax_index = np.full(n, -1, dtype=np.int64)
-        self._ikbmax2 = np.zeros(n)                    # KB_Fmax² of the current interval
-        self._seg_len = 1                              # per-segment maxima of the last feed
-        self._seg_kb2 = np.zeros((0, n))
-        self._seg_abs = np.zeros((0, n))
+        if ppv_highpass_hz:
+            self._hp_sos = din45669_1.butterworth_highpass_sos(ppv_highpass_hz, self.fs_hz)
+        else:
+            self._hp_sos = np.zeros((0, 6))
+        # every state of the kernel in three arrays, channels the last (contiguous) axis
+        self._all_sos = np.ascontiguousarray(np.concatenate([self.sos, self._hp_sos]))
+        self._z = np.zeros((self._all_sos.shape[0], 2, n))     # biquad states: KB chain, then high-pass
+        self._f = np.zeros((_NF, n))                           # float states, rows _F_*
+        self._ix = np.full((3, n), -1, dtype=np.int64)         # KB_Fmax index, peak index (record, interval)
+        self._kbf2 = self._f[_F_KBF2]                          # KB_F² now
+        self._kbmax2 = self._f[_F_KBMAX2]                      # KB_Fmax²
+        self.kb_fmax_index = self._ix[0]
+        self._ikbmax2 = self._f[_F_IKBMAX2]                    # KB_Fmax² of the current interval
+        self._seg_len = 1                                      # per-segment maxima of the last feed
+        self._seg = np.zeros((2, 0, n))                        # [KB_F², |v|] maxima per segment
         self._cycle_len = int(round(din4150_2.CYCLE_S * self.fs_hz))
-        self._cycle_max2 = np.zeros(n)
+        self._cycle_max2 = self._f[_F_CYC2]
         self._cycle_valid = True
         self.cycle_maxima: list[np.ndarray] = []       # one array [n] per complete cycle
         # peak trackers: row 0 the whole record, row 1 the current interval
-        self._trk_peak = np.full((2, n), -1.0)
-        self._trk_index = np.full((2, n), -1, dtype=np.int64)
-        self._trk_before = np.full((2, n), _NAN)
-        self._trk_after = np.full((2, n), _NAN)
-        self._prev_v = np.zeros(n)                     # last sample (for crossings across chunks)
+        self._trk_peak = self._f[_F_PEAK:_F_PEAK + 2]
+        self._trk_peak[:] = -1.0
+        self._trk_index = self._ix[1:3]
+        self._trk_before = self._f[_F_BEFORE:_F_BEFORE + 2]
+        self._trk_after = self._f[_F_AFTER:_F_AFTER + 2]
+        self._trk_before[:] = _NAN
+        self._trk_after[:] = _NAN
+        self._prev_v = self._f[_F_PREV]                        # last sample (for crossings across chunks)
         self._has_prev = False
-        self._last_cross = np.full(n, _NAN)
+        self._last_cross = self._f[_F_LAST_CROSS]
+        self._last_cross[:] = _NAN
         win = int(round(fta.RMS_WINDOW_S * self.fs_hz))
-        self._ring = np.zeros((win, n))                # last second of v² [sample, channel]
-        self._ring_state = np.zeros((n, 3))            # running sum, write position, samples filled
-        self.vms2_max = np.full(n, _NAN)               # max mean-square over complete 1 s windows
+        self._ring = np.zeros((n, win))                # last second of v² [channel, sample]
+        self._ring_pos = np.zeros(2, dtype=np.int64)   # write position, samples filled
+        self.vms2_max = self._f[_F_VMS2]               # max mean-square over complete 1 s windows
+        self.vms2_max[:] = _NAN
         self.vector_groups = [tuple(g) for g in vector_groups]
         idx = {c: i for i, c in enumerate(self.channels)}
         for g in self.vector_groups:
@@ -147,11 +159,8 @@ class VibrationMeter:
                 raise ValueError(f"vector group {g}: expected two or more of the channels {self.channels}")
         self._groups = [[idx[c] for c in g] for g in self.vector_groups]
         self._pvs2 = np.zeros(len(self._groups))
-        if ppv_highpass_hz:
-            self._hp_sos = din45669_1.butterworth_highpass_sos(ppv_highpass_hz, self.fs_hz)
-        else:
-            self._hp_sos = np.zeros((0, 6))
-        self._hp_zi = np.zeros((n, self._hp_sos.shape[0], 2))
+        self._vt = np.zeros((0, n))                    # reused transposed chunk [n, n_channels]
+        self._work = np.zeros((2, _TILE, n))           # the kernel's scratch
 
     # ------------------------------------------------------------------------------------------
     def feed(self, v_m_s, check: bool = True, segment: int = 0) -> None:
@@ -162,7 +171,9 @@ class VibrationMeter:
         the KB_Fmax and max |v| of every ``segment`` samples (one per chunk, when chunks are fed in
         a block); 0 means one segment, the whole feed.
         """
-        v = np.asarray(v_m_s, dtype=np.float64)
+        v = np.asarray(v_m_s)
+        if v.dtype not in (np.float64, np.float32):  # float32 is widened (exactly) by the copy below
+            v = v.astype(np.float64)
         if v.ndim == 1:
             v = v[None, :]
         if v.shape[0] != len(self.channels):
@@ -175,14 +186,16 @@ class VibrationMeter:
             raise ValueError(f"channel {self.channels[ch]!r}: sample {self.n_seen + k} "
                              f"(t = {self.t0_s + (self.n_seen + k) / self.fs_hz:.6f} s) is {v[ch, k]}")
         for k, g in enumerate(self._groups):  # peak vector sum (unfiltered velocity, as the PPV)
-            self._pvs2[k] = max(self._pvs2[k], float(np.max(np.sum(v[g] ** 2, axis=0))))
-        vt = np.ascontiguousarray(v.T)  # [n, n_channels]: the kernel walks samples, channels inner
+            self._pvs2[k] = max(self._pvs2[k], float(np.max(np.sum(v[g].astype(np.float64) ** 2, axis=0))))
+        if self._vt.shape[0] < n:
+            self._vt = np.empty((n, len(self.channels)))
+        vt = self._vt[:n]
+        vt[...] = v.T  # [n, n_channels]: the kernel walks samples, channels inner
         seg_len = segment or n
         if n % seg_len:
             raise ValueError(f"{n} samples are not a whole number of segments of {seg_len}")
         self._seg_len = seg_len
-        self._seg_kb2 = np.zeros((n // seg_len, len(self.channels)))
-        self._seg_abs = np.zeros((n // seg_len, len(self.channels)))
+        self._seg = np.zeros((2, n // seg_len, len(self.channels)))
         pos = 0
         while pos < n:  # split at the 30 s cycle boundaries
             in_cycle = self._cycle_len - (self.n_seen % self._cycle_len)
@@ -192,16 +205,13 @@ class VibrationMeter:
             if seg == in_cycle:
                 if self._cycle_valid:
                     self.cycle_maxima.append(np.sqrt(self._cycle_max2))
-                self._cycle_max2 = np.zeros_like(self._cycle_max2)
+                self._cycle_max2[:] = 0.0
                 self._cycle_valid = True
 
     def _run(self, v, offset=0):
-        _meter_kernel(v, self.n_seen, self._has_prev, self.sos, self._zi, self._a, self._kbf2,
-                      self._kbmax2, self.kb_fmax_index, self._cycle_max2, self._ikbmax2,
-                      offset, self._seg_len, self._seg_kb2, self._seg_abs,
-                      self._hp_sos, self._hp_zi, self._prev_v, self._last_cross,
-                      self._trk_peak, self._trk_index, self._trk_before, self._trk_after,
-                      self._ring, self._ring_state, self.vms2_max)
+        _meter_kernel(v, self.n_seen, self._has_prev, offset, self._seg_len, self._a, self._all_sos,
+                      self.sos.shape[0], self._z, self._f, self._ix, self._ring, self._ring_pos, self._seg,
+                      self._work)
         self.n_seen += v.shape[0]
         self._has_prev = True
 
@@ -209,14 +219,14 @@ class VibrationMeter:
         """Account for ``n_samples`` missing samples (a gap): filters restart, the cycle is void."""
         if n_samples <= 0:
             return
-        self._zi[:] = 0.0
-        self._hp_zi[:] = 0.0
+        self._z[:] = 0.0
         self._kbf2[:] = 0.0
         self._prev_v[:] = 0.0
         self._has_prev = False
         self._last_cross[:] = _NAN
         self._ring[:] = 0.0
-        self._ring_state[:] = 0.0
+        self._f[_F_RING_SUM] = 0.0
+        self._ring_pos[:] = 0
         end = self.n_seen + n_samples
         if end // self._cycle_len > self.n_seen // self._cycle_len:  # the gap left the cycle
             self._cycle_max2[:] = 0.0
@@ -232,12 +242,12 @@ class VibrationMeter:
     @property
     def segment_kb_fmax(self) -> np.ndarray:
         """KB_Fmax of every segment of the last feed [n_segments, n_channels] (NaN without KB)."""
-        return np.sqrt(self._seg_kb2) if self.kb_valid else np.full(self._seg_kb2.shape, _NAN)
+        return np.sqrt(self._seg[0]) if self.kb_valid else np.full(self._seg[0].shape, _NAN)
 
     @property
     def segment_peak(self) -> np.ndarray:
         """max |v| of every segment of the last feed [n_segments, n_channels] [m/s] (before any high-pass)."""
-        return self._seg_abs
+        return self._seg[1]
 
     @property
     def kb_f_now(self) -> np.ndarray:
@@ -341,100 +351,242 @@ def spectrum_dominant_frequency(v_m_s, fs_hz: float, f_min_hz: float = 1.0, f_ma
     return float(f[band][np.argmax(spec[band])])
 
 
-@njit(cache=True, nogil=True)
-def _meter_kernel(v, start, has_prev, sos, zi, a, kbf2, kbmax2, kbmax_idx, cyc2, ikbmax2,
-                  seg_off, seg_len, seg_kb2, seg_abs,
-                  hp_sos, hp_zi, prev_v, last_cross, t_peak, t_index, t_before, t_after,
-                  ring, ring_state, vms2_max):  # pragma: no cover - compiled
-    """One pass over a chunk [n, n_channels] inside one 30 s cycle; updates every state in place.
+# rows of VibrationMeter._f, the kernel's float state [row, channel]
+(_F_KBF2, _F_KBMAX2, _F_CYC2, _F_IKBMAX2, _F_PREV, _F_LAST_CROSS, _F_PEAK, _F_PEAK1, _F_BEFORE, _F_BEFORE1,
+ _F_AFTER, _F_AFTER1, _F_RING_SUM, _F_VMS2) = range(14)
+_NF = 14
+#: samples per tile of the kernel (its scratch, 2 × tile × channels, stays in the L1 cache)
+_TILE = 64
 
-    Biquads in transposed direct form II (as scipy.signal.sosfilt). Sample by sample, so the
-    result does not depend on how the record is cut into chunks. Channels are the inner loop:
-    their recursions are independent, which lets the CPU overlap them.
+
+@njit(cache=True, nogil=True, error_model="numpy")  # IEEE division: x / 0 is ±inf or NaN, no check
+def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, ring, ring_pos,
+                  seg, work):  # pragma: no cover - compiled
+    """One pass over a chunk v [n, n_channels] inside one 30 s cycle; updates every state in place.
+
+    sos: the KB chain's ``nsec`` biquads, then the optional high-pass's; z [section, 2, channel]
+    their states; f [_NF, channel] the float states (rows _F_*), ix [3, channel] the KB_Fmax
+    index and the peak indices (record, interval); ring [channel, window] the last second of v²,
+    ring_pos (write position, samples filled); seg [2, segment, channel] the per-segment maxima
+    of KB_F² and |v|; work [2, _TILE, channel] scratch (KB-weighted and high-passed velocity).
+
+    Two passes, each sample by sample (so the result does not depend on how the record is cut
+    into chunks): the biquads (transposed direct form II, as scipy.signal.sosfilt) with the
+    channels as the inner loop, which the compiler vectorises (their recursions are
+    independent); then, channel by channel with the states in registers, KB_F², the maxima,
+    zero crossings, peaks and the 1 s window. No fast-math: every operation rounds as written.
     """
     n, nch = v.shape
-    nsec = sos.shape[0]
-    nhp = hp_sos.shape[0]
-    win = ring.shape[0]
+    nall = sos.shape[0]
+    win = ring.shape[1]
     one_minus_a = 1.0 - a
-    rpos = int(ring_state[0, 1])   # all channels share one sample clock: one write position
-    rfill = int(ring_state[0, 2])
-    hp = has_prev
-    for i in range(n):
-        g = start + i
-        sg = (seg_off + i) // seg_len
-        for c in range(nch):
-            x = v[i, c]
-            if abs(x) > seg_abs[sg, c]:
-                seg_abs[sg, c] = abs(x)
-            # --- DIN 45669-1 chain on mm/s, then KB_F² (DIN 4150-2)
-            y = x * 1e3
-            for k in range(nsec):
-                out = sos[k, 0] * y + zi[c, k, 0]
-                zi[c, k, 0] = sos[k, 1] * y - sos[k, 4] * out + zi[c, k, 1]
-                zi[c, k, 1] = sos[k, 2] * y - sos[k, 5] * out
-                y = out
-            s2 = a * kbf2[c] + one_minus_a * y * y
-            kbf2[c] = s2
-            if s2 > kbmax2[c]:
-                kbmax2[c] = s2
-                kbmax_idx[c] = g
-            if s2 > cyc2[c]:
-                cyc2[c] = s2
-            if s2 > ikbmax2[c]:
-                ikbmax2[c] = s2
-            if s2 > seg_kb2[sg, c]:
-                seg_kb2[sg, c] = s2
-            # --- optional high-pass for PPV
-            for k in range(nhp):
-                out = hp_sos[k, 0] * x + hp_zi[c, k, 0]
-                hp_zi[c, k, 0] = hp_sos[k, 1] * x - hp_sos[k, 4] * out + hp_zi[c, k, 1]
-                hp_zi[c, k, 1] = hp_sos[k, 2] * x - hp_sos[k, 5] * out
-                x = out
-            # --- zero crossing between the previous sample and this one
-            prev = prev_v[c]
-            if hp and ((prev >= 0.0) != (x >= 0.0)):
-                tc = g - 1 + prev / (prev - x)
-                last_cross[c] = tc
-                if t_index[0, c] >= 0 and t_after[0, c] != t_after[0, c]:  # pending (NaN)
-                    t_after[0, c] = tc
-                if t_index[1, c] >= 0 and t_after[1, c] != t_after[1, c]:
-                    t_after[1, c] = tc
-            ax = abs(x)
-            if ax > t_peak[1, c]:  # the interval peak is never above the record peak
-                t_peak[1, c] = ax
-                t_index[1, c] = g
-                t_before[1, c] = last_cross[c]
-                t_after[1, c] = np.nan
-                if ax > t_peak[0, c]:
-                    t_peak[0, c] = ax
-                    t_index[0, c] = g
-                    t_before[0, c] = last_cross[c]
-                    t_after[0, c] = np.nan
-            prev_v[c] = x
-            # --- 1 s moving window of v² (FTA)
-            x2 = x * x
-            ring_state[c, 0] += x2 - ring[rpos, c]
-            ring[rpos, c] = x2
-        hp = True
-        rpos += 1
-        if rpos == win:
-            rpos = 0
-            for c in range(nch):  # re-sum once per window: no drift of the running sum
-                ring_state[c, 0] = 0.0
-            for k in range(win):
-                for c in range(nch):
-                    ring_state[c, 0] += ring[k, c]
-        if rfill < win:
-            rfill += 1
-        if rfill == win:
+    kbw = work[0]
+    xhp = work[1]
+    rpos = ring_pos[0]   # all channels share one sample clock: one write position
+    rfill = ring_pos[1]
+    nseg = seg.shape[1]
+    for t0 in range(0, n, _TILE):  # tiles of samples: the scratch stays in the L1 cache
+        t1 = min(t0 + _TILE, n)
+        # --- pass 1: DIN 45669-1 chain on mm/s; the optional high-pass for PPV
+        for i in range(t0, t1):
+            vi = v[i]
+            yi = kbw[i - t0]
             for c in range(nch):
-                ms = ring_state[c, 0] / win
-                if np.isnan(vms2_max[c]) or ms > vms2_max[c]:
-                    vms2_max[c] = ms
-    for c in range(nch):
-        ring_state[c, 1] = rpos
-        ring_state[c, 2] = rfill
+                yi[c] = vi[c] * 1e3
+            for k in range(nsec):
+                b0, b1, b2, a1, a2 = sos[k, 0], sos[k, 1], sos[k, 2], sos[k, 4], sos[k, 5]
+                z0 = z[k, 0]
+                z1 = z[k, 1]
+                for c in range(nch):
+                    yc = yi[c]
+                    out = b0 * yc + z0[c]
+                    z0[c] = b1 * yc - a1 * out + z1[c]
+                    z1[c] = b2 * yc - a2 * out
+                    yi[c] = out
+            hi = xhp[i - t0]
+            for c in range(nch):
+                hi[c] = vi[c]
+            for k in range(nsec, nall):
+                b0, b1, b2, a1, a2 = sos[k, 0], sos[k, 1], sos[k, 2], sos[k, 4], sos[k, 5]
+                z0 = z[k, 0]
+                z1 = z[k, 1]
+                for c in range(nch):
+                    x = hi[c]
+                    out = b0 * x + z0[c]
+                    z0[c] = b1 * x - a1 * out + z1[c]
+                    z1[c] = b2 * x - a2 * out
+                    hi[c] = out
+        # --- pass 2: per channel, KB_F² (DIN 4150-2) and its maxima, crossings, peaks, 1 s window
+        for c in range(nch):
+            kb = f[_F_KBF2, c]
+            kbm = f[_F_KBMAX2, c]
+            kbi = ix[0, c]
+            cy = f[_F_CYC2, c]
+            ikb = f[_F_IKBMAX2, c]
+            prev = f[_F_PREV, c]
+            lc = f[_F_LAST_CROSS, c]
+            pk0 = f[_F_PEAK, c]
+            pk1 = f[_F_PEAK1, c]
+            i0 = ix[1, c]
+            i1 = ix[2, c]
+            bf0 = f[_F_BEFORE, c]
+            bf1 = f[_F_BEFORE1, c]
+            af0 = f[_F_AFTER, c]
+            af1 = f[_F_AFTER1, c]
+            rs = f[_F_RING_SUM, c]
+            vm = f[_F_VMS2, c]
+            rc = ring[c]
+            hp = has_prev | (t0 > 0)
+            rp = rpos
+            rf = rfill
+            sg = (seg_off + t0) // seg_len
+            left = seg_len - (seg_off + t0) % seg_len   # samples left in segment sg
+            sa = seg[1, sg, c]
+            sk = seg[0, sg, c]
+            # Crossings matter only around a new peak: a tile without one (and with no crossing
+            # pending after an earlier peak) skips them and finds its last crossing at the end.
+            slow = ((i0 >= 0) & (af0 != af0)) | ((i1 >= 0) & (af1 != af1))
+            if not slow:
+                for i in range(t0, t1):
+                    if abs(xhp[i - t0, c]) > pk1:
+                        slow = True
+                        break
+            if slow:
+                for i in range(t0, t1):
+                    g = start + i
+                    x = v[i, c]
+                    ax = abs(x)
+                    sa = ax if ax > sa else sa
+                    yc = kbw[i - t0, c]
+                    s2 = a * kb + one_minus_a * yc * yc
+                    kb = s2
+                    if s2 > kbm:
+                        kbm = s2
+                        kbi = g
+                    cy = s2 if s2 > cy else cy
+                    ikb = s2 if s2 > ikb else ikb
+                    sk = s2 if s2 > sk else sk
+                    x = xhp[i - t0, c]
+                    # zero crossing between the previous sample and this one (selects: noise crosses
+                    # at random, a branch would be mispredicted half the time)
+                    cross = hp & ((prev >= 0.0) != (x >= 0.0))
+                    tc = g - 1 + prev / (prev - x)
+                    lc = tc if cross else lc
+                    af0 = tc if cross & (i0 >= 0) & (af0 != af0) else af0  # pending (NaN)
+                    af1 = tc if cross & (i1 >= 0) & (af1 != af1) else af1
+                    ax = abs(x)
+                    if ax > pk1:  # the interval peak is never above the record peak
+                        pk1 = ax
+                        i1 = g
+                        bf1 = lc
+                        af1 = _NAN
+                        if ax > pk0:
+                            pk0 = ax
+                            i0 = g
+                            bf0 = lc
+                            af0 = _NAN
+                    prev = x
+                    hp = True
+                    x2 = x * x
+                    rs += x2 - rc[rp]
+                    rc[rp] = x2
+                    rp += 1
+                    if rp == win:
+                        rp = 0
+                        rs = 0.0  # re-sum once per window: no drift of the running sum
+                        for k in range(win):
+                            rs += rc[k]
+                    if rf < win:
+                        rf += 1
+                    if rf == win:
+                        ms = rs / win
+                        vm = ms if (vm != vm) | (ms > vm) else vm
+                    left -= 1
+                    if left == 0:
+                        seg[1, sg, c] = sa
+                        seg[0, sg, c] = sk
+                        sg += 1
+                        left = seg_len
+                        if sg < nseg:
+                            sa = seg[1, sg, c]
+                            sk = seg[0, sg, c]
+            else:
+                for i in range(t0, t1):
+                    g = start + i
+                    x = v[i, c]
+                    ax = abs(x)
+                    sa = ax if ax > sa else sa
+                    yc = kbw[i - t0, c]
+                    s2 = a * kb + one_minus_a * yc * yc
+                    kb = s2
+                    if s2 > kbm:
+                        kbm = s2
+                        kbi = g
+                    cy = s2 if s2 > cy else cy
+                    ikb = s2 if s2 > ikb else ikb
+                    sk = s2 if s2 > sk else sk
+                    x = xhp[i - t0, c]
+                    x2 = x * x
+                    rs += x2 - rc[rp]
+                    rc[rp] = x2
+                    rp += 1
+                    if rp == win:
+                        rp = 0
+                        rs = 0.0  # re-sum once per window: no drift of the running sum
+                        for k in range(win):
+                            rs += rc[k]
+                    if rf < win:
+                        rf += 1
+                    if rf == win:
+                        ms = rs / win
+                        vm = ms if (vm != vm) | (ms > vm) else vm
+                    left -= 1
+                    if left == 0:
+                        seg[1, sg, c] = sa
+                        seg[0, sg, c] = sk
+                        sg += 1
+                        left = seg_len
+                        if sg < nseg:
+                            sa = seg[1, sg, c]
+                            sk = seg[0, sg, c]
+                for i in range(t1 - 1, t0 - 1, -1):  # the last crossing of the tile
+                    x = xhp[i - t0, c]
+                    if i > t0:
+                        pv = xhp[i - t0 - 1, c]
+                    elif hp:
+                        pv = prev
+                    else:
+                        break
+                    if (pv >= 0.0) != (x >= 0.0):
+                        lc = start + i - 1 + pv / (pv - x)
+                        break
+                prev = xhp[t1 - 1 - t0, c]
+            if sg < nseg:
+                seg[1, sg, c] = sa
+                seg[0, sg, c] = sk
+            f[_F_KBF2, c] = kb
+            f[_F_KBMAX2, c] = kbm
+            ix[0, c] = kbi
+            f[_F_CYC2, c] = cy
+            f[_F_IKBMAX2, c] = ikb
+            f[_F_PREV, c] = prev
+            f[_F_LAST_CROSS, c] = lc
+            f[_F_PEAK, c] = pk0
+            f[_F_PEAK1, c] = pk1
+            ix[1, c] = i0
+            ix[2, c] = i1
+            f[_F_BEFORE, c] = bf0
+            f[_F_BEFORE1, c] = bf1
+            f[_F_AFTER, c] = af0
+            f[_F_AFTER1, c] = af1
+            f[_F_RING_SUM, c] = rs
+            f[_F_VMS2, c] = vm
+            if c == nch - 1:
+                rpos = rp
+                rfill = rf
+    ring_pos[0] = rpos
+    ring_pos[1] = rfill
+
 
 def kb_f_series(v_m_s, fs_hz: float) -> np.ndarray:
     """KB_F(t) of every sample [-] (scipy filters; for plots and as a cross-check of the meter)."""
