@@ -9,6 +9,7 @@ import socket
 import struct
 import time
 
+import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
@@ -426,3 +427,227 @@ def test_token_required_on_every_request():
 def test_port_in_use_is_one_line_error(server):
     with pytest.raises(ValueError, match=rf"^cannot listen on 127.0.0.1:{server.port}: Address already in use \(choose another --port\)$"):
         ViewServer(ViewState(), "127.0.0.1", server.port)
+
+
+# ------------------------------------------------------------------------------------------------
+# the page in headless Chromium against live nodes (the simulated world)
+
+import re
+import shutil
+import subprocess
+import sys
+
+from tests.conftest import ROOT, stop
+
+CHROMIUM = next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None)
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-proxy-server",
+         "--remote-debugging-port=0", "--window-size=1280,2400"]
+
+#: a child that publishes N previews of sensor "tview" at 20 Hz (closed-form values) and one alarm
+PUBLISHER = r"""
+import math, sys, time
+import numpy as np
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from railvib_msgs.msg import VibrationAlarm, VibrationPreview
+from nodes import qos
+from nodes.ros_util import to_stamp
+N = int(sys.argv[1])
+rclpy.init()
+node = rclpy.create_node("test_view_publisher")
+pub = node.create_publisher(VibrationPreview, "/railvib/preview/tview", QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+alarms = node.create_publisher(VibrationAlarm, "/railvib/alarms", qos.ALARMS)
+t_end = time.monotonic() + 40
+while pub.get_subscription_count() == 0 and time.monotonic() < t_end:
+    rclpy.spin_once(node, timeout_sec=0.1)
+a = VibrationAlarm(severity=2, source=0, episode_id=424242, standard="DIN 4150-3", clause="line 2, foundation, short-term",
+                   sensor_id="tview", axis="z", quantity="ppv", value=6.5e-3, limit=5e-3, frequency=12.0,
+                   text="test alarm: PPV 6.5 mm/s above 5 mm/s")
+a.header.stamp = to_stamp(time.time())
+alarms.publish(a)
+for k in range(N):
+    m = VibrationPreview(sensor_id="tview", axes=["z"], interval_s=0.05)
+    m.header.stamp = to_stamp(1.0e9 + 0.05 * k)
+    m.header.frame_id = "test_location"
+    v = 1e-3 * math.sin(k / 5.0)
+    m.peak_m_s = [abs(v) + 1e-4]
+    m.v_m_s = [v]
+    m.kb_f = [0.01 * (k % 50)]
+    pub.publish(m)
+    rclpy.spin_once(node, timeout_sec=0.05)
+print("published", flush=True)
+t_end = time.monotonic() + 60
+while time.monotonic() < t_end:
+    rclpy.spin_once(node, timeout_sec=0.2)
+"""
+
+
+class Cdp:
+    """Chromium's DevTools protocol over its WebSocket (our own client framing): one page target."""
+
+    def __init__(self, ws_url):
+        m = re.match(r"ws://([^:/]+):(\d+)(/.*)", ws_url)
+        self.c = WsClient(int(m.group(2)), m.group(3))
+        assert self.c.status == 101, self.c.head
+        self.next_id, self.events, self.session = 0, [], None
+
+    def call(self, method, session=True, timeout=30, **params):
+        self.next_id += 1
+        msg = {"id": self.next_id, "method": method, "params": params}
+        if session and self.session:
+            msg["sessionId"] = self.session
+        self.c.c.sendall(ws.mask_frame(json.dumps(msg).encode(), mask=os.urandom(4)))
+        self.c.c.settimeout(timeout)
+        while True:
+            f = self.c.recv()
+            if f.opcode != ws.OP_TEXT:
+                continue
+            got = json.loads(f.payload)
+            if got.get("id") == self.next_id:
+                assert "error" not in got, got
+                return got["result"]
+            self.events.append(got)
+
+    def open(self, url):
+        target = self.call("Target.createTarget", session=False, url="about:blank")["targetId"]
+        self.session = self.call("Target.attachToTarget", session=False, targetId=target, flatten=True)["sessionId"]
+        self.call("Network.enable")
+        self.call("Page.enable")
+        self.call("Runtime.enable")
+        self.call("Page.navigate", url=url)
+
+    def js(self, expression):
+        r = self.call("Runtime.evaluate", expression=expression, returnByValue=True)
+        assert "exceptionDetails" not in r, r
+        return r["result"].get("value")
+
+    def wait_js(self, expression, timeout_s=40.0):
+        t_end = time.monotonic() + timeout_s
+        while time.monotonic() < t_end:
+            value = self.js(expression)
+            if value:
+                return value
+            time.sleep(0.25)
+        raise AssertionError(f"page never satisfied {expression}")
+
+    def exceptions(self):
+        return [e["params"]["exceptionDetails"] for e in self.events if e.get("method") == "Runtime.exceptionThrown"]
+
+    def requests(self):
+        return [e["params"]["request"]["url"] for e in self.events if e.get("method") == "Network.requestWillBeSent"] + \
+               [e["params"]["url"] for e in self.events if e.get("method") == "Network.webSocketCreated"]
+
+
+def _wait_line(path, pattern, timeout_s, proc=None):
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        text = path.read_text(errors="replace") if path.exists() else ""
+        m = re.search(pattern, text)
+        if m:
+            return m
+        if proc is not None and proc.poll() is not None:
+            break
+        time.sleep(0.1)
+    raise AssertionError(f"no {pattern!r} in {path}:\n{path.read_text(errors='replace')[-3000:] if path.exists() else ''}")
+
+
+def _spawn(args, env, log):
+    fh = open(log, "w")
+    return subprocess.Popen([sys.executable, *args], env=env, cwd=ROOT, stdout=fh, stderr=subprocess.STDOUT, text=True)
+
+
+N_PREVIEW = 60
+PAGE_ROWS_JS = """JSON.stringify([...document.querySelectorAll('td[id^="kbfmax-"][data-t]')].map(td => {
+  const k = td.id.slice(7), i = k.lastIndexOf('-');
+  return {sensor: k.slice(0, i), axis: k.slice(i + 1), t: Number(td.dataset.t), kb_fmax: td.dataset.value ?? null,
+          ppv: document.getElementById('ppv-' + k).dataset.value ?? null}; }))"""
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="no Chromium here (Debian: apt-get install -y chromium); the browser "
+                                             "test of the live view needs it")
+def test_page_in_headless_chromium_shows_the_topics(ros_env, tmp_path):
+    bags = tmp_path / "bags"
+    procs = {}
+    try:
+        procs["daq"] = _spawn(["-m", "nodes.sensor_driver", "--ros-args", "-r", "__node:=daq", "-p",
+                               f"sensors_file:={ROOT / 'config/sensors/world_tram_line.yaml'}"], ros_env, tmp_path / "daq.log")
+        procs["comparator"] = _spawn(["-m", "nodes.comparator", "--ros-args", "-r", "__node:=comparator", "-p",
+                                      "estimate_speed:=false"], ros_env, tmp_path / "comparator.log")
+        procs["recorder"] = _spawn(["-m", "nodes.recorder", "--ros-args", "-r", "__node:=recorder", "-p",
+                                    f"bags_dir:={bags}", "-p", "campaign:=viewtest"], ros_env, tmp_path / "recorder.log")
+        procs["view"] = _spawn(["-m", "nodes.view", "--port", "0", "--ros-args", "-r", "__node:=view"], ros_env,
+                               tmp_path / "view.log")
+        procs["echo"] = _spawn(["-m", "nodes.echo", "/railvib/metrics", "--timeout", "120"], ros_env, tmp_path / "echo.log")
+        procs["pub"] = _spawn(["-c", PUBLISHER, str(N_PREVIEW)], ros_env, tmp_path / "pub.log")
+        port = int(_wait_line(tmp_path / "view.log", r"railvib view: http://127\.0\.0\.1:(\d+)/", 30, procs["view"]).group(1))
+        profile = tmp_path / "chromium-profile"
+        with open(tmp_path / "chromium.log", "w") as fh:
+            procs["chromium"] = subprocess.Popen([CHROMIUM, *FLAGS, f"--user-data-dir={profile}", "about:blank"],
+                                                 stdout=fh, stderr=subprocess.STDOUT)
+        ws_url = _wait_line(tmp_path / "chromium.log", r"DevTools listening on (ws://\S+)", 30, procs["chromium"]).group(1)
+        cdp = Cdp(ws_url)
+        url = f"http://127.0.0.1:{port}/"
+        cdp.open(url)
+        # metrics of the world's sensors, the test's preview and alarm, the recorder
+        cdp.wait_js("document.querySelectorAll('td[id^=\"kbfmax-\"][data-t]').length >= 8")
+        _wait_line(tmp_path / "pub.log", "published", 40, procs["pub"])
+        cdp.wait_js("document.querySelector('#alarms button[data-key^=\"0:tview:z:ppv:424242\"]') !== null")
+        cdp.wait_js("document.getElementById('rec-bytes') && Number(document.getElementById('rec-bytes').dataset.value) > 0")
+        time.sleep(1.0)
+        # (1) the numbers on the page are those on /railvib/metrics, as another subscriber got them
+        rows = json.loads(cdp.js(PAGE_ROWS_JS))
+        time.sleep(1.5)   # the echo has written the same stamps by now
+        echoed = {}
+        for line in (tmp_path / "echo.log").read_text().splitlines():
+            if line.startswith("{"):
+                m = json.loads(line)["msg"]
+                for ax in m["axes"]:
+                    echoed[(m["sensor_id"], ax["axis"], round(m["header"]["stamp"]["sec"] + m["header"]["stamp"]["nanosec"] * 1e-9, 6))] = ax
+        assert {r["sensor"] for r in rows} >= {"track_edge", "foundation", "top_floor", "far_field"}
+        for r in rows:
+            ax = echoed[(r["sensor"], r["axis"], round(r["t"], 6))]
+            assert (None if r["kb_fmax"] is None else float(r["kb_fmax"])) == ax["kb_fmax"]
+            assert (None if r["ppv"] is None else float(r["ppv"])) == ax["ppv"]
+            assert ax["ppv"] is not None and ax["ppv"] > 0
+        # (2) the preview: KB_F now is the last published value, float32 of 0.01 * ((N-1) % 50)
+        kb_now = float(cdp.js("document.getElementById('kbf-tview-z').dataset.value"))
+        assert kb_now == float(np.float32(0.01 * ((N_PREVIEW - 1) % 50)))
+        assert cdp.js("document.getElementById('title-tview').textContent").startswith("tview · test_location")
+        # (3) updates at >= 2 Hz: WebSocket messages counted by the page over 3 s
+        c0, t0 = int(cdp.js("document.getElementById('updates').dataset.count")), time.monotonic()
+        time.sleep(3.0)
+        c1, t1 = int(cdp.js("document.getElementById('updates').dataset.count")), time.monotonic()
+        rate = (c1 - c0) / (t1 - t0)
+        lag = cdp.js("document.getElementById('lag').dataset.value")
+        print(f"view: {rate:.2f} updates/s in the page, lag of the last batch {lag} s")
+        assert rate >= 2.0
+        # (4) acknowledge the alarm: shown acknowledged, kept in the list and in the state
+        cdp.js("document.querySelector('#alarms button[data-key^=\"0:tview:z:ppv:424242\"]').click()")
+        cdp.wait_js("document.querySelector('#alarms tr[data-key^=\"0:tview:z:ppv:424242\"] td[data-acknowledged=\"true\"]') !== null")
+        code, _, body = _http(port, "/state.json")
+        row = next(a for a in json.loads(body)["alarms"] if a["episode_id"] == 424242)
+        assert code == 200 and row["acknowledged"]["by"] == "127.0.0.1" and row["value"] == 6.5e-3
+        # (5) the recorder's status and free disk, the nodes' health
+        bag = cdp.js("document.getElementById('rec-bag').textContent")
+        assert bag.startswith(str(bags / "viewtest"))
+        free = float(cdp.js("document.getElementById('rec-free').dataset.value"))
+        assert free == pytest.approx(shutil.disk_usage(bag).free, rel=0.05)
+        nodes_seen = set(cdp.js("JSON.stringify([...document.querySelectorAll('#health tr[data-status]')].map(tr => tr.children[0].textContent))")
+                         and json.loads(cdp.js("JSON.stringify([...document.querySelectorAll('#health tr[data-status]')].map(tr => tr.children[0].textContent))")))
+        assert {"daq", "comparator", "recorder", "view"} <= nodes_seen
+        # (6) nothing was requested from anywhere but the view
+        reqs = cdp.requests()
+        assert reqs and all(u.startswith((url, f"ws://127.0.0.1:{port}/")) for u in reqs), reqs
+        assert not cdp.exceptions(), cdp.exceptions()   # the page's script never threw
+        # (7) a screenshot, not blank (kept in the test's tmp dir)
+        png = base64.b64decode(cdp.call("Page.captureScreenshot", format="png")["data"])
+        (tmp_path / "view.png").write_bytes(png)
+        import matplotlib.image
+        img = matplotlib.image.imread(tmp_path / "view.png")
+        assert img.shape[0] > 100 and len(np.unique((img[..., :3] * 255).astype(int).reshape(-1, 3), axis=0)) > 20
+    finally:
+        for name in ("chromium", "pub", "echo", "view", "recorder", "comparator", "daq"):
+            if name in procs:
+                stop(procs[name])
+    assert procs["view"].returncode == 0, (tmp_path / "view.log").read_text()[-3000:]

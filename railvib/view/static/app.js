@@ -60,43 +60,53 @@ function apply(msg) {
 // ------------------------------------------------------------------------------ plots
 
 function plot(canvas, series, hlines, opts) {
+  // opts: x0, x1 [s]; ymin (linear: the lower end, e.g. 0); log: a log10 y axis (values <= 0 left out)
   const dpr = window.devicePixelRatio || 1, W = canvas.clientWidth || 420, H = canvas.clientHeight || 180;
   if (canvas.width !== W * dpr) { canvas.width = W * dpr; canvas.height = H * dpr; }
   const g = canvas.getContext("2d");
   g.setTransform(dpr, 0, 0, dpr, 0, 0);
   g.clearRect(0, 0, W, H);
-  const L = 52, R = 8, T = 8, B = 22;
-  let x0 = opts.x0, x1 = opts.x1, y0 = opts.ymin !== undefined ? opts.ymin : Infinity, y1 = -Infinity;
-  for (const s of series) for (const [, y] of s.points) if (y !== null) { y0 = Math.min(y0, y); y1 = Math.max(y1, y); }
-  for (const h of hlines) if (h.y !== null) { y0 = Math.min(y0, h.y); y1 = Math.max(y1, h.y); }
-  if (!isFinite(y0) || !isFinite(y1)) { y0 = 0; y1 = 1; }
-  if (y1 - y0 < 1e-12) { y1 = y0 + (Math.abs(y0) || 1); }
-  const pad = (y1 - y0) * 0.08; y1 += pad; if (opts.ymin === undefined) y0 -= pad;
-  const X = x => L + (x - x0) / (x1 - x0) * (W - L - R), Y = y => T + (y1 - y) / (y1 - y0) * (H - T - B);
+  const L = 52, R = 8, T = 8, B = 22, log = !!opts.log;
+  const tr = y => (y === null || y === undefined || !isFinite(y)) ? null : log ? (y > 0 ? Math.log10(y) : null) : y;
+  let x0 = opts.x0, x1 = opts.x1, y0 = Infinity, y1 = -Infinity;
+  for (const s of series) for (const [x, y] of s.points) { const v = tr(y); if (v !== null && x >= x0) { y0 = Math.min(y0, v); y1 = Math.max(y1, v); } }
+  for (const h of hlines) { const v = tr(h.y); if (v !== null) { y0 = Math.min(y0, v); y1 = Math.max(y1, v); } }
+  if (!isFinite(y0) || !isFinite(y1)) { y0 = log ? -3 : 0; y1 = log ? 0 : 1; }
+  if (log) { y0 = Math.floor(y0); y1 = Math.max(Math.ceil(y1), y0 + 1); }
+  else {
+    if (opts.ymin !== undefined) y0 = Math.min(opts.ymin, y0);
+    if (y1 - y0 < 1e-12) y1 = y0 + (Math.abs(y0) || 1);
+    const pad = (y1 - y0) * 0.08; y1 += pad; if (opts.ymin === undefined) y0 -= pad;
+  }
+  const X = x => L + (x - x0) / (x1 - x0) * (W - L - R), Y = v => T + (y1 - v) / (y1 - y0) * (H - T - B);
   g.font = "11px system-ui, sans-serif"; g.fillStyle = "#445"; g.strokeStyle = "#e3e6ea"; g.lineWidth = 1;
-  for (let i = 0; i <= 4; i++) {
-    const y = y0 + (y1 - y0) * i / 4, py = Y(y);
+  const ticks = log ? Array.from({ length: y1 - y0 + 1 }, (_, i) => y0 + i) : [0, 1, 2, 3, 4].map(i => y0 + (y1 - y0) * i / 4);
+  for (const v of ticks) {
+    const py = Y(v);
     g.beginPath(); g.moveTo(L, py); g.lineTo(W - R, py); g.stroke();
-    g.fillText(y.toPrecision(3), 2, py + 4);
+    g.fillText(log ? (10 ** v).toPrecision(1) : v.toPrecision(3), 2, py + 4);
   }
   for (let i = 0; i <= 4; i++) {
     const x = x0 + (x1 - x0) * i / 4;
     g.fillText(x.toFixed(0) + " s", X(x) - 12, H - 6);
   }
   for (const h of hlines) {
-    if (h.y === null) continue;
-    g.strokeStyle = h.color; g.setLineDash([6, 4]); g.beginPath(); g.moveTo(L, Y(h.y)); g.lineTo(W - R, Y(h.y)); g.stroke();
-    g.setLineDash([]); g.fillStyle = h.color; g.fillText(h.label, W - R - g.measureText(h.label).width - 2, Y(h.y) - 3);
+    const v = tr(h.y);
+    if (v === null) continue;
+    g.strokeStyle = h.color; g.setLineDash([6, 4]); g.beginPath(); g.moveTo(L, Y(v)); g.lineTo(W - R, Y(v)); g.stroke();
+    g.setLineDash([]); g.fillStyle = h.color; g.fillText(h.label, W - R - g.measureText(h.label).width - 2, Y(v) - 3);
   }
   for (const s of series) {
     g.strokeStyle = s.color; g.lineWidth = s.width || 1.5; g.setLineDash(s.dash || []);
     g.beginPath(); let pen = false;
     for (const [x, y] of s.points) {
-      if (y === null || x < x0) { pen = false; continue; }
-      if (pen) g.lineTo(X(x), Y(y)); else { g.moveTo(X(x), Y(y)); pen = true; }
+      const v = tr(y);
+      if (v === null || x < x0) { pen = false; continue; }
+      if (pen) g.lineTo(X(x), Y(v)); else { g.moveTo(X(x), Y(v)); pen = true; }
     }
     g.stroke(); g.setLineDash([]);
   }
+  if (opts.empty && !series.some(s => s.points.length)) { g.fillStyle = "#889"; g.fillText(opts.empty, L + 10, T + 20); }
 }
 
 // ------------------------------------------------------------------------------ rendering
@@ -111,8 +121,8 @@ function sensorCard(sid) {
       ...["axis", "KB_F now", "KB_Fmax (interval)", "A_u", "A_o", "KB_FTm", "PPV mm/s", "limit mm/s", "utilisation", "f Hz", "VdB max"]
         .map(t => el("th", { text: t })))), el("tbody")),
     el("div", { cls: "plots" },
-      el("figure", {}, el("canvas", { id: "kb-" + sid }), el("figcaption", { text: "KB_F(t) per axis; dashed: A_u, A_o" })),
-      el("figure", {}, el("canvas", { id: "ppv-" + sid }), el("figcaption", { text: "PPV per interval [mm/s]; dashed: DIN 4150-3 limit" })),
+      el("figure", {}, el("canvas", { id: "kb-" + sid }), el("figcaption", { text: "KB_F(t) per axis (log); dashed: A_u, A_o" })),
+      el("figure", {}, el("canvas", { id: "ppv-" + sid }), el("figcaption", { text: "PPV per interval [mm/s] (log); dashed: DIN 4150-3 limit" })),
       el("figure", {}, el("canvas", { id: "wave-" + sid }), el("figcaption", { text: "velocity, decimated [mm/s]; thin: peak |v|" }))));
   document.getElementById("sensors").append(card);
   return card;
@@ -164,9 +174,9 @@ function renderSensor(sid) {
   const kbLines = [{ y: m0.a_u ?? null, label: "A_u " + fmt(m0.a_u), color: "#a86400" },
                    { y: m0.a_o ?? null, label: "A_o " + fmt(m0.a_o), color: "#c0182a" }];
   const kbSpan = preview.length > 1 ? 30 : 120;
-  plot(document.getElementById("kb-" + sid), kbSeries, kbLines, { x0: -kbSpan, x1: 0, ymin: 0 });
-  plot(document.getElementById("ppv-" + sid), ppvSeries.concat(ppvLim), [], { x0: -120, x1: 0, ymin: 0 });
-  plot(document.getElementById("wave-" + sid), waveSeries, [], { x0: -30, x1: 0 });
+  plot(document.getElementById("kb-" + sid), kbSeries, kbLines, { x0: -kbSpan, x1: 0, log: true, empty: "no KB_F yet" });
+  plot(document.getElementById("ppv-" + sid), ppvSeries.concat(ppvLim), [], { x0: -120, x1: 0, log: true, empty: "no /railvib/metrics yet" });
+  plot(document.getElementById("wave-" + sid), waveSeries, [], { x0: -30, x1: 0, empty: `no /railvib/preview/${sid} yet` });
 }
 
 function renderAlarms() {
