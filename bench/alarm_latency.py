@@ -4,9 +4,12 @@ comparator → a separate alarm subscriber process.
 A generator (this script) streams 4 three-axis sensors as Raspberry-Shake-style UDP datagrams
 (50 ms blocks, stamped with the wall clock at the first sample, sent when the block's last sample
 is due). Every 1.5 s one sensor (in turn) gets an 8 Hz burst of 8 mm/s on one axis, above the
-DIN 4150-3 line 2 foundation limit of 5 mm/s. Latency = time the subscriber received the ALARM −
-time of the first sample above the limit (known to the generator). Lost chunks: the comparator's
-count of sequence gaps on /diagnostics, plus the driver's gap count.
+DIN 4150-3 line 2 foundation limit of 5 mm/s, placed so that its first sample above the limit
+falls at a uniformly random sample of its 50 ms chunk (``onset_phase: "uniform"``: the alarm
+waits for the rest of the chunk, up to a whole chunk). The nodes run with their defaults.
+Latency = time the subscriber received the ALARM − time of the first sample above the limit
+(known to the generator). Lost chunks: the comparator's count of sequence gaps on /diagnostics
+and the driver's gap count, each summed over the sensors.
 
     ./run python bench/alarm_latency.py [--minutes 10]
 """
@@ -57,7 +60,7 @@ def main():
     alarms_path = os.path.join(tmp, "alarms.jsonl")
     diag_path = os.path.join(tmp, "diag.jsonl")
     logs = {n: open(os.path.join(tmp, f"{n}.log"), "w") for n in ("comparator", "driver")}
-    procs = [start(["-m", "nodes.comparator", "--ros-args", "-p", "hold_s:=1.0"], env, log=logs["comparator"]),
+    procs = [start(["-m", "nodes.comparator"], env, log=logs["comparator"]),
              start(["-m", "nodes.echo", "/railvib/alarms"], env, open(alarms_path, "w")),
              start(["-m", "nodes.echo", "/diagnostics"], env, open(diag_path, "w")),
              start(["-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"], env, log=logs["driver"])]
@@ -72,7 +75,8 @@ def main():
     burst_every = int(1.5 * FS / BLOCK)
     burst_t = np.arange(int(0.5 * FS)) / FS
     burst = 8e-3 * np.sin(2 * np.pi * 8.0 * burst_t + 0.2)
-    pending = {}                      # (sensor, axis) -> remaining burst samples
+    first = int(np.argmax(np.abs(burst) > LIMIT))  # the burst's first sample above the limit
+    active = {}                       # (sensor, axis) -> absolute sample index where its burst starts
     print(f"streaming {len(SENSORS) * len(AXES)} channels at {FS:g} Hz for {duration:.0f} s ...", flush=True)
     for b in range(n_blocks):
         t0 = t_start + b * BLOCK / FS
@@ -80,23 +84,23 @@ def main():
         now = time.time()
         if due > now:
             time.sleep(due - now)
-        if b % burst_every == 0 and b > 0:
-            k = (b // burst_every) % len(SENSORS)
-            axis = AXES[(b // burst_every // len(SENSORS)) % len(AXES)]
-            pending[(SENSORS[k], axis)] = 0
-            first = int(np.argmax(np.abs(burst) > LIMIT))
-            truth.append((SENSORS[k], axis, t0 + first / FS))
+        if b % burst_every == burst_every - 1 and b + 1 < n_blocks:  # schedule the next block's onset
+            k = ((b + 1) // burst_every) % len(SENSORS)
+            axis = AXES[((b + 1) // burst_every // len(SENSORS)) % len(AXES)]
+            onset = (b + 1) * BLOCK + int(rng.integers(0, BLOCK))  # uniform within the chunk
+            active[(SENSORS[k], axis)] = onset - first
+            truth.append((SENSORS[k], axis, t_start + onset / FS))
         for s in SENSORS:
             for a in AXES:
                 v = 2e-5 * rng.standard_normal(BLOCK)
                 key = (s, a)
-                if key in pending:
-                    i = pending[key]
-                    seg = burst[i:i + BLOCK]
-                    v[:seg.size] += seg
-                    pending[key] = i + BLOCK
-                    if pending[key] >= burst.size:
-                        del pending[key]
+                if key in active:
+                    i = b * BLOCK - active[key]          # burst sample at this block's first sample
+                    lo, hi = max(i, 0), min(i + BLOCK, burst.size)
+                    if hi > lo:
+                        v[lo - i:hi - i] += burst[lo:hi]
+                    if i + BLOCK >= burst.size:
+                        del active[key]
                 counts = np.round(v * 1e6).astype(int)  # sensitivity 1e6 counts per m/s
                 tx.sendto(("{'%s%s', %.6f, %s}" % (s, a.upper(), t0, ", ".join(map(str, counts)))).encode(),
                           ("127.0.0.1", port))
@@ -128,14 +132,15 @@ def main():
         st, rx = cand[0]
         lat.append(rx - t_first)
         stamp_err.append(st - t_first)
-    lost = gaps = 0
+    lost_by, gaps_by = {}, {}         # cumulative counts: the largest per sensor, summed over sensors
     for x in open(diag_path):
         for st in json.loads(x)["msg"]["status"]:
             vals = {kv["key"]: kv["value"] for kv in st["values"]}
             if st["name"].startswith("railvib comparator: sensor"):
-                lost = max(lost, int(vals.get("lost_chunks", 0)))
+                lost_by[st["name"]] = max(lost_by.get(st["name"], 0), int(vals.get("lost_chunks", 0)))
             if st["name"].startswith("railvib sensor "):
-                gaps = max(gaps, int(vals.get("gaps", 0)))
+                gaps_by[st["name"]] = max(gaps_by.get(st["name"], 0), int(vals.get("gaps", 0)))
+    lost, gaps = sum(lost_by.values()), sum(gaps_by.values())
     lat_ms = np.array(lat) * 1e3
     res = {"latency_p50_ms": round(float(np.percentile(lat_ms, 50)), 2) if lat else None,
            "latency_p99_ms": round(float(np.percentile(lat_ms, 99)), 2) if lat else None,
@@ -143,7 +148,8 @@ def main():
            "chunk_ms": round(BLOCK / FS * 1e3, 2), "exceedances": len(truth), "alarms_matched": len(lat),
            "alarms_missed": missed, "max_stamp_error_ms": round(float(np.max(np.abs(stamp_err))) * 1e3, 3) if lat else None,
            "chunks_lost": lost, "driver_gaps": gaps, "processes_died": died, "channels": len(SENSORS) * len(AXES), "fs_hz": FS,
-           "minutes": args.minutes}
+           "minutes": args.minutes, "onset_phase": "uniform",
+           "p99_within_chunk_plus_10ms": bool(lat) and float(np.percentile(lat_ms, 99)) <= BLOCK / FS * 1e3 + 10.0}
     print(f"{len(truth)} exceedances, {len(lat)} alarms matched; latency p50 {res['latency_p50_ms']} ms, "
           f"p99 {res['latency_p99_ms']} ms (chunk {res['chunk_ms']} ms); chunks lost {lost}, driver gaps {gaps}")
     print(json.dumps(res))
