@@ -651,3 +651,48 @@ def test_page_in_headless_chromium_shows_the_topics(ros_env, tmp_path):
             if name in procs:
                 stop(procs[name])
     assert procs["view"].returncode == 0, (tmp_path / "view.log").read_text()[-3000:]
+
+
+# ------------------------------------------------------------------------------------------------
+# the command line and the campaign entry
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--host", "0.0.0.0"], "railvib view: --host 0.0.0.0 is reachable from other machines: give --token T "
+                            "(at least 8 characters of A-Z a-z 0-9 - . _ ~), or listen on 127.0.0.1"),
+    (["--host", "0.0.0.0", "--token", "short"], "railvib view: --token: expected at least 8 characters of "
+                                                "A-Z a-z 0-9 - . _ ~, got 5 characters"),
+    (["--port", "70000"], "railvib view: argument --port: expected an integer in [0, 65535], got 70000 "
+                          "(see railvib view --help)"),
+    (["--history-s", "-1"], "railvib view: argument --history-s: expected a number > 0, got -1 (see railvib view --help)"),
+    (["--host", "192.0.2.1"], "railvib view: cannot listen on 192.0.2.1:8080: Cannot assign requested address"),
+])
+def test_bad_command_lines_exit_2_with_one_line(ros_env, args, message):
+    if args[:2] == ["--host", "192.0.2.1"]:   # an address of no interface here (TEST-NET-1)
+        args = args + ["--token", "abcdefgh12"]
+    r = subprocess.run([sys.executable, "-m", "railvib.cli", "view", *args], env=ros_env, cwd=ROOT,
+                       capture_output=True, text=True, timeout=60)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith(message), r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_help_names_every_option_with_its_default(ros_env):
+    r = subprocess.run([sys.executable, "-m", "railvib.cli", "view", "--help"], env=ros_env, cwd=ROOT,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0
+    for opt, text in (("--port", "default 8080"), ("--host", "default 127.0.0.1"), ("--token", "0.0.0.0"),
+                      ("--history-s", "default 600"), ("--waveform-s", "default 30")):
+        assert opt in r.stdout and text in " ".join(r.stdout.split()), (opt, r.stdout)
+
+
+def test_a_campaign_may_run_the_view(tmp_path):
+    from railvib.campaign import load_campaign
+    from railvib.config import ConfigError
+    path = tmp_path / "c.yaml"
+    path.write_text("campaign: v\nnodes:\n  - name: view\n    node: view\n    params: {port: 8090, host: 127.0.0.1}\n")
+    spec = load_campaign(path).nodes[0]
+    assert (spec.module, spec.params["port"]) == ("nodes.view", 8090)
+    path.write_text("campaign: v\nnodes:\n  - name: view\n    node: view\n    params: {port: eighty}\n")
+    with pytest.raises(ConfigError, match="port"):
+        load_campaign(path)

@@ -127,7 +127,8 @@ class ViewServer:
             fam = socket.AF_INET6 if ":" in host else socket.AF_INET
             self.sock = socket.create_server((host.strip("[]"), port), family=fam)
         except (OSError, OverflowError) as exc:
-            why = os.strerror(exc.errno) if getattr(exc, "errno", None) else str(exc)
+            why = os.strerror(exc.errno) if getattr(exc, "errno", 0) and exc.errno > 0 else \
+                str(exc).split(" (while attempting")[0]
             raise ValueError(f"cannot listen on {host}:{port}: {why}"
                              f"{' (choose another --port)' if getattr(exc, 'errno', 0) == 98 else ''}") from None
         self.port = self.sock.getsockname()[1]
