@@ -226,7 +226,6 @@ class ComparatorNode(Node):
 
     def _snapshot_worker(self):
         """Write each completed snapshot as a bag of its own (trimmed chunks, original CDR layout)."""
-        from rclpy.serialization import serialize_message
         from railvib.io.bag_writer import qos_to_dict
         from railvib.monitoring.snapshots import snapshot_dir, write_snapshot
         while True:
@@ -234,19 +233,7 @@ class ComparatorNode(Node):
             if s is None:
                 return
             try:
-                items = []
-                for topic, msg, i0, i1, t_first in s.items:
-                    c = VibrationChunk()
-                    for f in ("sensor_id", "kind", "quantity", "unit", "axes", "sample_rate", "sequence", "run_id",
-                              "flags", "gap_samples"):
-                        setattr(c, f, getattr(msg, f))
-                    c.header.frame_id = msg.header.frame_id
-                    c.header.stamp = to_stamp(t_first)
-                    n = msg.samples_per_axis
-                    c.samples_per_axis = i1 - i0
-                    c.samples = [float(x) for a in range(len(msg.axes)) for x in msg.samples[a * n + i0:a * n + i1]]
-                    t_ns = c.header.stamp.sec * 1_000_000_000 + c.header.stamp.nanosec
-                    items.append((topic, serialize_message(c), t_ns))
+                items = snapshot_items(s)
                 self.snap_dir.mkdir(parents=True, exist_ok=True)
                 d = snapshot_dir(self.snap_dir, self.settings.campaign, s)
                 k = 1
@@ -533,6 +520,29 @@ class ComparatorNode(Node):
                               failures=pr["failed"], forces_of_unknown_passages=pr["unknown_passage"]))
         self.proc_s = self.proc_s[-1000:]
         self.pub_diag.publish(diagnostic_array(self, sts))
+
+
+def snapshot_items(s) -> list:
+    """A completed Snapshot → [(topic, serialized VibrationChunk, log time ns)]: every held chunk
+    trimmed to its samples inside the window, stamped at its first kept sample (the sample clock)."""
+    from rclpy.serialization import serialize_message
+    items = []
+    for topic, msg, i0, i1, t_first in s.items:
+        c = VibrationChunk()
+        for f in ("sensor_id", "kind", "quantity", "unit", "axes", "sample_rate", "sequence", "run_id", "flags",
+                  "gap_samples"):
+            setattr(c, f, getattr(msg, f))
+        c.header.frame_id = msg.header.frame_id
+        c.header.stamp = to_stamp(t_first)
+        n = msg.samples_per_axis
+        c.samples_per_axis = i1 - i0
+        x = np.asarray(msg.samples, dtype=np.float32).reshape(len(msg.axes), n)[:, i0:i1]
+        c.samples = x.ravel().tolist()
+        if i0 > 0:                      # the samples before the window are not a gap of this chunk
+            c.flags &= ~VibrationChunk.FLAG_GAP
+            c.gap_samples = 0
+        items.append((topic, serialize_message(c), c.header.stamp.sec * 1_000_000_000 + c.header.stamp.nanosec))
+    return items
 
 
 def _f(x) -> float:

@@ -138,10 +138,29 @@ def test_unknown_sensor_is_reported_not_absorbed():
 def test_low_sample_rate_evaluates_ppv_but_not_kb():
     fs = 100.0
     t, v = burst(fs, 20.0, 8e-3, f_hz=5.0)
-    c, alarms, metrics, _ = run(v, fs=fs, chunk_s=0.25)
+    c, alarms, metrics, _ = run(v, fs=fs, chunk_s=0.25, settings=ComparatorSettings(indicative_kb=False))
     assert not c.stats["geo1"].kb_valid and "below 200 Hz" in c.stats["geo1"].notes[0]
     assert any(a.severity == ALARM for a in din3(alarms))
     assert all(math.isnan(m.axes[0]["kb_fmax"]) for m in metrics)
+
+
+def test_low_sample_rate_gives_an_indicative_kb_flagged_in_every_output():
+    """100 Hz (a Raspberry Shake): a 5 Hz sine of 1 mm/s amplitude has KB_F = 0.707 · |H_KB(5 Hz)|
+    = 0.707 / sqrt(1 + (5.6/5)²) = 0.474 (steady state; the 40 Hz low-pass leaves 5 Hz untouched)."""
+    fs = 100.0
+    t = np.arange(int(30 * fs)) / fs
+    v = 1e-3 * np.sin(2 * np.pi * 5.0 * t) * (t > 5) * (t < 15)
+    c, alarms, metrics, passages = run(v, fs=fs, chunk_s=0.25)
+    st = c.stats["geo1"]
+    assert st.kb_valid and any("indicative (fs < 200 Hz)" in n for n in st.notes)
+    kb = max(m.axes[0]["kb_fmax"] for m in metrics)
+    ripple = 1 + 1 / math.sqrt(1 + (2 * 2 * math.pi * 5.0 * 0.125) ** 2)   # 2f ripple of the running mean square
+    assert kb == pytest.approx(1.0 / math.sqrt(2) / math.sqrt(1 + (5.6 / 5.0) ** 2) * math.sqrt(ripple), rel=0.02)
+    assert all(m.kb_note == "indicative (fs < 200 Hz)" for m in metrics)
+    d2 = [a for a in alarms if a.standard == "DIN 4150-2"]
+    assert d2 and all("indicative (fs < 200 Hz)" in a.text for a in d2)
+    assert len(passages) == 1 and passages[0].kb_note == "indicative (fs < 200 Hz)"
+    assert passages[0].speed_dict()["kb_note"] == "indicative (fs < 200 Hz)"
 
 
 def test_local_frequency_of_a_sine():

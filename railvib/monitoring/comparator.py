@@ -331,13 +331,15 @@ class _SensorState:
         location = opt.location or location
         ev = s.evaluation
         self.notes3 = []
-        if location in LOCATIONS and location != ev.location:
-            ev = dataclasses.replace(ev, location=location)
+        loc = location if location in LOCATIONS else ev.location
         try:
-            din4150_3.guideline_mm_s(10.0, ev.line, ev.location, ev.duration)
+            din4150_3.guideline_mm_s(10.0, ev.line, loc, ev.duration)
+            duration = ev.duration
         except ValueError as exc:      # e.g. long-term at the foundation: no value in DIN 4150-3 (1999)
-            self.notes3.append(f"{sensor_id}: {exc}; judged by the short-term values")
-            ev = dataclasses.replace(ev, duration="short_term")
+            self.notes3.append(f"{sensor_id}: {str(exc).split('; ')[0]}; judged by the short-term values")
+            duration = "short_term"
+        if (loc, duration) != (ev.location, ev.duration):
+            ev = dataclasses.replace(ev, location=loc, duration=duration)
         self.evaluation = ev
         self.vertical_axis = vertical_axis_of(self.axes, opt.vertical_axis)
         self.judge3 = din4150_3_axes(ev.location, self.axes, opt.vertical_axis)   # axis → "" | why not judged
