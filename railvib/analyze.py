@@ -493,6 +493,9 @@ def print_table(report, out=None):
 
 
 def main(argv=None) -> int:
+    from railvib import archive  # many bags (folders, campaigns; processes or Dask): railvib/archive.py
+    if archive.many_bags_requested(argv):
+        return archive.main(argv)
     args = parse_args(build_parser(), argv)
     if isinstance(args, int):
         return args
