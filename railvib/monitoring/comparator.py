@@ -651,7 +651,7 @@ class Comparator:
         """Episodes of one chunk; the passage id is filled in by process_many."""
         ev = ss.evaluation
         out = []
-        gate3 = self.s.warning_fraction * ss.min_ppv_limit
+        gate3 = ss.rule.levels[0] * ss.min_ppv_limit
         if pk.max() > gate3 or any(e.level for e in ss.ep3.values()):
             hist = ss.history()
             absv = np.abs(c.samples)
