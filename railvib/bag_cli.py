@@ -100,7 +100,10 @@ def _flatten(d, prefix=""):
 FORMATS = ("csv", "jsonl")
 
 
-def export(bag, out_dir, topics=None, formats=FORMATS) -> list[pathlib.Path]:
+def export(bag, out_dir, topics=None, formats=FORMATS, progress=sys.stderr) -> list[pathlib.Path]:
+    """Topics of ``bag`` as CSV and JSON lines in ``out_dir``; a progress bar (or a line per tenth)
+    on ``progress`` (None: quiet)."""
+    from railvib.prediction.study import progress_line
     info = bag_info(bag, completeness=False)
     bad = [f for f in formats if f not in FORMATS]
     if bad:
@@ -119,7 +122,11 @@ def export(bag, out_dir, topics=None, formats=FORMATS) -> list[pathlib.Path]:
 
     def fname(topic, ext):
         return out_dir / (topic.strip("/").replace("/", "__") + ext)
-    for topic, type_name, t_ns, data in iter_raw(bag, topics, info):
+    total = sum(t.count for name, t in info.topics.items() if name in wanted)
+    step = max(1, total // 200)
+    for k, (topic, type_name, t_ns, data) in enumerate(iter_raw(bag, topics, info), 1):
+        if k % step == 0 or k == total:
+            progress_line(min(k, total), total, progress, label="export", what="messages")
         if not dec.can_decode(type_name):
             skipped[topic] = skipped.get(topic, 0) + 1
             continue
