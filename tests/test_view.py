@@ -300,40 +300,15 @@ def _http(port, target, headers=None, host="127.0.0.1"):
     return int(head.split()[1]), head.decode("latin-1"), body
 
 
-class WsClient:
-    """A tiny WebSocket client for the tests: handshake, masked text out, server frames in."""
+class WsClient(ws.Client):
+    """The core's tiny client, with JSON on top."""
 
     def __init__(self, port, target="/ws", headers=None):
-        self.c = socket.create_connection(("127.0.0.1", port), timeout=5)
-        key = base64.b64encode(os.urandom(16)).decode()
-        h = {"Host": f"127.0.0.1:{port}", "Upgrade": "websocket", "Connection": "Upgrade",
-             "Sec-WebSocket-Key": key, "Sec-WebSocket-Version": "13"} | (headers or {})
-        self.c.sendall((f"GET {target} HTTP/1.1\r\n" + "".join(f"{k}: {v}\r\n" for k, v in h.items()) + "\r\n").encode())
-        self.buf = b""
-        while b"\r\n\r\n" not in self.buf:
-            chunk = self.c.recv(4096)
-            if not chunk:
-                break
-            self.buf += chunk
-        head, _, self.buf = self.buf.partition(b"\r\n\r\n")
-        self.head = head.decode("latin-1")
-        self.status = int(self.head.split()[1])
-        self.expected_accept = ws.accept_key(key)
+        super().__init__("127.0.0.1", port, target, headers)
+        self.c = self.sock
 
     def send(self, obj):
-        self.c.sendall(ws.mask_frame(json.dumps(obj).encode(), mask=os.urandom(4)))
-
-    def recv(self):
-        while True:
-            got = ws.parse_frame(self.buf, require_mask=False, max_payload=1 << 30)
-            if got:
-                frame, used = got
-                self.buf = self.buf[used:]
-                return frame
-            chunk = self.c.recv(65536)
-            if not chunk:
-                raise ConnectionError("closed")
-            self.buf += chunk
+        self.send_text(json.dumps(obj))
 
     def recv_json(self, type_=None):
         while True:
@@ -342,9 +317,6 @@ class WsClient:
             msg = json.loads(f.payload)
             if type_ is None or msg["type"] == type_:
                 return msg
-
-    def close(self):
-        self.c.close()
 
 
 @pytest.fixture

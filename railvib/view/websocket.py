@@ -186,3 +186,48 @@ class MessageReader:
 def close_code(payload: bytes) -> int | None:
     """Status code of a received close frame's payload (None if it has none)."""
     return struct.unpack(">H", payload[:2])[0] if len(payload) >= 2 else None
+
+
+class Client:
+    """A tiny blocking WebSocket client (tests, benches, Chromium's DevTools): the handshake, masked
+    text out, server frames in. ``status`` is the HTTP status of the handshake (101: open)."""
+
+    def __init__(self, host: str, port: int, target: str = "/ws", headers: dict | None = None, timeout: float = 5.0):
+        import os
+        import socket
+        self.sock = socket.create_connection((host, port), timeout=timeout)
+        key = base64.b64encode(os.urandom(16)).decode()
+        h = {"Host": f"{host}:{port}", "Upgrade": "websocket", "Connection": "Upgrade",
+             "Sec-WebSocket-Key": key, "Sec-WebSocket-Version": "13"} | (headers or {})
+        self.sock.sendall((f"GET {target} HTTP/1.1\r\n" + "".join(f"{k}: {v}\r\n" for k, v in h.items())
+                           + "\r\n").encode("latin-1"))
+        self.buf = b""
+        while b"\r\n\r\n" not in self.buf:
+            chunk = self.sock.recv(4096)
+            if not chunk:
+                break
+            self.buf += chunk
+        head, _, self.buf = self.buf.partition(b"\r\n\r\n")
+        self.head = head.decode("latin-1")
+        self.status = int(self.head.split()[1]) if self.head.startswith("HTTP/") else 0
+        self.expected_accept = accept_key(key)
+
+    def send_text(self, text: str):
+        import os
+        self.sock.sendall(mask_frame(text.encode("utf-8"), mask=os.urandom(4)))
+
+    def recv(self) -> Frame:
+        """The next frame from the server (ConnectionError when it closed the connection)."""
+        while True:
+            got = parse_frame(self.buf, require_mask=False, max_payload=1 << 31)
+            if got:
+                frame, used = got
+                self.buf = self.buf[used:]
+                return frame
+            chunk = self.sock.recv(1 << 16)
+            if not chunk:
+                raise ConnectionError("closed")
+            self.buf += chunk
+
+    def close(self):
+        self.sock.close()
