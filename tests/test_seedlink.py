@@ -187,7 +187,9 @@ def test_end_to_end_over_dds_with_a_drop(ros_env, tmp_path):
     from tests.conftest import start, stop
     srv = SeedLinkServer([CH_Z, CH_N], FS)
     sens = _yaml(tmp_path, srv.port)
-    echo = start(["-m", "nodes.echo", "/railvib/sensors/geo", "/diagnostics", "--timeout", "40"], ros_env)
+    echo_out = open(tmp_path / "echo.jsonl", "w")   # a file: a pipe would fill and stall the echo
+    echo = start(["-m", "nodes.echo", "/railvib/sensors/geo", "/diagnostics", "--timeout", "40"], ros_env,
+                 stdout=echo_out)
     drv = start(["-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"], ros_env)
     try:
         t_end = time.monotonic() + 25
@@ -198,8 +200,10 @@ def test_end_to_end_over_dds_with_a_drop(ros_env, tmp_path):
         time.sleep(7.0)
     finally:
         stop(drv)
-        out, _ = stop(echo)
+        stop(echo)
+        echo_out.close()
         srv.close()
+    out = (tmp_path / "echo.jsonl").read_text()
     lines = [json.loads(x) for x in out.splitlines() if x.strip()]
     chunks = [x["msg"] for x in lines if x["topic"] == "/railvib/sensors/geo"]
     assert len(chunks) >= 10, out[-2000:]
