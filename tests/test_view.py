@@ -156,8 +156,10 @@ def test_metrics_and_preview_in_snapshot_and_updates_out():
         s.on_metrics(metrics("geo1", 100.0 + k, ppv=1e-3 * k, kb_fmax=0.01 * k))
     for k in range(100):   # 20 Hz for 5 s
         s.on_preview(preview("geo1", 110.0 + k * 0.05, v=1e-4 * k, peak=2e-4 * k, kb=0.001 * k))
+    clock[0] += 4.0
     snap = json.loads(json.dumps(s.snapshot(), allow_nan=False))
     assert snap["type"] == "snapshot" and snap["sensors"]["geo1"]["axes"] == ["z"]
+    assert snap["sensors"]["geo1"]["age_s"] == 4.0   # nothing received for 4 s: the page says so
     assert snap["sensors"]["geo1"]["location"] == "loc1"
     m = snap["metrics"]
     # 10 s of history kept: stamps 104..114 (the newest is 114)
@@ -167,7 +169,7 @@ def test_metrics_and_preview_in_snapshot_and_updates_out():
     p = snap["preview"]
     assert len(p) == 41 and p[-1]["v"] == [pytest.approx(99e-4)] and p[-1]["kb_f"] == [pytest.approx(0.099)]
     upd = s.take_update()   # everything since the start is new
-    assert len(upd["metrics"]) == 15 and len(upd["preview"]) == 100 and upd["lag_s"] == 0.0
+    assert len(upd["metrics"]) == 15 and len(upd["preview"]) == 100 and upd["lag_s"] == 4.0
     s.on_metrics(metrics("geo1", 115.0, ppv=2e-3, kb_fmax=0.2))
     clock[0] += 0.25
     upd = s.take_update()

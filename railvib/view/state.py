@@ -78,6 +78,7 @@ class ViewState:
         if s is None:
             s = self.sensors[sid] = {"meta": {"sensor_id": sid, "axes": [], "location": "",
                                               "din4150_3_class": "", "din4150_2_class": ""},
+                                     "t_rx": self.clock(),
                                      "metrics": collections.deque(), "preview": collections.deque()}
         return s
 
@@ -99,6 +100,7 @@ class ViewState:
         with self.lock:
             self._received("metrics")
             s = self._sensor(m["sensor_id"])
+            s["t_rx"] = self.clock()
             s["meta"].update(axes=[a["axis"] for a in m["axes"]], din4150_3_class=m["din4150_3_class"],
                              din4150_2_class=m["din4150_2_class"])
             self.n += 1
@@ -115,6 +117,7 @@ class ViewState:
         with self.lock:
             self._received("preview")
             s = self._sensor(p["sensor_id"])
+            s["t_rx"] = self.clock()
             if p["header"]["frame_id"]:
                 s["meta"]["location"] = p["header"]["frame_id"]
             if not s["meta"]["axes"]:
@@ -240,7 +243,7 @@ class ViewState:
                 "stale": now - main["t_rx"] > STALE_AFTER_S, "topics": topics}
 
     def _common(self, now):
-        return {"t": now, "sensors": {sid: dict(s["meta"]) for sid, s in sorted(self.sensors.items())},
+        return {"t": now, "sensors": {sid: s["meta"] | {"age_s": now - s["t_rx"]} for sid, s in sorted(self.sensors.items())},
                 "diagnostics": self._diagnostics(now), "recorder": self._recorder(now),
                 "counts": dict(self.counts), "n": self.n}
 

@@ -138,8 +138,10 @@ function renderSensor(sid) {
   const meta = S.sensors[sid], card = sensorCard(sid);
   const metrics = S.metrics[sid] || [], preview = S.preview[sid] || [];
   const last = metrics.length ? metrics[metrics.length - 1] : null, lastP = preview.length ? preview[preview.length - 1] : null;
-  document.getElementById("title-" + sid).textContent =
+  const title = document.getElementById("title-" + sid);
+  title.textContent =
     `${sid}${meta.location ? " · " + meta.location : ""} · DIN 4150-3: ${meta.din4150_3_class || "–"} · DIN 4150-2: ${meta.din4150_2_class || "–"}`;
+  if (meta.age_s > 3) title.append(el("span", { cls: "lvl2", id: "silent-" + sid, text: ` · nothing received for ${meta.age_s.toFixed(0)} s` }));
   const tbody = card.querySelector("tbody");
   const rows = [];
   meta.axes.forEach((ax) => {
