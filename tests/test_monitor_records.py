@@ -1,0 +1,121 @@
+"""What a vibration monitor logs: DIN 4150-2 day/night periods over days, thresholds of the period
+in force, interval records, the preview content, event snapshots with pre-trigger."""
+import datetime as dt
+import math
+
+import numpy as np
+import pytest
+
+from railvib.evaluation import EvaluationSettings
+from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSettings
+from railvib.monitoring.episodes import WARNING
+from railvib.standards import fta
+
+BERLIN = "Europe/Berlin"
+
+
+def kb_of_sine(amp_m_s, f_hz):
+    """KB_Fmax of a steady sine [m/s] by the analogue chain: weighting 1/sqrt(1 + (5.6/f)²), 2-pole
+    Butterworth 0.8 Hz high-pass and 100 Hz low-pass, and the 2f ripple of the running mean square
+    (τ = 0.125 s): KB_F² peaks at (B²/2)(1 + 1/sqrt(1 + (4πfτ)²)), v in mm/s."""
+    b = amp_m_s * 1e3 / math.sqrt(1 + (5.6 / f_hz) ** 2) / math.sqrt(1 + (0.8 / f_hz) ** 4) \
+        / math.sqrt(1 + (f_hz / 100.0) ** 4)
+    return b / math.sqrt(2) * math.sqrt(1 + 1 / math.sqrt(1 + (4 * math.pi * f_hz * 0.125) ** 2))
+
+
+def utc(y, m, d, h, mi=0, tz=BERLIN):
+    from zoneinfo import ZoneInfo
+    return dt.datetime(y, m, d, h, mi, tzinfo=ZoneInfo(tz)).timestamp()
+
+
+def test_a_26_hour_record_gives_every_day_and_night_verdict():
+    """From 04:00 local (Berlin, summer time) for 26.5 h at 256 Hz: 100 cycles of trains (a 16 Hz sine,
+    KB_FTi = K ≈ 0.3) in the day of June 1 and 100 at its night. Residential, surface tram (1999:
+    A_u ×1.5, A_r ×1.5): KB_FTr = K·sqrt(100·30 s / T_r) — by day 0.068 ≤ A_r 0.105 (met), by night
+    0.097 > A_r 0.075 (not met); the 2 h of the first night and the quiet cycles count as 0."""
+    from railvib.analyze import analyze_chunks
+    fs, chunk_s = 256.0, 10.0
+    f, amp = 16.0, 0.3 / kb_of_sine(1.0, 16.0)
+    k = kb_of_sine(amp, f)
+    t0 = utc(2026, 6, 1, 4)
+    day_train, night_train = utc(2026, 6, 1, 10), utc(2026, 6, 1, 23)
+    n = int(chunk_s * fs)
+    tt = np.arange(n) / fs
+
+    def chunks():
+        for i in range(int(26.5 * 3600 / chunk_s)):
+            t = t0 + i * chunk_s
+            on = any(s <= t < s + 100 * 30.0 for s in (day_train, night_train))
+            v = (amp * np.sin(2 * np.pi * f * (tt + i * chunk_s)) if on else np.zeros(n))[None, :]
+            yield ChunkIn("g", t, fs, ["z"], v, i)
+    cs = ComparatorSettings(evaluation=EvaluationSettings(area="residential", source="surface_tram"),
+                            time_zone=BERLIN, vehicles=(), din45672_2=False)
+    rep = analyze_chunks(chunks(), cs.evaluation, "26h", comp_settings=cs)
+    per = {(p["period"], p["date"]): p for p in rep["periods"]}
+    assert list(per) == [("night", "2026-05-31"), ("day", "2026-06-01"), ("night", "2026-06-01"),
+                         ("day", "2026-06-02")]
+    first, day, night, last = per.values()
+    assert first["complete"] and first["coverage"] == pytest.approx(2 / 8)
+    assert first["axes"]["z"]["kb_ftr"] == 0.0 and first["axes"]["z"]["verdict"] == "met"
+    assert day["complete"] and day["coverage"] == pytest.approx(1.0)
+    assert day["axes"]["z"]["kb_fmax"] == pytest.approx(k, rel=0.02)
+    assert day["axes"]["z"]["kb_ftr"] == pytest.approx(k * math.sqrt(100 * 30 / (16 * 3600)), rel=0.02)
+    assert day["axes"]["z"]["kb_ftm"] == pytest.approx(k * math.sqrt(100 / 1920), rel=0.02)
+    assert day["axes"]["z"]["verdict"] == "met" and day["overall"] == "met"
+    assert night["complete"] and night["axes"]["z"]["kb_ftr"] == pytest.approx(k * math.sqrt(100 * 30 / (8 * 3600)),
+                                                                              rel=0.02)
+    assert night["axes"]["z"]["verdict"] == "not met" and "night" in night["class"]
+    assert not last["complete"] and last["coverage"] == pytest.approx(0.5 / 16)
+    assert dt.datetime.fromtimestamp(day["start_s"], dt.timezone.utc).hour == 4   # 06:00 CEST
+
+
+def test_clock_period_judges_night_passages_by_night_limits():
+    """The same burst (KB ≈ 0.19: above the night A_u 0.15, below the day A_u 0.225 of a surface tram in
+    a residential area) at 12:00 and at 23:30 local time: only the night one warns."""
+    fs = 512.0
+    f, amp = 16.0, 0.19 / kb_of_sine(1.0, 16.0)
+    cs = ComparatorSettings(period_mode="clock", time_zone=BERLIN, vehicles=(), din45672_2=False)
+    c = Comparator(cs, emit_metrics=False)
+    n = int(0.05 * fs)
+    t = np.arange(int(30 * fs)) / fs
+    v = amp * np.sin(2 * np.pi * f * t) * ((t > 10) & (t < 14))
+    alarms = []
+    for start in (utc(2026, 6, 1, 12), utc(2026, 6, 1, 23, 30)):
+        for j, i in enumerate(range(0, t.size, n)):
+            alarms += c.process(ChunkIn("g", start + i / fs, fs, ["z"], v[None, i:i + n], j + int(start)))[0]
+    warn = [a for a in alarms if a.standard == "DIN 4150-2" and a.severity == WARNING]
+    assert len(warn) == 1 and warn[0].t_s > utc(2026, 6, 1, 23) and "night" in warn[0].clause
+    assert warn[0].limit == pytest.approx(0.15)
+
+
+def test_interval_records_hold_the_maxima_of_each_interval():
+    """interval_s 5 with 1 s metrics over 20 s: four records. A 25 Hz sine of amplitude A in 6–9 s,
+    sampled at 1 kHz on its peaks: PPV = A, frequency 25 Hz, KB_Fmax of the steady sine, VdB of a
+    whole 1 s window inside the burst 20 lg((A/√2)/2.54e-8 m/s); the other records are silent."""
+    fs, a_m_s = 1000.0, 2e-3
+    cs = ComparatorSettings(interval_s=5.0, vehicles=(), din45672_2=False)
+    c = Comparator(cs)
+    t = np.arange(int(20 * fs)) / fs
+    v = a_m_s * np.sin(2 * np.pi * 25.0 * t) * ((t >= 6) & (t < 9))
+    previews = []
+    for j, i in enumerate(range(0, t.size, 50)):
+        c.process(ChunkIn("g", i / fs, fs, ["z"], v[None, i:i + 50], j))
+        previews += c.take_previews()
+    recs = c.take_intervals()
+    assert [(r.t_start_s, r.t_end_s) for r in recs] == [(0, 5), (5, 10), (10, 15), (15, 20)]
+    ax = recs[1].axes[0]
+    assert ax["ppv"] == pytest.approx(a_m_s, rel=1e-6)
+    assert ax["dominant_frequency"] == pytest.approx(25.0, rel=1e-3)
+    assert ax["kb_fmax"] == pytest.approx(kb_of_sine(a_m_s, 25.0), rel=0.01)
+    assert ax["vdb"] == pytest.approx(20 * math.log10(a_m_s / math.sqrt(2) / 2.54e-8), abs=0.05)
+    assert recs[0].axes[0]["ppv"] == 0.0 and recs[2].axes[0]["ppv"] < 1e-9
+    assert recs[3].axes[0]["vdb_max"] == pytest.approx(ax["vdb"], abs=1e-9)   # the record's largest so far
+    # the preview: one per chunk, peak |v| of the chunk, its last sample
+    assert len(previews) == 400
+    sid, t_end, interval, peak, last, kb = previews[130]        # samples 6500..6549
+    assert (sid, t_end, interval) == ("g", pytest.approx(6.55), pytest.approx(0.05))
+    assert peak[0] == pytest.approx(np.max(np.abs(v[6500:6550]))) and last[0] == v[6549]
+
+
+def test_fta_reference_is_one_micro_inch_per_second():
+    assert fta.vdb(2.54e-8) == pytest.approx(0.0, abs=1e-9)
