@@ -119,3 +119,83 @@ def test_interval_records_hold_the_maxima_of_each_interval():
 
 def test_fta_reference_is_one_micro_inch_per_second():
     assert fta.vdb(2.54e-8) == pytest.approx(0.0, abs=1e-9)
+
+
+def _chunk_msg(sid, axes, fs, t0, seq, x):
+    from railvib_msgs.msg import VibrationChunk
+    from nodes.ros_util import to_stamp
+    m = VibrationChunk()
+    m.header.stamp, m.header.frame_id = to_stamp(t0), "foundation"
+    m.sensor_id, m.axes, m.sample_rate, m.sequence, m.run_id = sid, list(axes), fs, seq, 7
+    m.quantity, m.unit = "velocity", "m/s"
+    m.samples_per_axis = x.shape[1]
+    m.samples = x.astype(np.float32).ravel().tolist()
+    return m
+
+
+def test_event_snapshot_holds_exactly_the_pre_and_post_window(tmp_path):
+    """Two sensors (1 kHz in 50-sample chunks, 2 axes; 200 Hz in 10-sample chunks) from t = 100 s; a
+    trigger at 110.0123 s with 2 s before and 3 s after: the window [108.0123, 113.0123) holds the
+    samples from 108.013 to 113.012 s (5000 per axis) and from 108.015 to 113.010 s (1000). The bag
+    opens in the mcap library and in rosbags, and its samples are those streamed (sample value = its
+    index, so every sample is accounted for)."""
+    from mcap_ros2.reader import read_ros2_messages
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    from nodes.comparator import snapshot_items
+    from railvib.io.msg_schema import message_definition_text
+    from railvib.monitoring.snapshots import Snapshotter, write_snapshot
+    snap = Snapshotter(2.0, 3.0)
+    done = []
+    sensors = {"/railvib/sensors/a": ("a", ("x", "z"), 1000.0, 50), "/railvib/sensors/b": ("b", ("z",), 200.0, 10)}
+    for k in range(int(20 * 20)):              # 50 ms steps, both sensors
+        t = 100.0 + k * 0.05
+        if k == 201:
+            snap.trigger(110.0123, "alarm")
+        for topic, (sid, axes, fs, n) in sensors.items():
+            for j in range(int(round(0.05 * fs)) // n):
+                t0 = t + j * n / fs
+                i0 = int(round((t0 - 100.0) * fs))
+                x = np.vstack([np.arange(i0, i0 + n) + 1e6 * a for a in range(len(axes))]).astype(float)
+                done += snap.add(topic, t0, fs, n, _chunk_msg(sid, axes, fs, t0, i0 // n, x))
+    assert len(done) == 1 and done[0].complete and (done[0].start_s, done[0].end_s) == (108.0123, 113.0123)
+    bag = write_snapshot(tmp_path / "snap", snapshot_items(done[0]), {t: "railvib_msgs/msg/VibrationChunk"
+                                                                       for t in sensors}, {})
+    got = {}
+    for f in sorted(bag.glob("*.mcap")):
+        for rm in read_ros2_messages(str(f)):
+            m = rm.ros_msg
+            got.setdefault(rm.channel.topic, []).append(
+                (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, np.asarray(m.samples).reshape(len(m.axes), -1),
+                 m.sample_rate))
+    for topic, first, last, count in (("/railvib/sensors/a", 108.013, 113.012, 5000),
+                                      ("/railvib/sensors/b", 108.015, 113.010, 1000)):
+        x = np.concatenate([s for _t, s, _f in got[topic]], axis=1)
+        fs = got[topic][0][2]
+        assert x.shape[1] == count
+        assert got[topic][0][0] == pytest.approx(first, abs=1e-7)
+        t_last = got[topic][-1][0] + (got[topic][-1][1].shape[1] - 1) / fs
+        assert t_last == pytest.approx(last, abs=1e-7)
+        i_first = int(round((first - 100.0) * fs))
+        assert np.array_equal(x[0], np.arange(i_first, i_first + count))     # no sample lost or repeated
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    ts.register(get_types_from_msg(message_definition_text("railvib_msgs/msg/VibrationChunk"),
+                                   "railvib_msgs/msg/VibrationChunk"))
+    n_rosbags = {}
+    with Reader(bag) as r:
+        for c, _t, raw in r.messages():
+            m = ts.deserialize_cdr(raw, c.msgtype)
+            n_rosbags[c.topic] = n_rosbags.get(c.topic, 0) + int(m.samples_per_axis)
+    assert n_rosbags == {"/railvib/sensors/a": 5000, "/railvib/sensors/b": 1000}
+
+
+def test_overlapping_triggers_extend_one_snapshot_and_bad_windows_are_refused():
+    from railvib.monitoring.snapshots import Snapshotter, window_slice
+    s = Snapshotter(1.0, 2.0)
+    s.trigger(10.0, "passage p1")
+    s.trigger(11.5, "alarm")
+    assert len(s.pending) == 1 and s.pending[0].end_s == 13.5 and s.pending[0].reasons == ["passage p1", "alarm"]
+    assert window_slice(10.0, 100.0, 50, 10.105, 10.2) == (11, 20)
+    for pre, post in ((-1.0, 2.0), (1.0, 601.0), (0.0, 0.0), (math.nan, 1.0)):
+        with pytest.raises(ValueError, match="snapshot"):
+            Snapshotter(pre, post)

@@ -1,6 +1,6 @@
 """Event snapshots with pre-trigger: X s before and Y s after an alarm or a passage, every sensor.
 
-:class:`Snapshotter` holds the last ``pre_s`` (and whatever an open snapshot still needs) of every
+:class:`Snapshotter` holds the last ``pre_s`` + ``slack_s`` (and whatever an open snapshot still needs) of every
 sensor topic as opaque chunk items (topic, first-sample time [s], rate [Hz], samples, the message);
 :meth:`Snapshotter.trigger` opens the window [t − pre_s, t + post_s) (a trigger inside an open
 window extends it); once every topic has passed the end of the window (or one topic is
@@ -46,9 +46,10 @@ def check_window(pre_s: float, post_s: float) -> None:
 
 
 class Snapshotter:
-    def __init__(self, pre_s: float, post_s: float, stall_s: float = 10.0):
+    def __init__(self, pre_s: float, post_s: float, stall_s: float = 10.0, slack_s: float = 2.0):
+        """``slack_s``: held beyond ``pre_s`` [s], for a trigger stamped before the last chunk's end."""
         check_window(pre_s, post_s)
-        self.pre_s, self.post_s, self.stall_s = pre_s, post_s, stall_s
+        self.pre_s, self.post_s, self.stall_s, self.slack_s = pre_s, post_s, stall_s, slack_s
         self.held: dict[str, deque] = {}       # topic → (t0, fs, n, msg)
         self.reached: dict[str, float] = {}    # topic → end of its last chunk [s]
         self.pending: list[Snapshot] = []
@@ -77,7 +78,7 @@ class Snapshotter:
             s.complete = all(r >= s.end_s for r in self.reached.values())
         keep_from = min([s.start_s for s in self.pending], default=math.inf)
         for tp, dq in self.held.items():
-            horizon = min(keep_from, self.reached[tp] - self.pre_s)
+            horizon = min(keep_from, self.reached[tp] - self.pre_s - self.slack_s)
             while dq and dq[0][0] + dq[0][2] / dq[0][1] <= horizon:
                 dq.popleft()
         return done
