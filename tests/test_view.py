@@ -553,6 +553,8 @@ def test_page_in_headless_chromium_shows_the_topics(ros_env, tmp_path):
         procs["view"] = _spawn(["-m", "nodes.view", "--port", "0", "--ros-args", "-r", "__node:=view"], ros_env,
                                tmp_path / "view.log")
         procs["echo"] = _spawn(["-m", "nodes.echo", "/railvib/metrics", "--timeout", "120"], ros_env, tmp_path / "echo.log")
+        procs["echo_passages"] = _spawn(["-m", "nodes.echo", "/railvib/passages", "--timeout", "120"], ros_env,
+                                        tmp_path / "echo_passages.log")
         procs["pub"] = _spawn(["-c", PUBLISHER, str(N_PREVIEW)], ros_env, tmp_path / "pub.log")
         port = int(_wait_line(tmp_path / "view.log", r"railvib view: http://127\.0\.0\.1:(\d+)/", 30, procs["view"]).group(1))
         profile = tmp_path / "chromium-profile"
@@ -613,6 +615,23 @@ def test_page_in_headless_chromium_shows_the_topics(ros_env, tmp_path):
         # (6) nothing was requested from anywhere but the view
         reqs = cdp.requests()
         assert reqs and all(u.startswith((url, f"ws://127.0.0.1:{port}/")) for u in reqs), reqs
+        # (6b) the world's first tram (8 s in) as a passage: measured values as published
+        cdp.wait_js("document.querySelector('#passages tr[data-passage] td[data-field=\"measured_ppv\"][data-value]') !== null")
+        time.sleep(0.5)
+        shown = json.loads(cdp.js("""JSON.stringify([...document.querySelectorAll('#passages tr[data-passage]')].map(tr =>
+            [tr.dataset.passage, tr.dataset.channel, (tr.querySelector('td[data-field="measured_ppv"]') || {dataset: {}}).dataset.value ?? null,
+             (tr.querySelector('td[data-field="measured_kb_fmax"]') || {dataset: {}}).dataset.value ?? null]))"""))
+        published = {}
+        for line in (tmp_path / "echo_passages.log").read_text().splitlines():
+            if line.startswith("{"):
+                p = json.loads(line)["msg"]
+                for r in p["sensors"]:
+                    published[(p["passage_id"], f"{r['sensor_id']}/{r['axis']}")] = (r["measured_ppv"], r["measured_kb_fmax"])
+        assert shown
+        for pid, channel, ppv, kb in shown:
+            if channel is None:
+                continue
+            assert (None if ppv is None else float(ppv), None if kb is None else float(kb)) == published[(pid, channel)]
         assert not cdp.exceptions(), cdp.exceptions()   # the page's script never threw
         # (7) a screenshot, not blank (kept in the test's tmp dir)
         png = base64.b64decode(cdp.call("Page.captureScreenshot", format="png")["data"])
@@ -621,7 +640,7 @@ def test_page_in_headless_chromium_shows_the_topics(ros_env, tmp_path):
         img = matplotlib.image.imread(tmp_path / "view.png")
         assert img.shape[0] > 100 and len(np.unique((img[..., :3] * 255).astype(int).reshape(-1, 3), axis=0)) > 20
     finally:
-        for name in ("chromium", "pub", "echo", "view", "recorder", "comparator", "daq"):
+        for name in ("chromium", "pub", "echo", "echo_passages", "view", "recorder", "comparator", "daq"):
             if name in procs:
                 stop(procs[name])
     assert procs["view"].returncode == 0, (tmp_path / "view.log").read_text()[-3000:]

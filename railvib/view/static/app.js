@@ -206,12 +206,15 @@ function renderPassages() {
                   el("td", { text: (p.vehicle || "?") + (p.vehicle_score !== null ? ` (${p.vehicle_score.toFixed(2)})` : ""), rowspan: n }),
                   el("td", { text: `${speed} (${p.speed_method}${p.speed_note ? ": " + p.speed_note : ""})`, rowspan: n })];
     if (!p.sensors.length) rows.push(el("tr", { "data-passage": p.passage_id }, ...head, el("td", { colspan: 7, text: "–" })));
-    p.sensors.forEach((r, i) => rows.push(el("tr", { "data-passage": p.passage_id }, ...(i === 0 ? head : []),
-      el("td", { text: `${r.sensor_id} / ${r.axis}` }),
-      cell("", r.measured_ppv, fmt(mm(r.measured_ppv))), cell("", r.predicted_ppv, fmt(mm(r.predicted_ppv))),
-      el("td", { cls: "num", text: db(r.ppv_error_db) }),
-      cell("", r.measured_kb_fmax, fmt(r.measured_kb_fmax)), cell("", r.predicted_kb_fmax, fmt(r.predicted_kb_fmax)),
-      el("td", { cls: "num", text: db(r.kb_fmax_error_db) }))));
+    const f = name => ({ "data-field": name });
+    p.sensors.forEach((r, i) => rows.push(el("tr", { "data-passage": p.passage_id, "data-channel": `${r.sensor_id}/${r.axis}` },
+      ...(i === 0 ? head : []), el("td", { text: `${r.sensor_id} / ${r.axis}` }),
+      cell("", r.measured_ppv, fmt(mm(r.measured_ppv)), f("measured_ppv")),
+      cell("", r.predicted_ppv, fmt(mm(r.predicted_ppv)), f("predicted_ppv")),
+      cell("", r.ppv_error_db, db(r.ppv_error_db), f("ppv_error_db")),
+      cell("", r.measured_kb_fmax, fmt(r.measured_kb_fmax), f("measured_kb_fmax")),
+      cell("", r.predicted_kb_fmax, fmt(r.predicted_kb_fmax), f("predicted_kb_fmax")),
+      cell("", r.kb_fmax_error_db, db(r.kb_fmax_error_db), f("kb_fmax_error_db")))));
   }
   document.querySelector("#passages tbody").replaceChildren(...rows);
 }
