@@ -8,8 +8,10 @@ localhost discovery for ``--minutes`` (default 2). Three-axis sensors (one axis 
 Per run: CPU of each node (CPU time / wall time, 100 = one core, from /proc), losses (per sensor
 the chunk sequence numbers missing between the first and the last chunk in the bag, summed) and
 the lag behind the sample clock, both from the bag (its log time is the recorder's receive
-time): sensor chunks, log time − (stamp + 50 ms), through the driver; /railvib/metrics,
-log time − stamp (the end of the metrics interval), through the comparator. "Real time" for a
+time; the replay is stamped from the wall clock at the driver's start, and lags count from the
+smallest chunk lag, the driver's start-up offset): sensor chunks, log time − (stamp + 50 ms),
+through the driver; /railvib/metrics, log time − stamp (the end of the metrics interval),
+through the comparator. "Real time" for a
 count: nothing lost, the comparator and the recorder each under 100 % of a core and the p99
 comparator lag under 1 s.
 
@@ -53,7 +55,7 @@ def layout(n_channels: int):
     return out
 
 
-def write_inputs(folder: str, sensors) -> str:
+def write_inputs(folder: str, sensors, epoch_s: float) -> str:
     """A 60 s NPZ record (noise, one 3 mm/s burst at 30 s per channel) and its sensors file."""
     rng = np.random.default_rng(96)
     t = np.arange(int(LAP_S * FS)) / FS
@@ -65,7 +67,7 @@ def write_inputs(folder: str, sensors) -> str:
     rec = os.path.join(folder, "scale.npz")
     np.savez(rec, time=t, **chans)
     lines = ["device: scale_daq", f"chunk_s: {CHUNK_S}",
-             f"backend: {{type: file, path: {rec}, pace: realtime, loop: true}}", "sensors:"]
+             f"backend: {{type: file, path: {rec}, pace: realtime, loop: true, epoch_s: {epoch_s:.3f}}}", "sensors:"]
     for s, axes in sensors:
         lines += [f"  - id: {s}", "    kind: geophone", "    location: foundation", "    axes:"]
         lines += [f"      - {{axis: {a}, channel: {s}_{a}, calibration: {{input: velocity, unit: m/s}}}}" for a in axes]
@@ -110,7 +112,6 @@ def run_one(n_channels: int, minutes: float, domain: int):
     bags = os.path.join(tmp, "bags")
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                ROS_STATIC_PEERS="", ROS_LOG_DIR=os.path.join(tmp, "ros_log"), PYTHONUNBUFFERED="1")
-    sens = write_inputs(tmp, sensors)
 
     def node(module, **params):
         cmd = [sys.executable, "-m", module, "--ros-args", "-r", f"__node:={module.split('.')[-1]}"]
@@ -124,6 +125,7 @@ def run_one(n_channels: int, minutes: float, domain: int):
         procs["recorder"] = node("nodes.recorder", campaign="scale", bags_dir=bags)
         procs["comparator"] = node("nodes.comparator", campaign="scale")
         time.sleep(3.0)
+        sens = write_inputs(tmp, sensors, time.time())  # stamps from now on: the sample clock ≈ the wall clock
         procs["sensor_driver"] = node("nodes.sensor_driver", sensors_file=sens)
         time.sleep(5.0)  # started and discovered: CPU counted from here
         t0 = time.monotonic()
@@ -148,9 +150,13 @@ def run_one(n_channels: int, minutes: float, domain: int):
                 time.sleep(2.0)
     lost, lag, mlag, missing = read_bag(bags, sensors)
     cpu = {n: round(100.0 * (end[n][0] - start[n][0]) / wall, 1) for n in procs}
+    # the replay's clock starts when the driver's backend does, a second or two after the epoch
+    # given: lags count from the smallest chunk lag seen (the driver's start-up offset)
+    off = float(lag.min()) if lag.size else 0.0
     res = {"channels": n_channels, "cpu": cpu, "lost": int(lost), "died": died, "sensors_missing": missing,
-           "lag_p99_s": round(float(np.percentile(lag, 99)), 4) if lag.size else None,
-           "metrics_lag_p99_s": round(float(np.percentile(mlag, 99)), 4) if mlag.size else None,
+           "lag_p99_s": round(float(np.percentile(lag - off, 99)), 4) if lag.size else None,
+           "metrics_lag_p99_s": round(float(np.percentile(mlag - off, 99)), 4) if mlag.size else None,
+           "startup_offset_s": round(off, 3),
            "chunks": int(lag.size)}
     res["realtime"] = (not died and not missing and lost == 0 and cpu["comparator"] < 100 and cpu["recorder"] < 100
                        and res["metrics_lag_p99_s"] is not None and res["metrics_lag_p99_s"] < 1.0)

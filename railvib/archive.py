@@ -8,7 +8,8 @@ the same whichever way the work is spread; they come back in the order of the ba
 - ``workers``: processes on this machine (default one per core; 1 runs in this process).
 - ``scheduler``: a Dask scheduler address (``tcp://HOST:PORT``) or a ``dask.distributed.Client``:
   every bag a task on that cluster. The workers must reach the bags at the same paths (a shared
-  file system) and run the same railvib.
+  file system), run the same railvib and have one thread each (``--nthreads 1``: alarm episode
+  numbers are counted per process).
 """
 from __future__ import annotations
 
@@ -33,7 +34,13 @@ def find_archive_bags(inputs) -> list[pathlib.Path]:
 
 
 def _one(path: str, settings, comp_settings):
+    """One bag's report, numbered as ``railvib analyze BAG`` alone numbers it: the alarm
+    episodes are counted per process (railvib.monitoring.episodes), so the count restarts
+    for each bag. Not for threads sharing a process (a Dask worker with several threads)."""
+    import itertools
     from railvib.analyze import analyze_bag
+    from railvib.monitoring import episodes
+    episodes._episode_ids = itertools.count(1)
     return analyze_bag(path, settings, comp_settings)
 
 
