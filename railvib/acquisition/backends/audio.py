@@ -282,6 +282,10 @@ class AudioBackend(Backend):
         now = time.monotonic()
         if now >= self._retry_at:
             try:
+                sd = self._module()
+                if hasattr(sd, "_terminate"):   # PortAudio lists devices once: rescan (a re-plugged device)
+                    sd._terminate()
+                    sd._initialize()
                 self._open()
                 self.counters.notes["reconnects"] += 1
                 self._backoff = 1.0
