@@ -240,6 +240,10 @@ def test_a_channel_that_is_not_an_input_names_the_field(tmp_path):
 
 
 def test_sensor_driver_with_a_missing_device_exits_2_with_one_line(ros_env, tmp_path):
+    try:
+        import sounddevice  # noqa: F401
+    except OSError as exc:   # no PortAudio library
+        pytest.skip(f"PortAudio not installed (Debian libportaudio2): {exc}")
     sens = _yaml(tmp_path, "{type: audio, device: no-such-interface, sample_rate_hz: 48000}")
     env = dict(ros_env, JACK_NO_START_SERVER="1")
     r = subprocess.run([sys.executable, "-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"],
