@@ -108,9 +108,7 @@ def third_octave_sos(f_centre_hz: float, fs_hz: float) -> np.ndarray:
     if hi >= 0.5 * fs_hz:
         raise ValueError(f"third octave {f_centre_hz:.3g} Hz: upper edge {hi:.4g} Hz is not below half the "
                          f"sample rate ({0.5 * fs_hz:g} Hz)")
-    sos = signal.butter(3, [lo, hi], "bandpass", fs=fs_hz, output="sos")
-    sos.setflags(write=False)  # shared by every caller
-    return sos
+    return signal.butter(3, [lo, hi], "bandpass", fs=fs_hz, output="sos")  # shared: callers must not modify it
 
 
 def third_octave_levels(v_m_s, fs_hz: float, span) -> tuple[dict, dict]:
