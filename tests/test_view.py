@@ -5,6 +5,7 @@ import hashlib
 import json
 import math
 import os
+import shutil
 import socket
 import struct
 import time
@@ -244,6 +245,12 @@ def test_recorder_status_and_node_health_from_diagnostics():
     health = {d["name"]: d for d in snap["diagnostics"]}
     assert health["railvib comparator"]["level"] == 2 and not health["railvib comparator"]["stale"]
     assert health["railvib comparator"]["node"] == "comparator" and health["railvib recorder"]["age_s"] == 6.0
+
+
+def test_free_disk_only_for_a_folder_on_this_machine(tmp_path):
+    from railvib.view.state import disk_free_bytes
+    assert disk_free_bytes(str(tmp_path)) == pytest.approx(shutil.disk_usage(tmp_path).free, rel=0.05)
+    assert disk_free_bytes(str(tmp_path / "elsewhere" / "bag")) is None and disk_free_bytes("") is None
 
 
 # ------------------------------------------------------------------------------------------------

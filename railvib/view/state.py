@@ -31,18 +31,10 @@ def _finite(x):
 
 
 def disk_free_bytes(path: str):
-    """Free bytes on the file system holding ``path`` (its nearest existing parent), or None when
-    that path is not on this machine."""
-    p = os.path.abspath(path) if path else ""
-    while p and not os.path.exists(p):
-        parent = os.path.dirname(p)
-        if parent == p:
-            return None
-        p = parent
-    if not p or p == os.path.sep:  # nothing of the path exists here: another machine's folder
-        return None
+    """Free bytes on the file system holding the folder ``path``, or None when that folder is not on
+    this machine (a recorder elsewhere: its disk is not ours to report)."""
     try:
-        return shutil.disk_usage(p).free
+        return shutil.disk_usage(path).free if path and os.path.isdir(path) else None
     except OSError:
         return None
 
