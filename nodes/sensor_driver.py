@@ -102,6 +102,8 @@ class SensorDriver(Node):
                               late_samples_dropped=h.late_samples_dropped))
         c = self.acq.backend.counters
         level = WARN if (c.malformed or c.unknown_channel or self.acq.unknown_channels or c.dropped) else OK
+        if c.notes.get("connected") is False:   # a SeedLink server or audio device that is gone
+            level = ERROR
         msg = c.last_error or (f"data of channels not in the sensors file ignored: {sorted(self.acq.unknown_channels)}"
                                if self.acq.unknown_channels else "ok")
         if c.os_dropped > self._os_dropped_reported:  # the kernel dropped datagrams since the last report

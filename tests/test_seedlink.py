@@ -221,5 +221,7 @@ def test_end_to_end_over_dds_with_a_drop(ros_env, tmp_path):
     dev = [s for x in lines if x["topic"] == "/diagnostics" for s in x["msg"]["status"]
            if s["name"] == "railvib device digitizer"]
     vals = {kv["key"]: kv["value"] for kv in dev[-1]["values"]}
+    down = [s for s in dev if {kv["key"]: kv["value"] for kv in s["values"]}["connected"] == "False"]
+    assert down and all(s["level"] == 2 and "retry in" in s["message"] for s in down)   # ERROR while down
     assert vals["backend"] == "seedlink" and vals["reconnects"] == "1" and vals["connected"] == "True"
     assert vals["server"] == f"127.0.0.1:{srv.port}"
