@@ -225,3 +225,37 @@ def test_end_to_end_over_dds_with_a_drop(ros_env, tmp_path):
     assert down and all(s["level"] == 2 and "retry in" in s["message"] for s in down)   # ERROR while down
     assert vals["backend"] == "seedlink" and vals["reconnects"] == "1" and vals["connected"] == "True"
     assert vals["server"] == f"127.0.0.1:{srv.port}"
+
+
+def test_stationxml_response_scales_the_stream_and_a_missing_channel_is_an_error(tmp_path):
+    """1e9 counts per m/s in the StationXML: the server's 1e6-count sine is 1 mm/s; a StationXML
+    without one of the streams stops the start naming backend.response_file."""
+    from obspy import UTCDateTime
+    from obspy.core.inventory import Channel, Inventory, Network, Station
+    from obspy.core.inventory.response import InstrumentSensitivity, Response
+    resp = Response(instrument_sensitivity=InstrumentSensitivity(COUNTS_PER_M_S, 10.0, "M/S", "COUNTS"))
+    chan = Channel("HHZ", "00", 50.0, 7.0, 100.0, 0.0, sample_rate=FS, response=resp, start_date=UTCDateTime(2020, 1, 1))
+    xml = tmp_path / "resp.xml"
+    Inventory([Network("XX", [Station("STA01", 50.0, 7.0, 100.0, channels=[chan])])], source="t").write(
+        str(xml), format="STATIONXML")
+    srv = SeedLinkServer([CH_Z, CH_N], FS)
+    try:
+        p = _yaml(tmp_path, srv.port, channels=(CH_Z,), extra=f", response_file: {xml}")
+        p.write_text(p.read_text().replace("{input: geophone, volts_per_count: 1.0, sensitivity: 1000000000.0}",
+                                           "{input: velocity, unit: m/s}"))
+        acq = Acquisition(load_device_config(p))
+        acq.start()
+        try:
+            chunks = _run(acq, lambda out: len(out) >= 4)
+        finally:
+            acq.stop()
+        assert len(chunks) >= 4
+        for c in chunks:
+            np.testing.assert_allclose(c.samples[0], _expected(srv, c.t0_s, 50), rtol=1e-12, atol=0)
+        assert "1e+09 counts per m/s at 10 Hz" in acq.backend.counters.notes["response"]
+        two = _yaml(tmp_path, srv.port, extra=f", response_file: {xml}")
+        with pytest.raises(ConfigError) as e:
+            Acquisition(load_device_config(two)).start()
+        assert "field 'backend.response_file'" in str(e.value) and "no response for channel XX.STA01.00.HHN" in str(e.value)
+    finally:
+        srv.close()
