@@ -38,6 +38,9 @@ mkdir -p "$STAMPS"
 PYVER="$("$VENV/bin/python" -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')"
 SITE="$VENV/lib/python$PYVER/site-packages"
 
+# Steps 2 and 4 under a lock: two ./run calls at once must not install or build over each other.
+if command -v flock >/dev/null 2>&1; then exec 9>"$STAMPS/lock"; flock 9; fi
+
 # --- 2. Python packages -------------------------------------------------------
 h_req="$(_rv_hash "$ROOT/requirements.txt" "$ROOT/constraints.lock" "$ROOT/pyproject.toml")"
 if [ "$(cat "$STAMPS/requirements" 2>/dev/null)" != "$h_req" ]; then
@@ -77,3 +80,4 @@ if [ "$(cat "$STAMPS/ros_ws" 2>/dev/null)" != "$h_ws" ] || [ ! -d "$INSTALL/rail
   "$VENV/bin/python" -c 'import railvib_msgs.msg' 2>/dev/null || _rv_die "ros_ws built but railvib_msgs does not import (log: $STAMPS/colcon.log)"
   echo "$h_ws" > "$STAMPS/ros_ws"
 fi
+if command -v flock >/dev/null 2>&1; then flock -u 9; exec 9>&-; fi
