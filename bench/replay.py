@@ -2,7 +2,10 @@
 
 Writes a bag like a campaign's: 4 three-axis sensors (12 channels) at 2048 Hz in 50 ms chunks,
 tram-like bursts every 90 s, ``--minutes`` long (serialized with rclpy, written by railvib's
-BagWriter), then runs the live comparator's core over it without DDS.
+BagWriter), then runs the live comparator's core over it without DDS, as a user's first run:
+in a fresh Python process, timed from before ``import railvib.analyze`` (imports, the numba
+kernels loaded from their cache) to the report (``realtime_factor``); then again in this process,
+warm (``realtime_factor_warm``). The bag was just written, so it is in the page cache.
 
     ./run python bench/replay.py [--minutes 10]
 """
@@ -10,6 +13,7 @@ import argparse
 import json
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -28,13 +32,13 @@ from nodes.ros_util import to_stamp  # noqa: E402
 FS, N = 2048.0, 102
 
 
-def write_bag(path, minutes, seed=5):
+def write_bag(path, minutes, seed=5, t0=1.8e9):
+    """A bag of ``minutes`` of 4 three-axis sensors from ``t0`` [s, epoch]; returns its seconds."""
     rng = np.random.default_rng(seed)
     w = BagWriter(path)
     sensors = [f"s{i}" for i in range(4)]
     for s in sensors:
         w.add_topic(f"/railvib/sensors/{s}", "railvib_msgs/msg/VibrationChunk", [])
-    t0 = 1.8e9
     n_chunks = int(minutes * 60 * FS / N)
     tb = np.arange(int(6 * FS)) / FS
     burst = 3e-3 * np.exp(-((tb - 3) / 1.0) ** 2) * np.sin(2 * np.pi * 12 * tb)
@@ -65,15 +69,23 @@ def main():
     print(f"writing a {args.minutes:g} min bag (12 channels at {FS:g} Hz) ...", flush=True)
     seconds = write_bag(bag, args.minutes)
     size = sum(os.path.getsize(os.path.join(bag, f)) for f in os.listdir(bag))
-    analyze_bag(bag, EvaluationSettings())  # warm: numba kernel loaded
+    code = ("import time, sys, json; t = time.perf_counter(); from railvib.analyze import analyze_bag; "
+            "from railvib.evaluation import EvaluationSettings; rep = analyze_bag(sys.argv[1], EvaluationSettings()); "
+            "print(json.dumps({'s': time.perf_counter() - t, 'alarms': len(rep['alarms'])}))")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = subprocess.run([sys.executable, "-c", code, bag], cwd=root, capture_output=True, text=True, check=True)
+    dt = json.loads(out.stdout.strip().splitlines()[-1])["s"]
+    analyze_bag(bag, EvaluationSettings())  # warm: this process has run it once
     t = time.perf_counter()
     rep = analyze_bag(bag, EvaluationSettings())
-    dt = time.perf_counter() - t
+    dt_warm = time.perf_counter() - t
     shutil.rmtree(tmp)
     print(f"analyzed {seconds:.0f} s of recording ({size / 1e6:.1f} MB, {len(rep['channels'])} channels, "
-          f"{len(rep['alarms'])} alarms, {len(rep['passages'])} passages) in {dt:.2f} s")
-    print(json.dumps({"realtime_factor": round(seconds / dt, 1), "seconds": seconds, "channels": len(rep["channels"]),
-                      "bag_mb": round(size / 1e6, 2)}))
+          f"{len(rep['alarms'])} alarms, {len(rep['passages'])} passages) in {dt:.2f} s cold "
+          f"(a fresh process), {dt_warm:.2f} s warm")
+    print(json.dumps({"realtime_factor": round(seconds / dt, 1), "realtime_factor_warm": round(seconds / dt_warm, 1),
+                      "seconds": seconds, "channels": len(rep["channels"]), "bag_mb": round(size / 1e6, 2),
+                      "load_1min": round(os.getloadavg()[0], 2)}))
 
 
 if __name__ == "__main__":
