@@ -304,7 +304,7 @@ def read_seismic_record(path, unit: str = "m/s") -> Record:
     gapped = [cid for cid, s in segs.items() if len(s) > 1]
     if gapped:
         first_gap = next(p for p in problems if ": gap of " in p)
-        raise RecordError(f"{first_gap.split(': ', 1)[1]}; analyze needs gap-free traces: give it a sensors file "
+        raise RecordError(f"{first_gap}; analyze needs gap-free traces: give it a sensors file "
                           f"with a file backend on {path.name} (each gap becomes a flagged chunk)")
     names = sorted(segs)
     rates = {cid: segs[cid][0].fs_hz for cid in names}
