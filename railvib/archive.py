@@ -44,6 +44,13 @@ def _one(path: str, settings, comp_settings):
     return analyze_bag(path, settings, comp_settings)
 
 
+def check_scheduler(addr: str) -> str:
+    """``addr`` if it is a Dask scheduler address, else ValueError naming --scheduler."""
+    if not str(addr).startswith(("tcp://", "tls://", "inproc://", "ws://", "wss://")):
+        raise ValueError(f"--scheduler {addr!r}: expected a Dask scheduler address tcp://HOST:PORT")
+    return str(addr)
+
+
 def _client(scheduler):
     """A dask.distributed Client for an address, or the Client given."""
     try:
@@ -52,9 +59,7 @@ def _client(scheduler):
         raise ValueError("--scheduler: dask.distributed is not installed (pip install 'dask[distributed]')") from None
     if isinstance(scheduler, Client):
         return scheduler, False
-    addr = str(scheduler)
-    if not addr.startswith(("tcp://", "tls://", "inproc://", "ws://", "wss://")):
-        raise ValueError(f"--scheduler {addr!r}: expected a Dask scheduler address tcp://HOST:PORT")
+    addr = check_scheduler(scheduler)
     try:
         return Client(addr, timeout=10), True
     except (OSError, TimeoutError) as exc:
@@ -146,6 +151,8 @@ def main(argv=None) -> int:
             raise RecordError(f"{', '.join(ignored)}: apply to one record or bag, not to many bags")
         if args.indicative_kb and not args.allow_low_rate:
             raise RecordError("--indicative-kb: applies with --allow-low-rate (records below 200 Hz)")
+        if args.scheduler is not None:
+            check_scheduler(args.scheduler)
         bags = find_archive_bags(args.input)
         settings = EvaluationSettings(line=args.line, location=args.location, duration=args.duration, area=args.area,
                                       period=args.period, source=args.source, cycles=args.cycles,

@@ -2,8 +2,9 @@
 
 Seed 001 table 1 (PPV per speed per site, step-up joint 1 mm, 20–80 km/h) and fig. 8 (PPV and
 VdB against the defect size at 50 km/h) are studies of this kind. The forces of one passage do
-not depend on the receiver, so each (speed, height) is simulated once and convolved with every
-receiver's mobility; the simulations run in parallel processes.
+not depend on the receiver nor on the site, so each (speed, height) is simulated once and
+convolved with every receiver's mobility at every site; each task (one passage, all its sites)
+runs in a worker process of this machine, or on a Dask cluster (``scheduler``).
 """
 from __future__ import annotations
 
@@ -101,37 +102,80 @@ def progress_line(done: int, total: int, stream=sys.stderr, label: str = "study"
     stream.flush()
 
 
-def run_study(cases: list[Case], mob: Mobility, workers: int | None = None, progress=sys.stderr) -> list[dict]:
-    """Simulate every case (in ``workers`` processes, default one per core) and evaluate it at
-    every receiver; rows {speed_kmh, height_mm, defect_type, receiver, ppv_mm_s, vdb, kb_fmax,
-    dominant_frequency_hz}, sorted by defect type, height, speed and receiver."""
+#: the mobilities of the study, set once in each worker process (not sent with every task)
+_MOBS: dict = {}
+
+
+def _set_mobilities(mobs: dict) -> None:
+    global _MOBS
+    _MOBS = mobs
+
+
+def case_rows(case: Case, mobs: dict | None = None) -> list[dict]:
+    """Simulate one case and evaluate it at every receiver of every site of ``mobs``
+    ({site name or None: mobility}, default the worker's); rows as :func:`run_study`'s."""
+    _, res = simulate_case(case)
+    rows = []
+    for site, mob in (_MOBS if mobs is None else mobs).items():
+        metrics, _, _ = receiver_metrics(mob, res)
+        for name, m in metrics.items():
+            row = {"defect_type": case.defect_type, "speed_kmh": round(case.speed_m_s * 3.6, 6),
+                   "height_mm": round(case.height_m * 1e3, 6), "receiver": name, **m}
+            if site is not None:
+                row = {"site": site, **row}
+            rows.append(row)
+    return rows
+
+
+def run_study(cases: list[Case], mob, workers: int | None = None, progress=sys.stderr,
+              scheduler=None) -> list[dict]:
+    """Simulate every case once and evaluate it at every receiver of ``mob`` (a Mobility, or
+    {site name: mobility} for several sites sharing the forces); rows {[site,] speed_kmh,
+    height_mm, defect_type, receiver, ppv_mm_s, vdb, kb_fmax, dominant_frequency_hz}, sorted by
+    site (in the order given), defect type, height, speed and receiver.
+
+    ``workers`` processes (default one per core; 1: this process), or every case a task on the
+    Dask cluster of ``scheduler`` (a ``tcp://HOST:PORT`` address or a dask.distributed Client):
+    the same rows either way."""
     if not cases:
         raise ValueError("the study grid has no points")
-    workers = workers or os.cpu_count() or 1
+    mobs = dict(mob) if isinstance(mob, dict) else {None: mob}
+    if not mobs:
+        raise ValueError("the study has no sites")
     rows = []
     done = 0
     progress_line(0, len(cases), progress)
 
-    def collect(case, res):
-        metrics, _, _ = receiver_metrics(mob, res)
-        for name, m in metrics.items():
-            rows.append({"defect_type": case.defect_type, "speed_kmh": round(case.speed_m_s * 3.6, 6),
-                         "height_mm": round(case.height_m * 1e3, 6), "receiver": name, **m})
+    def collect(case_out):
+        nonlocal done
+        rows.extend(case_out)
+        done += 1
+        progress_line(done, len(cases), progress)
 
-    if workers == 1 or len(cases) == 1:
-        for c in cases:
-            collect(*simulate_case(c))
-            done += 1
-            progress_line(done, len(cases), progress)
+    if scheduler is not None:
+        from railvib.archive import _client
+        client, own = _client(scheduler)
+        try:
+            shared = client.scatter(mobs, broadcast=True)  # sent to each worker once
+            for fut in client.map(case_rows, cases, mobs=shared, pure=False):
+                collect(fut.result())
+        finally:
+            if own:
+                client.close()
     else:
-        with cf.ProcessPoolExecutor(max_workers=workers) as ex:
-            futures = [ex.submit(simulate_case, c) for c in cases]
-            for fut in cf.as_completed(futures):
-                collect(*fut.result())
-                done += 1
-                progress_line(done, len(cases), progress)
-    order = {n: i for i, n in enumerate(mob.receivers)}
-    rows.sort(key=lambda r: (r["defect_type"], r["height_mm"], r["speed_kmh"], order[r["receiver"]]))
+        workers = workers or os.cpu_count() or 1
+        if workers == 1 or len(cases) == 1:
+            for c in cases:
+                collect(case_rows(c, mobs))
+        else:
+            with cf.ProcessPoolExecutor(max_workers=min(workers, len(cases)), initializer=_set_mobilities,
+                                        initargs=(mobs,)) as ex:
+                for fut in cf.as_completed([ex.submit(case_rows, c) for c in cases]):
+                    collect(fut.result())
+    site_order = {n: i for i, n in enumerate(mobs)}
+    order = {(site, n): i for site, m in mobs.items() for i, n in enumerate(m.receivers)}
+    rows.sort(key=lambda r: (site_order[r.get("site")], r["defect_type"], r["height_mm"], r["speed_kmh"],
+                             order[(r.get("site"), r["receiver"])]))
     return rows
 
 
@@ -164,29 +208,59 @@ def _parser():
     ap.add_argument("--heights", default="1", help="defect heights [mm], comma list or start:stop:step (default 1)")
     ap.add_argument("--length-mm", type=positive_float, default=5.0, help="defect length [mm] for ramp/pulse types (default 5)")
     src = ap.add_mutually_exclusive_group()
-    src.add_argument("--site", default=None, help="site YAML (config/sites/NAME.yaml or a path); default "
-                     f"{DEFAULT_SITE} (synthetic, seed-001-like)")
+    src.add_argument("--site", default=None, help="site YAML (config/sites/NAME.yaml or a path), several "
+                     "comma-separated, or a folder of site YAMLs: the forces of each passage are shared by every "
+                     f"site; default {DEFAULT_SITE} (synthetic, seed-001-like)")
     src.add_argument("--mobility", default=None, help="a mobility file from railvib mobility (.npz) instead of a site")
     ap.add_argument("--workers", type=positive_int, default=None, help="processes (default: one per core)")
+    dask = ap.add_mutually_exclusive_group()
+    dask.add_argument("--scheduler", default=None, help="run every passage as a task on the Dask cluster at "
+                      "tcp://HOST:PORT (its workers need the same railvib and config)")
+    dask.add_argument("--dask", action="store_true", help="on a Dask cluster of this machine's cores "
+                      "(dask.distributed.LocalCluster)")
     ap.add_argument("--json", action="store_true", help='print {"rows": [...]} as one JSON object')
     ap.add_argument("--out", type=output_dir, default=None, help="folder for study.csv, table.csv and study.png "
                     "(created)")
     return ap
 
 
-def _load_mobility(args):
+def site_paths(text: str) -> list:
+    """The site files of ``--site``: one name or path, a comma list, or a folder of *.yaml."""
     import pathlib
     from railvib.config import ConfigError, config_path
+    p = pathlib.Path(text)
+    if "," not in text and p.is_dir():
+        files = sorted(p.glob("*.yaml")) + sorted(p.glob("*.yml"))
+        if not files:
+            raise ValueError(f"--site {text}: the folder has no site files (*.yaml)")
+        return files
+    out = []
+    for item in (x.strip() for x in text.split(",")):
+        if not item:
+            raise ValueError(f"--site {text!r}: an empty name in the comma list")
+        path = config_path("sites", item)
+        if not pathlib.Path(path).is_file():
+            raise ConfigError(path, "site", "an existing site file", item, has_got=True)
+        out.append(pathlib.Path(path))
+    return out
+
+
+def _load_mobility(args):
+    """(Mobility, source) for one site or --mobility; ({site: mobility}, source) for several."""
     from railvib.prediction.mobility import load_mobility
     from railvib.prediction.site import load_site
     if args.mobility:
         return load_mobility(args.mobility), f"mobility {args.mobility}"
-    site = args.site or DEFAULT_SITE
-    path = config_path("sites", site)
-    if not pathlib.Path(path).is_file():
-        raise ConfigError(path, "site", "an existing site file", site, has_got=True)
-    s = load_site(path)
-    return s.prediction_mobility, f"site {s.name} ({path})"
+    paths = site_paths(args.site or DEFAULT_SITE)
+    sites = [load_site(p) for p in paths]
+    if len(sites) == 1:
+        return sites[0].prediction_mobility, f"site {sites[0].name} ({paths[0]})"
+    mobs, where = {}, {}
+    for p, st in zip(paths, sites):
+        if st.name in mobs:
+            raise ValueError(f"--site: {p} and {where[st.name]} are both site {st.name!r}: expected distinct names")
+        mobs[st.name], where[st.name] = st.prediction_mobility, p
+    return mobs, f"{len(sites)} sites ({', '.join(mobs)})"
 
 
 def write_outputs(rows: list[dict], out_dir, title: str = "") -> list:
@@ -274,37 +348,63 @@ def main(argv=None) -> int:
         for h in heights:
             Defect(args.defect, h * 1e-3, args.length_mm * 1e-3)  # validates the height
         mob, source = _load_mobility(args)
+        if args.scheduler is not None:
+            from railvib.archive import check_scheduler
+            check_scheduler(args.scheduler)
     except (ValueError, ConfigError) as exc:
         print(f"railvib study: {exc}", file=sys.stderr)
         return 2
-    for w in mob.band_warnings():
-        print(f"railvib study: warning: {w}", file=sys.stderr)
+    sites = mob if isinstance(mob, dict) else {None: mob}
+    for name, m in sites.items():
+        for w in m.band_warnings():
+            print(f"railvib study: warning: {name + ': ' if name else ''}{w}", file=sys.stderr)
     cases = [Case(args.vehicle, args.track, args.defect, h * 1e-3, args.length_mm * 1e-3, s / 3.6)
              for h in heights for s in speeds]
     t0 = time.perf_counter()
-    rows = run_study(cases, mob, workers=args.workers, progress=sys.stderr)
+    cluster = None
+    try:
+        scheduler = args.scheduler
+        if args.dask:
+            from dask.distributed import Client, LocalCluster
+            cluster = LocalCluster(n_workers=args.workers or os.cpu_count() or 1, threads_per_worker=1)
+            scheduler = Client(cluster)
+        rows = run_study(cases, mob, workers=args.workers, progress=sys.stderr, scheduler=scheduler)
+    except ValueError as exc:  # --scheduler: no cluster there
+        print(f"railvib study: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if cluster is not None:
+            scheduler.close()
+            cluster.close()
     elapsed = time.perf_counter() - t0
     title = (f"{args.vehicle} on {args.track} track, {args.defect}, {source}: {len(cases)} passages in "
              f"{elapsed:.1f} s")
     if args.out:
-        for p in write_outputs(rows, args.out, title):
-            print(f"wrote {p}", file=sys.stderr)
+        import pathlib
+        for name in sites:  # several sites: one folder each
+            site_rows = [r for r in rows if r.get("site") == name]
+            out = pathlib.Path(args.out) / name if name else args.out
+            for p in write_outputs(site_rows, out, title if not name else f"{name}: {title}"):
+                print(f"wrote {p}", file=sys.stderr)
     if args.json:
-        keep = ("speed_kmh", "height_mm", "receiver", "ppv_mm_s", "vdb", "kb_fmax", "dominant_frequency_hz")
+        keep = (("site",) if None not in sites else ()) + (
+            "speed_kmh", "height_mm", "receiver", "ppv_mm_s", "vdb", "kb_fmax", "dominant_frequency_hz")
         print(json.dumps({"rows": [{k: (None if isinstance(r[k], float) and not math.isfinite(r[k]) else r[k])
                                     for k in keep} for r in rows],
                           "defect_type": args.defect, "vehicle": args.vehicle, "track": args.track,
                           "source": source, "elapsed_s": round(elapsed, 3)}))
     else:
         print(title)
-        receivers = list(dict.fromkeys(r["receiver"] for r in rows))
-        width = max(len(n) for n in receivers)
-        for h in heights:
-            tab = pivot(rows, "ppv_mm_s", height_mm=round(h, 6))
-            print(f"\nPPV [mm/s], {args.defect} {h:g} mm")
-            print(" " * width + "  " + "".join(f"{s:>8g}" for s in speeds) + "  km/h")
-            for n in receivers:
-                print(n.ljust(width) + "  " + "".join(f"{tab[n][round(s, 6)]:8.3f}" for s in speeds))
+        for name in sites:
+            site_rows = [r for r in rows if r.get("site") == name]
+            receivers = list(dict.fromkeys(r["receiver"] for r in site_rows))
+            width = max(len(n) for n in receivers)
+            for h in heights:
+                tab = pivot(site_rows, "ppv_mm_s", height_mm=round(h, 6))
+                print(f"\n{name + ': ' if name else ''}PPV [mm/s], {args.defect} {h:g} mm")
+                print(" " * width + "  " + "".join(f"{s:>8g}" for s in speeds) + "  km/h")
+                for n in receivers:
+                    print(n.ljust(width) + "  " + "".join(f"{tab[n][round(s, 6)]:8.3f}" for s in speeds))
     return 0
 
 
