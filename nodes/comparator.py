@@ -73,6 +73,8 @@ class ComparatorNode(Node):
         self.settings = settings_from_params(p)     # ParamError naming the parameter
         self.settings.estimate_in_process = False
         self.silence_timeout_s = p["silence_timeout_s"]
+        self.preview = p["preview"]
+        self.pub_preview = {}
         self.core = Comparator(self.settings, p["sensors"] or None)
         self.nominal_m_s = nominal
         self.estimates = queue.Queue()
@@ -87,8 +89,6 @@ class ComparatorNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         self.pub_period = self.create_publisher(AssessmentPeriod, topics.ASSESSMENT, qos.ASSESSMENT)
         self.pub_interval = self.create_publisher(VibrationMetrics, topics.INTERVALS, qos.INTERVALS)
-        self.preview = p["preview"]
-        self.pub_preview = {}
         self.snap = None
         if p["snapshot_pre_s"] > 0 or p["snapshot_post_s"] > 0:
             from railvib.monitoring.snapshots import Snapshotter
@@ -151,6 +151,9 @@ class ComparatorNode(Node):
         if topic in self.subs:
             return
         self.subs[topic] = self.create_subscription(VibrationChunk, topic, self.on_chunk, qos.SENSOR_LIVE)
+        sid = topic[len(topics.SENSOR_PREFIX):]
+        if self.preview and sid not in self.pub_preview:   # offered before the first chunk, for subscribers
+            self.pub_preview[sid] = self.create_publisher(VibrationPreview, topics.preview_topic(sid), qos.PREVIEW)
         self.get_logger().info(f"subscribed to {topic}")
 
     def on_chunk(self, m: VibrationChunk):

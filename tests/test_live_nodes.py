@@ -229,3 +229,91 @@ def test_example_alarm_subscriber_prints_schema_valid_json(ros_env, tmp_path):
     assert lines[0] == sent
     for doc in lines:
         jsonschema.validate(doc, schema)
+
+
+def test_comparator_publishes_periods_intervals_preview_din45672_and_writes_a_snapshot(ros_env, tmp_path):
+    """A 75 s record stamped from 21:59:30 UTC, an 8 mm/s 8 Hz burst at 40-42 s, played from a bag as fast
+    as possible (railvib play waits for the comparator) through the real comparator (interval_s 5,
+    snapshots 2 s before / 3 s after the alarm): the first 30 s cycle is in the day, the next one in
+    the night, so the day period ends and its verdict reaches a subscriber that joins late (transient
+    local); 15 interval records of 5 s; previews of the chunks (volatile: not necessarily all); the passage carries its DIN 45672-2
+    values; the snapshot bag holds exactly the 5 s window around the alarm."""
+    import datetime as dt
+    import subprocess
+    import sys
+    from mcap_ros2.reader import read_ros2_messages
+    from rclpy.serialization import serialize_message
+    from railvib_msgs.msg import VibrationChunk
+    from nodes import qos
+    from nodes.ros_util import to_stamp
+    from railvib.io.bag_writer import BagWriter, qos_to_dict
+    from tests.conftest import ROOT
+    fs, chunk_s = 1024.0, 0.25
+    t = np.arange(int(75 * fs)) / fs
+    v = 8e-3 * np.sin(2 * np.pi * 8.0 * t) * ((t >= 40) & (t < 42))
+    epoch = dt.datetime(2026, 6, 1, 21, 59, 30, tzinfo=dt.timezone.utc).timestamp()
+    w = BagWriter(tmp_path / "in")
+    w.add_topic("/railvib/sensors/geo1", "railvib_msgs/msg/VibrationChunk", [qos_to_dict(qos.SENSOR)])
+    for k in range(300):
+        m = VibrationChunk(sensor_id="geo1", axes=["z"], sample_rate=fs, sequence=k, run_id=3, samples_per_axis=256,
+                           quantity="velocity", unit="m/s", samples=v[k * 256:(k + 1) * 256].astype(np.float32).tolist())
+        m.header.stamp, m.header.frame_id = to_stamp(epoch + k * chunk_s), "foundation"
+        w.write("/railvib/sensors/geo1", serialize_message(m), int(round((epoch + k * chunk_s) * 1e9)))
+    w.close()
+    v = v.astype(np.float32).astype(float)
+    snaps = tmp_path / "snaps"
+    comp = node("nodes.comparator", ros_env, interval_s=5.0, snapshot_pre_s=2.0, snapshot_post_s=3.0,
+                snapshot_on="alarm", snapshots_dir=str(snaps), campaign="t", estimate_speed="false",
+                sensors="['geo1']")
+    # echo ends by itself (count or timeout), so its output is complete
+    sub = echo(ros_env, "/railvib/intervals", "/railvib/passages", timeout=40, count=16)
+    sub_pv = echo(ros_env, "/railvib/preview/geo1", timeout=25, count=300)
+    time.sleep(2.0)
+    play = subprocess.run([sys.executable, "-m", "railvib.cli", "play", str(tmp_path / "in"), "--rate", "10"], env=ros_env,
+                          cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert play.returncode == 0, play.stderr
+    time.sleep(3.0)
+    late = echo(ros_env, "/railvib/assessment", timeout=6)
+    late_out, _ = late.communicate(timeout=30)
+    out, e_err = sub.communicate(timeout=60)
+    out_pv, _ = sub_pv.communicate(timeout=60)
+    _, c_err = stop(comp)
+    recs = records(out)
+    pv = [r["msg"] for r in records(out_pv)]
+    assert len(pv) > 100, e_err[-2000:]   # volatile, depth 10: under load some are dropped
+    assert pv[0]["axes"] == ["z"] and pv[0]["interval_s"] == pytest.approx(chunk_s, rel=1e-6)
+    for m in pv:   # each preview: the peak and last sample of the chunk ending at its stamp
+        t_end = m["header"]["stamp"]["sec"] + m["header"]["stamp"]["nanosec"] * 1e-9 - epoch
+        i1 = int(round(t_end * fs))
+        assert i1 % 256 == 0
+        assert m["peak_m_s"][0] == pytest.approx(np.max(np.abs(v[i1 - 256:i1])), rel=1e-6)
+        assert m["v_m_s"][0] == pytest.approx(v[i1 - 1], rel=1e-6)
+    periods = [r["msg"] for r in records(late_out)]
+    assert len(periods) == 1, c_err[-2000:]
+    p = periods[0]
+    assert (p["period"], p["date"], p["complete"], p["axes"]) == ("day", "2026-06-01", True, ["z"])
+    assert p["coverage"] == pytest.approx(30.0 / (16 * 3600))
+    assert p["end"]["sec"] == int(dt.datetime(2026, 6, 1, 22, tzinfo=dt.timezone.utc).timestamp())
+    t_pvs = [m["header"]["stamp"]["sec"] - epoch for m in pv]
+    iv = [r["msg"] for r in recs if r["topic"] == "/railvib/intervals"]
+    starts = np.array([m["interval_start"]["sec"] + m["interval_start"]["nanosec"] * 1e-9 - epoch for m in iv])
+    assert len(starts) == 15 and np.allclose(starts, 5.0 * np.arange(15)), (starts, len(t_pvs), t_pvs[-5:], c_err[-300:])
+    j = int(np.flatnonzero((starts <= 40.5) & (starts + 5 > 40.5))[0])
+    a = iv[j]["axes"][0]
+    assert a["ppv"] == pytest.approx(np.max(np.abs(v[(t >= starts[j]) & (t < starts[j] + 5)])), rel=1e-6)
+    assert a["dominant_frequency"] == pytest.approx(8.0, rel=0.02) and iv[0]["axes"][0]["ppv"] == 0.0
+    pe = [r["msg"] for r in recs if r["topic"] == "/railvib/passages"]
+    assert len(pe) == 1
+    s = pe[0]["sensors"][0]
+    assert s["din45672_2_evaluated"] and s["din45672_2_range"] == "railway" and len(s["third_octave_hz"]) == 20
+    # T2: v_F (τ = 0.125 s) reaches a quarter of its maximum τ·ln(16/15) after the burst starts and falls
+    # below it 2τ·ln 4 after it ends; the burst's energy (A²/2 · 2 s) spread over T2 gives its r.m.s.
+    t2 = 2.0 + 2 * 0.125 * np.log(4) - 0.125 * np.log(16 / 15)
+    assert s["t2"] == pytest.approx(t2, abs=0.03)
+    assert s["rms_t2"] == pytest.approx(8e-3 / np.sqrt(2) * np.sqrt(2.0 / t2), rel=0.03)
+    bags = sorted(snaps.iterdir())
+    assert len(bags) == 1
+    msgs = [m.ros_msg for f in bags[0].glob("*.mcap") for m in read_ros2_messages(str(f))]
+    assert sum(m.samples_per_axis for m in msgs) == int(5.0 * fs)
+    t_first = msgs[0].header.stamp.sec + msgs[0].header.stamp.nanosec * 1e-9 - epoch
+    assert 37.9 < t_first < 40.0     # 2 s before the first sample above 5 mm/s
