@@ -199,3 +199,55 @@ def test_overlapping_triggers_extend_one_snapshot_and_bad_windows_are_refused():
     for pre, post in ((-1.0, 2.0), (1.0, 601.0), (0.0, 0.0), (math.nan, 1.0)):
         with pytest.raises(ValueError, match="snapshot"):
             Snapshotter(pre, post)
+
+
+def test_analyze_json_has_din45672_2_per_passage_and_the_class_averages(tmp_path, capsys):
+    import json
+    from railvib.analyze import main
+    from tests.helpers.records import write_csv
+    fs = 2048.0
+    t = np.arange(int(20 * fs)) / fs
+    v = 2e-3 * np.sin(2 * np.pi * 40.0 * t) * ((t >= 7) & (t < 13))
+    path = write_csv(tmp_path / "r.csv", t, {"geo_z": v})
+    assert main([str(path), "--json", "--vehicles", "none"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    (p,) = rep["passages"]
+    d = p["din45672_2"]["geo/z"]
+    assert d["evaluated"] and d["v_e_m_s"] == pytest.approx(2e-3 / math.sqrt(2) * math.sqrt(6 / 3600), rel=0.02)
+    cls = rep["din45672_2_classes"]["unidentified"]["geo/z"]
+    assert cls["passages"] == 1 and cls["v_e_m_s"] == pytest.approx(d["v_e_m_s"])
+    assert main([str(path), "--vehicles", "none"]) == 0
+    out = capsys.readouterr().out
+    assert "DIN 45672-2 geo/z: T1 4.00 s" in out and "L_vE" in out and "energy average unidentified" in out
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--time-zone", "Mars/Olympus"], "--time-zone: time zone 'Mars/Olympus': not a known IANA time zone"),
+    (["--indicative-kb"], "--indicative-kb: applies with --allow-low-rate")])
+def test_analyze_bad_options_exit_2_with_one_line(tmp_path, capsys, args, message):
+    from railvib.analyze import main
+    from tests.helpers.records import write_csv
+    path = write_csv(tmp_path / "r.csv", np.arange(4096) / 1024.0, {"z": np.zeros(4096)})
+    assert main([str(path), *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
+
+
+def test_analyze_low_rate_with_an_indicative_kb(tmp_path, capsys):
+    """100 Hz: --allow-low-rate --indicative-kb gives KB_Fmax, marked indicative in the JSON and the table."""
+    import json
+    from railvib.analyze import main
+    from tests.helpers.records import write_csv
+    fs = 100.0
+    t = np.arange(int(30 * fs)) / fs
+    v = 1e-3 * np.sin(2 * np.pi * 5.0 * t)
+    path = write_csv(tmp_path / "r.csv", t, {"z": v})
+    assert main([str(path), "--json", "--allow-low-rate", "--indicative-kb"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    c = rep["channels"]["z"]
+    ripple = 1 + 1 / math.sqrt(1 + (4 * math.pi * 5.0 * 0.125) ** 2)
+    assert c["kb_fmax"] == pytest.approx(1 / math.sqrt(2) / math.sqrt(1 + (5.6 / 5) ** 2) * math.sqrt(ripple), rel=0.02)
+    assert any("indicative (fs < 200 Hz)" in n for n in c["din4150_2"]["notes"])
+    assert any("indicative (fs < 200 Hz)" in w for w in rep["warnings"])
+    assert main([str(path), "--allow-low-rate", "--indicative-kb"]) == 0
+    assert "indicative (fs < 200 Hz)" in capsys.readouterr().out

@@ -69,3 +69,70 @@ def test_published_histories_give_the_prediction_of_the_passage_itself():
     for r in mob.receivers:
         assert a[r]["ppv"] == pytest.approx(b[r]["ppv"], rel=1e-4)
         assert a[r]["vdb"] == pytest.approx(b[r]["vdb"], abs=1e-3)
+
+
+def _passages(v, fs, settings):
+    from railvib.monitoring.comparator import ChunkIn, Comparator
+    c = Comparator(settings, emit_metrics=False)
+    n = int(round(0.05 * fs))
+    chunks = [ChunkIn("geo", 500.0 + i / fs, fs, ["z"], v[None, i:i + n], k)
+              for k, i in enumerate(range(0, v.size, n))]
+    return c.process_many(chunks)[2]
+
+
+def test_din45672_2_of_a_detected_passage_by_hand():
+    """A 6 s, 40 Hz sine burst of 2 mm/s amplitude at 4096 Hz (its middle 0.5 % higher), detected as a
+    passage: T1 = 4 s around the middle,
+    ṽ_T1 = A/√2 (40 Hz is flat in the 4–315 Hz range); the 40 Hz third octave over T1 holds the whole
+    tone: L = 20 lg((A/√2)/5e-8 m/s); the event value carries the energy A²/2 · 6 s to one hour:
+    v_E = (A/√2)·sqrt(6 s/3600 s)."""
+    from railvib.monitoring.comparator import ComparatorSettings
+    fs, a = 4096.0, 2e-3
+    t = np.arange(int(20 * fs)) / fs
+    bump = 1 + 0.005 * np.exp(-((t - 10) / 0.3) ** 2)   # puts the maximum of v_F at 10 s (T1 = 8-12 s)
+    v = a * bump * np.sin(2 * np.pi * 40.0 * t) * ((t >= 7) & (t < 13))
+    (p,) = _passages(v, fs, ComparatorSettings(vehicles=()))
+    d = p.din45672_2["geo/z"]
+    rms = a / math.sqrt(2)
+    assert d["evaluated"] and d["working_range"] == "railway" and d["reference"] == "re 5e-8 m/s"
+    assert d["t1_s"] == pytest.approx(4.0, abs=1 / fs) and d["rms_t1_m_s"] == pytest.approx(rms, rel=0.005)
+    assert d["third_octave_interval_db"]["40"] == pytest.approx(20 * math.log10(rms / 5e-8), abs=0.1)
+    assert d["third_octave_interval_db"]["40"] - d["third_octave_interval_db"]["80"] > 20
+    assert d["v_e_m_s"] == pytest.approx(rms * math.sqrt(6.0 / 3600.0), rel=0.01)
+    assert d["l_ve_db"] == pytest.approx(20 * math.log10(d["v_e_m_s"] / 5e-8), abs=1e-9)
+    assert p.speed_dict()["din45672_2"]["geo/z"] == d
+
+
+def test_din45672_2_needs_630_hz_for_the_railway_range_and_the_building_range_is_selectable():
+    from railvib.monitoring.comparator import ComparatorSettings
+    fs = 512.0
+    t = np.arange(int(20 * fs)) / fs
+    v = 2e-3 * np.sin(2 * np.pi * 20.0 * t) * ((t >= 7) & (t < 13))
+    (p,) = _passages(v, fs, ComparatorSettings(vehicles=()))
+    d = p.din45672_2["geo/z"]
+    assert not d["evaluated"] and "at least 630 Hz" in d["note"] and "512 Hz" in d["note"]
+    (p,) = _passages(v, fs, ComparatorSettings(vehicles=(), working_range="building"))
+    d = p.din45672_2["geo/z"]
+    assert d["evaluated"] and d["working_range"] == "building"
+    assert d["rms_t1_m_s"] == pytest.approx(2e-3 / math.sqrt(2), rel=0.01)
+    with pytest.raises(ValueError, match="working_range 'road'"):
+        ComparatorSettings(working_range="road")
+
+
+def test_energy_average_per_vehicle_class():
+    """Two passages of class a (v_E 1 and 3 µm/s) and one of b: the class a average is
+    sqrt((1² + 3²)/2) µm/s, L_vE its level; unevaluated passages do not count."""
+    from railvib.analyze import passage_class_averages
+    ps = [{"vehicle": "a", "din45672_2": {"s/z": {"evaluated": True, "v_e_m_s": 1e-6, "rms_t1_m_s": 1e-4,
+                                                   "rms_t2_m_s": 1e-4}}},
+          {"vehicle": "a", "din45672_2": {"s/z": {"evaluated": True, "v_e_m_s": 3e-6, "rms_t1_m_s": 3e-4,
+                                                   "rms_t2_m_s": 2e-4}}},
+          {"vehicle": "", "din45672_2": {"s/z": {"evaluated": True, "v_e_m_s": 2e-6, "rms_t1_m_s": 1e-4,
+                                                  "rms_t2_m_s": 1e-4}}},
+          {"vehicle": "a", "din45672_2": {"s/z": {"evaluated": False, "note": "..."}}}]
+    out = passage_class_averages(ps)
+    a = out["a"]["s/z"]
+    assert a["passages"] == 2 and a["v_e_m_s"] == pytest.approx(math.sqrt(5) * 1e-6)
+    assert a["l_ve_db"] == pytest.approx(20 * math.log10(math.sqrt(5) * 1e-6 / 5e-8))
+    assert a["rms_t1_m_s"] == pytest.approx(math.sqrt(5) * 1e-4)
+    assert out["unidentified"]["s/z"]["passages"] == 1
