@@ -108,6 +108,13 @@ def load_campaign(path) -> Campaign:
                     if not fp.is_file():
                         raise ConfigError(path, p.name(key), "an existing file", val, has_got=True)
                     val = str(fp)
+                elif key.endswith("_files"):   # a list of paths, each relative to the campaign file
+                    fps = [pathlib.Path(v) if pathlib.Path(v).is_absolute() else (path.parent / v).resolve()
+                           for v in val]
+                    for i, fp in enumerate(fps):
+                        if not fp.is_file():
+                            raise ConfigError(path, f"{p.name(key)}[{i}]", "an existing file", val[i], has_got=True)
+                    val = [str(fp) for fp in fps]
                 params[key] = val
             elif default is None:
                 raise ConfigError(path, p.name(key), f"this parameter ({_doc}; missing)")
