@@ -24,6 +24,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from numba import njit
 
 from railvib.physics import solver
 from railvib.physics.contact import hertz_constant_zhai, linearised_stiffness
@@ -418,29 +419,44 @@ def step_schedule(s: _Setup) -> tuple[np.ndarray, np.ndarray]:
             level[i0:i1 + 1] = 0
     below1 = np.concatenate([[0], np.cumsum(level < 1)])  # fine-zone samples in [0, i)
     below2 = np.concatenate([[0], np.cumsum(level < 2)])
-    sub, rate = [], []
+    return _march(below1.astype(np.int64), below2.astype(np.int64), n_fine, k1, k2)
+
+
+@njit(cache=True)
+def _march(below1, below2, n_fine, k1, k2):  # pragma: no cover - compiled
+    """The steps of step_schedule from the prefix counts of fine-zone samples: the longest step
+    that stays out of a finer zone, from the start on."""
+    sub = np.empty(n_fine, np.int64)
+    rate = np.empty(n_fine, np.int64)
     i = 0
+    n = 0
     while i < n_fine:
         if k2 > k1 and i + k2 <= n_fine and below2[i + k2 + 1] - below2[i] == 0:
-            sub.append(k2)
-            rate.append(2)
+            sub[n], rate[n] = k2, 2
             i += k2
         elif i + k1 <= n_fine and below1[i + k1 + 1] - below1[i] == 0:
-            sub.append(k1)
-            rate.append(1)
+            sub[n], rate[n] = k1, 1
             i += k1
         else:
-            sub.append(1)
-            rate.append(0)
+            sub[n], rate[n] = 1, 0
             i += 1
-    return np.array(sub, dtype=np.int64), np.array(rate, dtype=np.int64)
+        n += 1
+    return sub[:n].copy(), rate[:n].copy()
 
 
-def _on_pattern(A, pattern) -> np.ndarray:
-    """Values of sparse A at the (sorted) CSR pattern's entries, zero where A has none."""
-    A = sp.csr_matrix(A)
-    rows = np.repeat(np.arange(pattern.shape[0]), np.diff(pattern.indptr))
-    return np.asarray(A[rows, pattern.indices]).ravel().astype(float)
+def diagonals(A, B) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Two sparse square matrices by diagonals on their common band: (offsets, increasing;
+    a[d, i] = A[i, i + offsets[d]]; b likewise), zero outside the matrices and where neither
+    has an entry (solver.dia2_matvec)."""
+    A, B = sp.csr_matrix(A).tocoo(), sp.csr_matrix(B).tocoo()  # duplicates summed as a CSR product sums them
+    n = A.shape[0]
+    offs = np.unique(np.concatenate([A.col - A.row, B.col - B.row])).astype(np.int64)
+    out = []
+    for M in (A, B):
+        d = np.zeros((offs.size, n))
+        np.add.at(d, (np.searchsorted(offs, M.col - M.row), M.row), M.data)
+        out.append(d)
+    return offs, out[0], out[1]
 
 
 def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_m: float = 1e-13):
@@ -454,10 +470,7 @@ def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_
     Lrow, Lcol, invd, Ainv, reach, Ainv_v, pair_reach = stack
     if not np.allclose(np.diag(np.diag(s.vm.M)), s.vm.M):
         raise ValueError("the kernel expects a diagonal vehicle mass matrix")
-    pattern = (abs(s.tm.M) + abs(s.tm.C)).tocsr()
-    pattern.sort_indices()
-    Mt = _on_pattern(s.tm.M, pattern)
-    Ct = _on_pattern(s.tm.C, pattern)
+    mc_off, Mt, Ct = diagonals(s.tm.M, s.tm.C)
     Cv = sp.csr_matrix(s.vm.C)
     # rows of Â⁻¹ cost 4 n_w (2 reach + 1) multiply-adds; a band solve 2 HB_MAX n_t (zero
     # padding included), each row waiting on the previous one, but about twice as fast per
@@ -483,7 +496,7 @@ def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_
     status, step, wheel = solver.run(
         s.dt, sub, rate, s.speed, s.x0.astype(float), float(s.window_x0), s.shift, float(s.shift_front_m),
         float(s.trk.sleeper_spacing_m), int(tm.dofs_per_bay),
-        Lrow, Lcol, invd, pattern.indptr.astype(np.int64), pattern.indices.astype(np.int64), Mt, Ct,
+        Lrow, Lcol, invd, mc_off, Mt, Ct,
         Ainv, reach.astype(np.int64), resolve, pair_reach.astype(np.int64), tm.rail_w.astype(np.int64), tm.rail_t.astype(np.int64),
         float(tm.element_length_m), int(n_elem), float(s.trk.rail_bending_stiffness_n_m2), block_w,
         Ainv_v, np.ascontiguousarray(np.diag(vm.M)), Cv.indptr.astype(np.int64), Cv.indices.astype(np.int64),

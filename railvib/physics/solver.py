@@ -120,14 +120,23 @@ def band_solve_padded(Lrow, Lcol, inv_diag, b, xp):
 
 
 @njit(cache=True)
-def csr2_matvec(indptr, indices, a, b, x, y, out):
-    """out = A x + B y for A, B sharing one CSR pattern (values a, b)."""
-    for i in range(out.shape[0]):
-        acc = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            acc += a[p] * x[j] + b[p] * y[j]
-        out[i] = acc
+def dia2_matvec(offsets, a, b, x, y, out):
+    """out = A x + B y for A, B by diagonals (passage.diagonals: a[d, i] = A[i, i + offsets[d]],
+    offsets increasing). Diagonal by diagonal on slices, so that every index is the loop's own
+    and the loops vectorise; each row sums its terms from the leftmost column on."""
+    n = out.shape[0]
+    out[:] = 0.0
+    for d in range(offsets.shape[0]):
+        o = offsets[d]
+        lo = max(0, -o)
+        hi = min(n, n - o)
+        ad = a[d, lo:hi]
+        bd = b[d, lo:hi]
+        xs = x[lo + o:hi + o]
+        ys = y[lo + o:hi + o]
+        os_ = out[lo:hi]
+        for k in range(hi - lo):
+            os_[k] += ad[k] * xs[k] + bd[k] * ys[k]
 
 
 @njit(cache=True)
@@ -163,17 +172,21 @@ def _contact_force(a, h, k_h, d_guess):
         else:
             lo = d
         dn = d - g / (1.0 + 1.5 * h * k_h * sq)
+        if abs(dn - d) <= 1e-16 + 1e-13 * d:
+            # converged; tested before the bracket, as a step of less than one ulp lands on d,
+            # the bracket's end (it used to send the iteration to bisect from there)
+            return k_h * dn * np.sqrt(dn), dn, True
         if dn <= lo or dn >= hi:
             dn = 0.5 * (lo + hi)
-        if abs(dn - d) <= 1e-16 + 1e-13 * d:
-            return k_h * dn * np.sqrt(dn), dn, True
+            if abs(dn - d) <= 1e-16 + 1e-13 * d:
+                return k_h * dn * np.sqrt(dn), dn, True
         d = dn
     return k_h * d * np.sqrt(d), d, False
 
 
 @njit(cache=True, fastmath={"reassoc", "contract", "nsz"})
 def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, bay_m, dofs_per_bay,
-        Lrow, Lcol, inv_diag, MC_ptr, MC_idx, M_val, C_val, Ainv_t, reach, resolve, pair_reach, rail_w, rail_t, le, n_elem, ei,
+        Lrow, Lcol, inv_diag, MC_off, M_dia, C_dia, Ainv_t, reach, resolve, pair_reach, rail_w, rail_t, le, n_elem, ei,
         block_w, Ainv_v, m_v, Cv_ptr, Cv_idx, Cv_val, grav_v, contact_dof, k_h,
         def_x0, def_dx, def_tab, def_after, def_scale, irr_x0, irr_dx, irr_tab,
         u_t, v_t, q_v, p_v, F, out_F, out_every, peak, tol_m, max_sweeps):
@@ -187,7 +200,7 @@ def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled,
     resolve (per rate: add the contact forces by a second band solve rather than by rows
     of Â_t⁻¹, when these reach far), pair_reach (DOF distance beyond which the track
     coupling of two contacts is below 1e-10 of a contact's own flexibility: not computed),
-    Ainv_v (Â_v⁻¹). MC_*, M_val, C_val: track mass and damping (CSR on one pattern);
+    Ainv_v (Â_v⁻¹). MC_off, M_dia, C_dia: track mass and damping by diagonals (passage.diagonals);
     m_v, Cv_*: vehicle mass (diagonal) and damping (CSR).
     The track is ``block_w.shape[1]`` uncoupled blocks of equal size and layout (1: one rail;
     2: the symmetric and antisymmetric parts of two rails, track.build_two_rails); rail_w,
@@ -267,7 +280,7 @@ def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled,
         for i in range(n_t):
             wv[i] = a1 * (a2 * u_t[i] + v_t[i])
             cu[i] = a1 * u_t[i]
-        csr2_matvec(MC_ptr, MC_idx, M_val, C_val, wv, cu, rhs)
+        dia2_matvec(MC_off, M_dia, C_dia, wv, cu, rhs)
         for j in range(nw):  # f_n on the rail: F_n N(x_n), downwards on the rail
             for b in range(nbk):
                 fb = F[j] * block_w[j, b]
