@@ -368,13 +368,14 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
     their states; f [_NF, channel] the float states (rows _F_*), ix [3, channel] the KB_Fmax
     index and the peak indices (record, interval); ring [channel, window] the last second of v²,
     ring_pos (write position, samples filled); seg [2, segment, channel] the per-segment maxima
-    of KB_F² and |v|; work [2, _TILE, channel] scratch (KB-weighted and high-passed velocity).
+    of KB_F² and |v|; work [2, _TILE, channel] scratch (KB_F² and the high-passed velocity).
 
-    Two passes, each sample by sample (so the result does not depend on how the record is cut
-    into chunks): the biquads (transposed direct form II, as scipy.signal.sosfilt) with the
-    channels as the inner loop, which the compiler vectorises (their recursions are
-    independent); then, channel by channel with the states in registers, KB_F², the maxima,
-    zero crossings, peaks and the 1 s window. No fast-math: every operation rounds as written.
+    Per tile of samples, two passes, each sample by sample (so the result does not depend on
+    how the record is cut into chunks): the recursions (biquads in transposed direct form II,
+    as scipy.signal.sosfilt, and the KB_F² running mean) with the channels as the inner loop,
+    which the compiler vectorises (the channels' recursions are independent); then, channel by
+    channel with the states in registers, the maxima, zero crossings, peaks and the 1 s window.
+    No fast-math: every operation rounds as written.
     """
     n, nch = v.shape
     nall = sos.shape[0]
@@ -382,12 +383,13 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
     one_minus_a = 1.0 - a
     kbw = work[0]
     xhp = work[1]
+    kbf2 = f[_F_KBF2]
     rpos = ring_pos[0]   # all channels share one sample clock: one write position
     rfill = ring_pos[1]
     nseg = seg.shape[1]
     for t0 in range(0, n, _TILE):  # tiles of samples: the scratch stays in the L1 cache
         t1 = min(t0 + _TILE, n)
-        # --- pass 1: DIN 45669-1 chain on mm/s; the optional high-pass for PPV
+        # --- pass 1: DIN 45669-1 chain on mm/s and KB_F² (DIN 4150-2); the optional high-pass
         for i in range(t0, t1):
             vi = v[i]
             yi = kbw[i - t0]
@@ -403,6 +405,11 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
                     z0[c] = b1 * yc - a1 * out + z1[c]
                     z1[c] = b2 * yc - a2 * out
                     yi[c] = out
+            for c in range(nch):
+                yc = yi[c]
+                s2 = a * kbf2[c] + one_minus_a * yc * yc
+                kbf2[c] = s2
+                yi[c] = s2
             hi = xhp[i - t0]
             for c in range(nch):
                 hi[c] = vi[c]
@@ -416,9 +423,8 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
                     z0[c] = b1 * x - a1 * out + z1[c]
                     z1[c] = b2 * x - a2 * out
                     hi[c] = out
-        # --- pass 2: per channel, KB_F² (DIN 4150-2) and its maxima, crossings, peaks, 1 s window
+        # --- pass 2: per channel, the maxima of KB_F², crossings, peaks, the 1 s window
         for c in range(nch):
-            kb = f[_F_KBF2, c]
             kbm = f[_F_KBMAX2, c]
             kbi = ix[0, c]
             cy = f[_F_CYC2, c]
@@ -434,7 +440,10 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
             af0 = f[_F_AFTER, c]
             af1 = f[_F_AFTER1, c]
             rs = f[_F_RING_SUM, c]
-            vm = f[_F_VMS2, c]
+            # the largest running sum over complete windows: max(rs) / win is max(rs / win)
+            # exactly (a correctly rounded division by a positive number keeps the order)
+            rsm = 0.0
+            have = False
             rc = ring[c]
             hp = has_prev | (t0 > 0)
             rp = rpos
@@ -451,15 +460,20 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
                     if abs(xhp[i - t0, c]) > pk1:
                         slow = True
                         break
-            if slow:
-                for i in range(t0, t1):
+            i = t0
+            while i < t1:
+                # a block of samples without events (segment end, ring wrap, window filled)
+                # but at its last sample
+                m = min(t1 - i, left, win - rp)
+                if rf < win:
+                    m = min(m, win - rf)
+                full = rf == win
+                for i in range(i, i + m):
                     g = start + i
                     x = v[i, c]
                     ax = abs(x)
                     sa = ax if ax > sa else sa
-                    yc = kbw[i - t0, c]
-                    s2 = a * kb + one_minus_a * yc * yc
-                    kb = s2
+                    s2 = kbw[i - t0, c]
                     if s2 > kbm:
                         kbm = s2
                         kbi = g
@@ -467,88 +481,59 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
                     ikb = s2 if s2 > ikb else ikb
                     sk = s2 if s2 > sk else sk
                     x = xhp[i - t0, c]
-                    # zero crossing between the previous sample and this one (selects: noise crosses
-                    # at random, a branch would be mispredicted half the time)
-                    cross = hp & ((prev >= 0.0) != (x >= 0.0))
-                    tc = g - 1 + prev / (prev - x)
-                    lc = tc if cross else lc
-                    af0 = tc if cross & (i0 >= 0) & (af0 != af0) else af0  # pending (NaN)
-                    af1 = tc if cross & (i1 >= 0) & (af1 != af1) else af1
-                    ax = abs(x)
-                    if ax > pk1:  # the interval peak is never above the record peak
-                        pk1 = ax
-                        i1 = g
-                        bf1 = lc
-                        af1 = _NAN
-                        if ax > pk0:
-                            pk0 = ax
-                            i0 = g
-                            bf0 = lc
-                            af0 = _NAN
-                    prev = x
-                    hp = True
+                    if slow:
+                        # zero crossing between the previous sample and this one (selects:
+                        # noise crosses at random, a branch would be mispredicted half the time)
+                        cross = hp & ((prev >= 0.0) != (x >= 0.0))
+                        tc = g - 1 + prev / (prev - x)
+                        lc = tc if cross else lc
+                        af0 = tc if cross & (i0 >= 0) & (af0 != af0) else af0  # pending (NaN)
+                        af1 = tc if cross & (i1 >= 0) & (af1 != af1) else af1
+                        ax = abs(x)
+                        if ax > pk1:  # the interval peak is never above the record peak
+                            pk1 = ax
+                            i1 = g
+                            bf1 = lc
+                            af1 = _NAN
+                            if ax > pk0:
+                                pk0 = ax
+                                i0 = g
+                                bf0 = lc
+                                af0 = _NAN
+                        prev = x
+                        hp = True
                     x2 = x * x
                     rs += x2 - rc[rp]
                     rc[rp] = x2
                     rp += 1
-                    if rp == win:
-                        rp = 0
-                        rs = 0.0  # re-sum once per window: no drift of the running sum
-                        for k in range(win):
-                            rs += rc[k]
-                    if rf < win:
-                        rf += 1
-                    if rf == win:
-                        ms = rs / win
-                        vm = ms if (vm != vm) | (ms > vm) else vm
-                    left -= 1
-                    if left == 0:
-                        seg[1, sg, c] = sa
-                        seg[0, sg, c] = sk
-                        sg += 1
-                        left = seg_len
-                        if sg < nseg:
-                            sa = seg[1, sg, c]
-                            sk = seg[0, sg, c]
-            else:
-                for i in range(t0, t1):
-                    g = start + i
-                    x = v[i, c]
-                    ax = abs(x)
-                    sa = ax if ax > sa else sa
-                    yc = kbw[i - t0, c]
-                    s2 = a * kb + one_minus_a * yc * yc
-                    kb = s2
-                    if s2 > kbm:
-                        kbm = s2
-                        kbi = g
-                    cy = s2 if s2 > cy else cy
-                    ikb = s2 if s2 > ikb else ikb
-                    sk = s2 if s2 > sk else sk
-                    x = xhp[i - t0, c]
-                    x2 = x * x
-                    rs += x2 - rc[rp]
-                    rc[rp] = x2
-                    rp += 1
-                    if rp == win:
-                        rp = 0
-                        rs = 0.0  # re-sum once per window: no drift of the running sum
-                        for k in range(win):
-                            rs += rc[k]
-                    if rf < win:
-                        rf += 1
-                    if rf == win:
-                        ms = rs / win
-                        vm = ms if (vm != vm) | (ms > vm) else vm
-                    left -= 1
-                    if left == 0:
-                        seg[1, sg, c] = sa
-                        seg[0, sg, c] = sk
-                        sg += 1
-                        left = seg_len
-                        if sg < nseg:
-                            sa = seg[1, sg, c]
-                            sk = seg[0, sg, c]
+                    if full & ((not have) | (rs > rsm)) & (rp != win):  # a complete window ends here (wrap: below)
+                        rsm = rs
+                        have = True
+                # --- the events at the block's last sample
+                if rp == win:
+                    rp = 0
+                    rs = 0.0  # re-sum once per window: no drift of the running sum
+                    for k in range(win):
+                        rs += rc[k]
+                    if full:  # this sample's window counts with the re-summed value
+                        rsm = rs if (not have) | (rs > rsm) else rsm
+                        have = True
+                if rf < win:
+                    rf += m
+                    if rf == win:  # the first complete window ends here
+                        rsm = rs if (not have) | (rs > rsm) else rsm
+                        have = True
+                left -= m
+                if left == 0:
+                    seg[1, sg, c] = sa
+                    seg[0, sg, c] = sk
+                    sg += 1
+                    left = seg_len
+                    if sg < nseg:
+                        sa = seg[1, sg, c]
+                        sk = seg[0, sg, c]
+                i += 1
+            if not slow:
                 for i in range(t1 - 1, t0 - 1, -1):  # the last crossing of the tile
                     x = xhp[i - t0, c]
                     if i > t0:
@@ -564,7 +549,10 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
             if sg < nseg:
                 seg[1, sg, c] = sa
                 seg[0, sg, c] = sk
-            f[_F_KBF2, c] = kb
+            if have:
+                ms = rsm / win
+                vm = f[_F_VMS2, c]
+                f[_F_VMS2, c] = ms if (vm != vm) | (ms > vm) else vm
             f[_F_KBMAX2, c] = kbm
             ix[0, c] = kbi
             f[_F_CYC2, c] = cy
@@ -580,7 +568,6 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
             f[_F_AFTER, c] = af0
             f[_F_AFTER1, c] = af1
             f[_F_RING_SUM, c] = rs
-            f[_F_VMS2, c] = vm
             if c == nch - 1:
                 rpos = rp
                 rfill = rf
