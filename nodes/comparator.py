@@ -87,8 +87,9 @@ class ComparatorNode(Node):
         self.pub_metrics = self.create_publisher(VibrationMetrics, topics.METRICS, qos.METRICS)
         self.pub_passage = self.create_publisher(PassageEvent, topics.PASSAGES, qos.PASSAGES)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
-        self.pub_period = self.create_publisher(AssessmentPeriod, topics.ASSESSMENT, qos.ASSESSMENT)
-        self.pub_interval = self.create_publisher(VibrationMetrics, topics.INTERVALS, qos.INTERVALS)
+        # created with their first message (transient local: a late subscriber still gets it), so a
+        # bag has no empty topics
+        self.pub_period = self.pub_interval = None
         self.snap = None
         if p["snapshot_pre_s"] > 0 or p["snapshot_post_s"] > 0:
             from railvib.monitoring.snapshots import Snapshotter
@@ -178,10 +179,12 @@ class ComparatorNode(Node):
             for pv in previews:
                 self._publish_preview(pv, m.header.frame_id)
         for po in self.core.take_periods():
-            self.pub_period.publish(self.period_msg(po))
+            self._publish_period(po)
             self.get_logger().info(f"DIN 4150-2 {po.verdict.period} {po.verdict.date} {po.sensor_id}: "
                                    f"{po.verdict.overall} (coverage {po.verdict.coverage:.0%})")
         for mo in self.core.take_intervals():
+            if self.pub_interval is None:
+                self.pub_interval = self.create_publisher(VibrationMetrics, topics.INTERVALS, qos.INTERVALS)
             self.pub_interval.publish(self.metrics_msg(mo))
         if self.snap is not None:
             self._snapshot_chunk(m, t0, n, alarms, onsets)
@@ -198,6 +201,11 @@ class ComparatorNode(Node):
                 self.pending += 1
             self.estimates.put(po)
         self.proc_s.append(time.perf_counter() - t)
+
+    def _publish_period(self, po):
+        if self.pub_period is None:
+            self.pub_period = self.create_publisher(AssessmentPeriod, topics.ASSESSMENT, qos.ASSESSMENT)
+        self.pub_period.publish(self.period_msg(po))
 
     def _publish_preview(self, pv, frame_id):
         """VibrationPreview of one chunk on /railvib/preview/<id> (volatile, depth 10)."""
@@ -377,7 +385,7 @@ class ComparatorNode(Node):
         (complete false), write the open snapshots, then stop the workers."""
         try:
             for po in self.core.running_periods():
-                self.pub_period.publish(self.period_msg(po))
+                self._publish_period(po)
         except Exception:  # noqa: BLE001 - shutting down
             pass
         t_end = time.monotonic() + 10.0

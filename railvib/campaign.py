@@ -168,6 +168,7 @@ def _check_node(path, p: Fields, kind: str, params: dict) -> None:
         try:
             settings_from_params(params)   # DIN classes, time zone, intervals, alarm levels, sensors files
         except ParamError as exc:
-            raise ConfigError(path, p.name(exc.param.split("/")[0]), str(exc).split(": ", 1)[1]) from None
+            field = p.prefix if "/" in exc.param else p.name(exc.param)
+            raise ConfigError(path, field, str(exc).split(": ", 1)[1]) from None
         except ValueError as exc:
             raise ConfigError(path, p.prefix, str(exc)) from None

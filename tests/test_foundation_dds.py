@@ -8,7 +8,7 @@ from tests.conftest import start, stop
 
 def test_every_message_round_trips_between_processes(ros_env, tmp_path):
     sent_path = tmp_path / "sent.json"
-    all_topics = [*topics.TOPIC_TYPES, topics.sensor_topic("geo_1")]
+    all_topics = [*topics.TOPIC_TYPES, topics.sensor_topic("geo_1"), topics.preview_topic("geo_1")]
     echo = start(["-m", "nodes.echo", *all_topics, "--count", str(len(all_topics)), "--timeout", "60"], ros_env)
     pub = start(["tests/helpers/publish_examples.py", str(sent_path), "20261213"], ros_env)
     out, err = echo.communicate(timeout=90)
