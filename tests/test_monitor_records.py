@@ -251,3 +251,18 @@ def test_analyze_low_rate_with_an_indicative_kb(tmp_path, capsys):
     assert any("indicative (fs < 200 Hz)" in w for w in rep["warnings"])
     assert main([str(path), "--allow-low-rate", "--indicative-kb"]) == 0
     assert "indicative (fs < 200 Hz)" in capsys.readouterr().out
+
+
+def test_preview_joins_short_chunks_to_stay_at_or_below_60_hz():
+    """10 ms chunks (100 Hz): previews every 2 chunks (20 ms, 50 Hz), peak over both, last sample of the second."""
+    fs = 1000.0
+    c = Comparator(ComparatorSettings(vehicles=(), din45672_2=False))
+    v = np.sin(np.arange(2000) * 0.37)[None, :] * 1e-4
+    pv = []
+    for k in range(200):
+        c.process(ChunkIn("g", k * 0.01, fs, ["z"], v[:, k * 10:(k + 1) * 10], k))
+        pv += c.take_previews()
+    assert len(pv) == 100
+    _sid, t_end, interval, peak, last, _kb = pv[7]
+    assert t_end == pytest.approx(0.16) and interval == pytest.approx(0.02)
+    assert peak[0] == pytest.approx(np.max(np.abs(v[0, 140:160]))) and last[0] == v[0, 159]

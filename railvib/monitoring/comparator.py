@@ -231,6 +231,7 @@ class ComparatorSettings:
 
 
 MIN_INTERVAL_S, MAX_INTERVAL_S = 5.0, 1200.0   #: interval records: 5 s to 20 min
+PREVIEW_MIN_S = 1.0 / 60.0   #: shortest preview interval (at most 60 previews per second and sensor) [s]
 
 
 def check_interval(x: float) -> float:
@@ -365,7 +366,7 @@ class _SensorState:
         self.interval_start = t0_s
         self.vms2 = np.full(len(self.axes), np.nan)      # largest 1 s mean square of the record (online)
         self.iv = None                                    # interval record being built (online)
-        self.preview = None                               # (t_end, interval, peak, last, kb_f) of the last chunk
+        self.preview = None                               # (t_end, interval, peak, last, kb_f) being joined
         self.active = False
         self.quiet_since = None
         self.passage_end = None
@@ -491,6 +492,17 @@ class Comparator:
     def _class2(self, ss, period) -> str:
         ev = dataclasses.replace(ss.evaluation if ss else self.s.evaluation, period=period)
         return ev.din4150_2_class
+
+    def _preview(self, ss: _SensorState, t_end, dur, pk, last) -> None:
+        """One preview per chunk, chunks shorter than 1/60 s joined (at most 60 previews/s per sensor)."""
+        if ss.preview is not None and abs(ss.preview[0] - (t_end - dur)) < 0.5 / ss.fs_hz:
+            t_prev, d_prev, pk_prev, _l, _k = ss.preview
+            ss.preview = (t_end, d_prev + dur, np.maximum(pk_prev, pk), last, ss.meter.kb_f_now)
+        else:
+            ss.preview = (t_end, dur, pk.copy(), last, ss.meter.kb_f_now)
+        if ss.preview[1] >= PREVIEW_MIN_S - 0.5 / ss.fs_hz:
+            self._previews.append((ss.sensor_id, *ss.preview))
+            ss.preview = None
 
     def _cycles(self, ss: _SensorState, n_before: int, k_before: int) -> None:
         """The 30 s cycles the last feed completed → the sensor's PeriodAssessor."""
@@ -638,8 +650,7 @@ class Comparator:
                 alarms = self._check_limits(ss, d, t_end, pk, kb)
                 per_chunk[i] = (alarms, self._buffer(ss, d, self._sensor_passage(ss, d, t_end, pk, kb)))
                 if self.emit_metrics:
-                    ss.preview = (t_end, n / d.fs_hz, pk, d.samples[:, -1], ss.meter.kb_f_now)
-                    self._previews.append((ss.sensor_id, *ss.preview))
+                    self._preview(ss, t_end, n / d.fs_hz, pk, d.samples[:, -1])
                     if t_end - ss.interval_start >= self.s.metrics_period_s - 0.5 / d.fs_hz:
                         metrics.append(self._metrics(ss, t_end))
                 ss.remember(d.samples)
