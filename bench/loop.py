@@ -28,9 +28,9 @@ def main():
     args = ap.parse_args()
     from railvib.io.tabular import read_csv
     from railvib.physics import Defect
-    from railvib.prediction.cli import mobility_main
+    from railvib.cli.predict import mobility_main
     from railvib.prediction.inversion import ForwardModel, invert_height
-    from railvib.prediction.invert_cli import fit_receivers, observations_of_record
+    from railvib.prediction.observations import fit_receivers, observations_of_record
     from railvib.prediction.loop import compare_record, error_table
     from railvib.prediction.mobility import load_mobility
     from railvib.prediction.predict import RailMobilities

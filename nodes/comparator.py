@@ -118,7 +118,7 @@ class ComparatorNode(Node):
             self.watch = None
             if p["defect_watch_passages"] > 0:
                 from railvib.prediction.defect_watch import DefectWatch
-                from railvib.prediction.invert_cli import fit_receivers
+                from railvib.prediction.observations import fit_receivers
                 mob = self.site.prediction_mobility
                 self.watch_receivers = fit_receivers([mob.left, mob.right] if hasattr(mob, "left") else [mob])
                 self.watch = DefectWatch(mob, self.site.defect["type"], p["defect_watch_passages"],

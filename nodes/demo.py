@@ -41,7 +41,7 @@ ASSUMED_DEFECT = {"type": "step_up", "height_mm": 1.5}
 
 def site_survey(out: pathlib.Path, cfg) -> dict:
     """Drop tests on both rails → mobilities → site.yaml; returns {rail: mobility path}."""
-    from railvib.prediction.cli import mobility_main
+    from railvib.cli.predict import mobility_main
     from railvib.world import World, run_drop_test
     mobs = {}
     for rail, side in (("near", "left"), ("far", "right")):
@@ -149,7 +149,7 @@ def campaign_after(out: pathlib.Path, cfg, mobs) -> dict:
     """The world's 330 s as a record: compare, invert, compare again; returns the figures."""
     from railvib.io.tabular import read_csv
     from railvib.physics import Defect
-    from railvib.prediction.invert_cli import main as invert
+    from railvib.cli.invert import main as invert
     from railvib.prediction.loop import compare_record, error_table
     from railvib.prediction.mobility import load_mobility
     from railvib.prediction.predict import RailMobilities
@@ -212,14 +212,14 @@ def main(argv=None) -> int:
     bags = sorted((out / "demo").iterdir()) if (out / "demo").is_dir() else []
     if bags:
         print(f"\nrailvib demo: the campaign's bag ({bags[-1]}):")
-        from railvib.bag_cli import main as bag
+        from railvib.cli.bag import main as bag
         bag(["info", str(bags[-1])])
         print("\nrailvib demo: the bag analyzed offline (the live comparator's core, no DDS)")
-        from railvib.analyze import main as analyze
+        from railvib.cli.analyze import main as analyze
         analyze([str(bags[-1])])
     after = campaign_after(out, cfg, mobs)
     print("\nrailvib demo: the campaign record analyzed (DIN 4150-2 with one cycle per passage, 12 trams/h)")
-    from railvib.analyze import main as analyze
+    from railvib.cli.analyze import main as analyze
     code = analyze([str(after["record"]), "--cycles", "passage", "--trains-per-hour", "12",
                     "--plot", str(out / "analysis.png")])
     print(f"\nrailvib demo: figures in {out / 'analysis.png'}, {out / 'mobility.png'}")

@@ -69,7 +69,7 @@ def _client(scheduler):
 def analyze_bags(bags, settings, comp_settings=None, workers: int | None = None, scheduler=None,
                  progress=sys.stderr) -> list[dict]:
     """The report of every bag (:func:`railvib.analyze.analyze_bag`), in the order of ``bags``."""
-    from railvib.prediction.study import progress_line
+    from railvib.progress import progress_line
     paths = [str(b) for b in bags]
     if not paths:
         raise ValueError("no bags to analyse")
@@ -124,7 +124,8 @@ def many_bags_requested(argv) -> bool:
 def main(argv=None) -> int:
     """``railvib analyze FOLDER|BAG... [--workers N] [--scheduler tcp://HOST:PORT | --dask]``."""
     import json
-    from railvib.analyze import build_parser, comparator_settings, parse_vehicles, print_table
+    from railvib.analyze import comparator_settings, parse_vehicles
+    from railvib.cli.analyze import build_parser, print_table
     from railvib.cli import parse_args, positive_int
     from railvib.evaluation import EvaluationSettings
     from railvib.io.tabular import RecordError

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.io import wavfile
 
-from railvib.analyze import main as analyze_main
+from railvib.cli.analyze import main as analyze_main
 from railvib.io.tabular import RecordError, read_csv
 
 

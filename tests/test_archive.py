@@ -11,7 +11,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 
 from railvib import archive  # noqa: E402
-from railvib.analyze import main as analyze_main  # noqa: E402
+from railvib.cli.analyze import main as analyze_main  # noqa: E402
 from railvib.evaluation import EvaluationSettings  # noqa: E402
 
 

@@ -20,7 +20,7 @@ SECONDS = 330.0  # 8 passages with the world's 30–60 s headways
 @pytest.fixture(scope="module")
 def world_files(tmp_path_factory):
     """A calibrated record of the world (as its `run --csv`) and a drop test on each rail."""
-    from railvib.prediction.cli import mobility_main
+    from railvib.cli.predict import mobility_main
     d = tmp_path_factory.mktemp("world")
     cfg = load_world(resolve_world_path("tram_line_seed"))
     w = World(cfg, seed=1)
@@ -37,7 +37,7 @@ def world_files(tmp_path_factory):
 
 
 def _invert(rec, mobility, capsys):
-    from railvib.prediction.invert_cli import main
+    from railvib.cli.invert import main
     assert main([str(rec), "--mobility", mobility, "--vehicle", "t2006", "--defect-type", "step_up", "--json"]) == 0
     return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
 

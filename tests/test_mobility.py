@@ -308,7 +308,7 @@ def _write_csv(path, force, vel, fs, name="geo/z"):
                                         ("--force-drop-db", "0"), ("--double-hit-ratio", "1"),
                                         ("--exp-tau-s", "-0.5"), ("--decay-max", "nan")])
 def test_cli_out_of_range_options_exit_2_naming_the_option(tmp_path, capsys, opt, value):
-    from railvib.prediction.cli import mobility_main
+    from railvib.cli.predict import mobility_main
     with pytest.raises(SystemExit) as exc:
         mobility_main([str(tmp_path / "drop.csv"), "--out", str(tmp_path / "m.npz"), opt, value])
     assert exc.value.code == 2
@@ -319,7 +319,7 @@ def test_cli_out_of_range_options_exit_2_naming_the_option(tmp_path, capsys, opt
 def test_cli_reports_rejections_and_warns_when_the_band_misses_10_to_80_hz(tmp_path, capsys):
     """A soft pad: 40 ms pulses, whose spectrum falls 20 dB by ≈ 1.3/T = 33 Hz. One drop overloads
     the force channel (its ADC full scale is given), one bounces."""
-    from railvib.prediction.cli import mobility_main
+    from railvib.cli.predict import mobility_main
     fs, dur = 1024.0, 0.040
     rng = np.random.default_rng(12)
     amps = [2.0e4, 2.2e4, 3.5e4, 2.1e4, 2.3e4, 1.9e4]
@@ -349,7 +349,7 @@ def test_cli_reports_rejections_and_warns_when_the_band_misses_10_to_80_hz(tmp_p
 
 
 def test_cli_record_without_a_valid_hit_exits_2_with_the_counts(tmp_path, capsys):
-    from railvib.prediction.cli import mobility_main
+    from railvib.cli.predict import mobility_main
     rng = np.random.default_rng(3)
     pulses = [(t0, 2.5e4, T_PULSE) for t0 in (1.0, 4.0, 7.0)]
     force, vel = drop_record(9.0, pulses, sdof_modes(2000.0, 20.0, 0.005), rng, 20.0, 0.02e-6)

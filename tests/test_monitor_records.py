@@ -203,7 +203,7 @@ def test_overlapping_triggers_extend_one_snapshot_and_bad_windows_are_refused():
 
 def test_analyze_json_has_din45672_2_per_passage_and_the_class_averages(tmp_path, capsys):
     import json
-    from railvib.analyze import main
+    from railvib.cli.analyze import main
     from tests.helpers.records import write_csv
     fs = 2048.0
     t = np.arange(int(20 * fs)) / fs
@@ -225,7 +225,7 @@ def test_analyze_json_has_din45672_2_per_passage_and_the_class_averages(tmp_path
     (["--time-zone", "Mars/Olympus"], "--time-zone: time zone 'Mars/Olympus': not a known IANA time zone"),
     (["--indicative-kb"], "--indicative-kb: applies with --allow-low-rate")])
 def test_analyze_bad_options_exit_2_with_one_line(tmp_path, capsys, args, message):
-    from railvib.analyze import main
+    from railvib.cli.analyze import main
     from tests.helpers.records import write_csv
     path = write_csv(tmp_path / "r.csv", np.arange(4096) / 1024.0, {"z": np.zeros(4096)})
     assert main([str(path), *args]) == 2
@@ -236,7 +236,7 @@ def test_analyze_bad_options_exit_2_with_one_line(tmp_path, capsys, args, messag
 def test_analyze_low_rate_with_an_indicative_kb(tmp_path, capsys):
     """100 Hz: --allow-low-rate --indicative-kb gives KB_Fmax, marked indicative in the JSON and the table."""
     import json
-    from railvib.analyze import main
+    from railvib.cli.analyze import main
     from tests.helpers.records import write_csv
     fs = 100.0
     t = np.arange(int(30 * fs)) / fs

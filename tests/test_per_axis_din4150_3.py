@@ -124,7 +124,7 @@ def test_sensors_file_needs_a_vertical_axis_where_it_matters(tmp_path):
 def test_shipped_phone_on_the_platform_is_judged_on_its_vertical_axis(capsys):
     """config/sensors/hsr_station_phone.yaml: floor slab, z vertical: z against 20 mm/s, x and y not judged."""
     from tests.conftest import ROOT
-    from railvib.analyze import main
+    from railvib.cli.analyze import main
     f = ROOT / "config" / "sensors" / "hsr_station_phone.yaml"
     if not f.is_file() or not (f.parent / "../../../shared/data/hsr-station-vibration").resolve().is_dir():
         pytest.skip("shared data not beside the checkout")

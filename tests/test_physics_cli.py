@@ -1,4 +1,4 @@
-"""``railvib simulate`` (railvib.physics.cli.main), called directly."""
+"""``railvib simulate`` (railvib.cli.simulate.main), called directly."""
 import csv
 import json
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from railvib.physics.cli import main
+from railvib.cli.simulate import main
 
 ARGS = ["--vehicle", "t2006", "--speed-kmh", "30", "--defect", "pulse", "--height-mm", "1", "--length-mm", "5"]
 

@@ -105,8 +105,8 @@ def test_site_and_defects_files_validate_and_resolve(tmp_path):
 def test_mobility_and_predict_command_lines(tmp_path, capsys):
     """railvib mobility on a drop-test CSV, then railvib predict on railvib simulate's forces CSV."""
     import json
-    from railvib.physics.cli import main as simulate_main
-    from railvib.prediction.cli import mobility_main, predict_main
+    from railvib.cli.simulate import main as simulate_main
+    from railvib.cli.predict import mobility_main, predict_main
     fs = 2048.0
     rng = np.random.default_rng(3)
     # 2 ms pulses (a hard pad): their force spectrum is within 20 dB up to ≈ 240 Hz, the trusted band

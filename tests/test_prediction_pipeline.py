@@ -213,7 +213,7 @@ SIM = ["--vehicle", "t2006", "--speed-kmh", "30", "--defect", "pulse", "--height
 @pytest.fixture(scope="module")
 def passage_files(tmp_path_factory):
     """railvib simulate at 2048 Hz and at its full rate, a mobility file and a site with it."""
-    from railvib.physics.cli import main as simulate_main
+    from railvib.cli.simulate import main as simulate_main
     d = tmp_path_factory.mktemp("pipeline")
     assert simulate_main(SIM + ["--sample-rate-hz", "2048", "--out", str(d / "f2048.csv")]) == 0
     assert simulate_main(SIM + ["--out", str(d / "ffull.csv")]) == 0
@@ -232,7 +232,7 @@ def read_exact_csv(path):
 def test_the_node_and_railvib_predict_give_the_same_prediction_bit_for_bit(passage_files, capsys):
     from nodes.simulator import site_prediction
     from railvib.physics import Defect, simulate_passage
-    from railvib.prediction.cli import predict_main
+    from railvib.cli.predict import predict_main
     from railvib.prediction.site import load_site
     d = passage_files
     res = simulate_passage("t2006", "ballasted", Defect("pulse", 1e-3, 5e-3), 30 / 3.6)
@@ -263,7 +263,7 @@ def test_the_node_and_railvib_predict_give_the_same_prediction_bit_for_bit(passa
     ("0", "--sample-rate-hz"), ("nan", "--sample-rate-hz"), ("-5", "--sample-rate-hz"),
     ("4096", "--sample-rate-hz must be in (0, 2048]"), ("150", "expected at least 200 Hz")])
 def test_predict_rejects_a_bad_sample_rate(passage_files, rate, message, capsys):
-    from railvib.prediction.cli import predict_main
+    from railvib.cli.predict import predict_main
     d = passage_files
     assert predict_main(["--forces", str(d / "f2048.csv"), "--mobility", str(d / "m.npz"),
                          "--sample-rate-hz", rate]) == 2
@@ -272,7 +272,7 @@ def test_predict_rejects_a_bad_sample_rate(passage_files, rate, message, capsys)
 
 
 def test_predict_reads_an_older_csv_with_a_warning(passage_files, tmp_path, capsys):
-    from railvib.prediction.cli import predict_main
+    from railvib.cli.predict import predict_main
     d = passage_files
     header, data = read_exact_csv(d / "f2048.csv")
     k = 1 + header[1:].index("ws6_n") + 1                       # time_s, ws1_n … ws6_n only

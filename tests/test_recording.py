@@ -97,7 +97,7 @@ def test_bag_from_live_nodes_reads_identically_in_rosbags_and_mcap(ros_env, tmp_
                          text=True, cwd=ROOT)
     assert "/railvib/sensors/geo1: 100.000 %" in out.stdout
     import jsonschema
-    from railvib.bag_cli import export
+    from railvib.io.bag_export import export
     files = export(bag, tmp_path / "export", ["/railvib/alarms", "/railvib/sensors/geo1"])
     schema = json.loads((ROOT / "msgs_json" / "railvib_msgs.VibrationAlarm.schema.json").read_text())
     lines = (tmp_path / "export" / "railvib__alarms.jsonl").read_text().splitlines()

@@ -395,7 +395,7 @@ def _worker(case, needs):
 
 
 def _progress(done: int, total: int, stream):
-    from railvib.prediction.study import progress_line
+    from railvib.progress import progress_line
     progress_line(done, total, stream, "repair", "passages simulated")
 
 

@@ -17,6 +17,7 @@ import sys
 import numpy as np
 
 from railvib.prediction.mobility import Mobility
+from railvib.progress import progress_line
 
 #: the rate the predicted velocity is evaluated at (DIN 45669-1 chain: fs ≥ 1 kHz within 1 %)
 STUDY_RATE_HZ = 2048.0
@@ -86,20 +87,6 @@ def _predict(res, mob):
     from railvib.prediction.predict import predict_passage
     t, v = predict_passage(res, mob, fs_out=STUDY_RATE_HZ)
     return t, v, STUDY_RATE_HZ
-
-
-def progress_line(done: int, total: int, stream=sys.stderr, label: str = "study", what: str = "passages"):
-    """A bar on a terminal; a line at every tenth of the work elsewhere (logs, CI)."""
-    if stream is None:
-        return
-    if getattr(stream, "isatty", lambda: False)():
-        k = int(30 * done / max(total, 1))
-        stream.write(f"\r{label} [{'#' * k}{'.' * (30 - k)}] {done}/{total} {what}")
-        if done == total:
-            stream.write("\n")
-    elif done == total or (done * 10) // max(total, 1) > ((done - 1) * 10) // max(total, 1):
-        stream.write(f"{label}: {done}/{total} {what}\n")
-    stream.flush()
 
 
 #: the mobilities of the study, set once in each worker process (not sent with every task)

@@ -6,5 +6,5 @@ file (and a PDF printed by headless Chromium).
   ``/railvib/passages`` and ``/railvib/alarms``), the figures through :mod:`railvib.plots`;
 - :mod:`railvib.report.html` renders them (images inline as ``data:`` URIs, CSS inline, no script);
 - :mod:`railvib.report.pdf` prints the HTML through headless Chromium;
-- :mod:`railvib.report.cli` is the command line.
+- :mod:`railvib.cli.report` is the command line.
 """

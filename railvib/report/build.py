@@ -245,7 +245,7 @@ def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, prog
     (the first is the main analysis); ``worst_n``: passages shown with their time histories."""
     from railvib import analyze
     from railvib.io.bags import Decoder, bag_info
-    from railvib.prediction.study import progress_line
+    from railvib.progress import progress_line
     bags = find_bags(path)
     total = len(bags) * (2 + len(periods))
     done = 0

@@ -15,13 +15,14 @@ mobility. ``--json`` prints ``{"defect": {"type", "height_mm", "height_mm_low", 
 from __future__ import annotations
 
 import json
-import math
 import pathlib
 import sys
 
+from railvib.cli import Parser, parse_args
+from railvib.prediction.observations import fit_receivers, observations_of_record
 
-def _parser():
-    from railvib.cli import Parser
+
+def build_parser() -> Parser:
     ap = Parser(prog="railvib invert", description="Defect height (or type) that explains the "
                                  "measured PPVs of the passages in a recording, through the hybrid prediction.")
     ap.add_argument("record", type=pathlib.Path, help="CSV: time [s], one velocity column [m/s] per receiver")
@@ -41,53 +42,15 @@ def _parser():
     return ap
 
 
-def observations_of_record(record, receivers, vehicle: str):
-    """(observations, skipped) of a record's passages: Observation per passage with a measured
-    speed of ``vehicle`` ('any': every identified one), its PPV per receiver; skipped: why not."""
-    from railvib.analyze import comparator_settings, record_passages
-    from railvib.evaluation import EvaluationSettings
-    from railvib.prediction.inversion import Observation
-    vehicles = None if vehicle == "any" else [vehicle]
-    passages = record_passages(record, comparator_settings(EvaluationSettings(), vehicles=vehicles))
-    obs, skipped = [], []
-    for p in passages:
-        if p["speed_method"] != "axle_spacing" or p["speed_kmh"] is None:
-            skipped.append({"start_s": p["start_s"], "reason": f"no measured speed ({p['speed_note'] or p['speed_method']})"})
-            continue
-        if vehicle != "any" and p["vehicle"] != vehicle:
-            skipped.append({"start_s": p["start_s"], "reason": f"vehicle {p['vehicle'] or 'unknown'}"})
-            continue
-        ppv = {}
-        for sid, axis, v, _kb in p["sensors"]:
-            name = sid if "/" in sid else f"{sid}/{axis}"
-            if name in receivers and math.isfinite(v):
-                ppv[name] = float(v)
-        obs.append(Observation(p["speed_kmh"] / 3.6, p["vehicle"], ppv, p["start_s"]))
-    return obs, skipped
-
-
-def fit_receivers(mobs) -> list:
-    """Receivers whose trusted band covers REQUIRED_BAND_HZ in every given mobility."""
-    from railvib.prediction.mobility import REQUIRED_BAND_HZ
-    lo_req, hi_req = REQUIRED_BAND_HZ
-    out = []
-    for i, name in enumerate(mobs[0].receivers):
-        bands = [m.valid_band_hz(m.receivers.index(name)) for m in mobs]
-        if all(math.isfinite(lo) and lo <= lo_req and hi >= hi_req for lo, hi in bands):
-            out.append(name)
-    return out
-
-
 def main(argv=None) -> int:
     from railvib.io.tabular import RecordError, read_csv
     from railvib.prediction.inversion import ForwardModel, invert_height, invert_type
     from railvib.prediction.mobility import load_mobility
     from railvib.prediction.predict import RailMobilities
-    from railvib.cli import parse_args
     from railvib.config import ConfigError
     from railvib.monitoring.axle_speed import load_layout
     from railvib.physics.track import load_track
-    args = parse_args(_parser(), argv)
+    args = parse_args(build_parser(), argv)
     if isinstance(args, int):
         return args
     types = ("step_up", "step_down", "pulse", "ramp")
@@ -162,6 +125,3 @@ def main(argv=None) -> int:
         print(f"  warning: receiver {r} of the mobility is not in the record")
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -173,5 +173,3 @@ def _plot(res, path):
     plt.close(fig)
 
 
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,7 +1,9 @@
-"""The ``railvib`` command line: one subcommand per job.
+"""The ``railvib`` command line: one subcommand per job, parsing and printing only.
 
-Offline subcommands use only the core; those that talk to ROS import the nodes
-lazily, so ``railvib analyze`` works without a ROS graph.
+One module of this package per command family (``railvib.cli.analyze``, ``.bag``, ``.simulate``,
+``.predict``, ``.invert``, ``.study``, ``.repair``, ``.report``, ``.msgs_json``, ``.run``) over the
+core functions, which live in the core modules. Offline subcommands use only the core; those that
+talk to ROS import the nodes lazily, so ``railvib analyze`` works without a ROS graph.
 """
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ import math
 import pathlib
 import sys
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -107,56 +109,26 @@ def _make_folder(folder: pathlib.Path, text: str):
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
-def _msgs_json(argv) -> int:
-    from railvib.io import msg_schema
-    ap = Parser(prog="railvib msgs-json",
-                                 description="Generate or check msgs_json/ from the .msg files.")
-    ap.add_argument("--write", action="store_true", help="rewrite msgs_json/")
-    ap.add_argument("--dir", type=pathlib.Path, default=ROOT / "msgs_json",
-                    help="the schema folder (default msgs_json/)")
-    args = ap.parse_args(argv)
-    if args.write:
-        for path in msg_schema.write_schemas(args.dir):
-            print(path)
-        return 0
-    problems = msg_schema.check_schemas(args.dir)
-    for p in problems:
-        print(f"msgs_json: {p}", file=sys.stderr)
-    if problems:
-        print("run: ./run railvib msgs-json --write", file=sys.stderr)
-    return 1 if problems else 0
-
-
-def _node_main(module: str):  # also used for core modules: imported only when called
+def _node_main(module: str, func: str = "main"):  # a command's module is imported only when it is called
     def run(argv) -> int:
         import importlib
-        return importlib.import_module(module).main(argv)
+        return getattr(importlib.import_module(module), func)(argv)
     return run
-
-
-def _mobility(argv):
-    from railvib.prediction.cli import mobility_main
-    return mobility_main(argv)
-
-
-def _predict(argv):
-    from railvib.prediction.cli import predict_main
-    return predict_main(argv)
 
 
 COMMANDS = {
     "demo": (_node_main("nodes.demo"), "the main job end to end: record → live nodes → alarms → analysis"),
-    "analyze": (_node_main("railvib.analyze"), "DIN 4150-3 / DIN 4150-2 / FTA metrics of a CSV, WAV or bag"),
-    "msgs-json": (_msgs_json, "generate / check the JSON Schemas in msgs_json/"),
+    "analyze": (_node_main("railvib.cli.analyze"), "DIN 4150-3 / DIN 4150-2 / FTA metrics of a CSV, WAV or bag"),
+    "msgs-json": (_node_main("railvib.cli.msgs_json"), "generate / check the JSON Schemas in msgs_json/"),
     "up": (_node_main("nodes.up"), "start a campaign's node graph (one process per node)"),
-    "bag": (_node_main("railvib.bag_cli"), "info | recover | export of a recorded bag"),
+    "bag": (_node_main("railvib.cli.bag"), "info | recover | export of a recorded bag"),
     "play": (_node_main("nodes.player"), "republish a bag on its original topics (+ /clock)"),
-    "simulate": (_node_main("railvib.physics.cli"), "predicted wheel/rail forces of a vehicle over a defect"),
-    "mobility": (_mobility, "transfer mobility M(f) from a drop-weight test record"),
-    "predict": (_predict, "predicted receiver velocity: IDFT(M(f) · DFT(forces))"),
-    "invert": (_node_main("railvib.prediction.invert_cli"), "the defect (height, type) that explains a recording's passages"),
+    "simulate": (_node_main("railvib.cli.simulate"), "predicted wheel/rail forces of a vehicle over a defect"),
+    "mobility": (_node_main("railvib.cli.predict", "mobility_main"), "transfer mobility M(f) from a drop-weight test record"),
+    "predict": (_node_main("railvib.cli.predict", "predict_main"), "predicted receiver velocity: IDFT(M(f) · DFT(forces))"),
+    "invert": (_node_main("railvib.cli.invert"), "the defect (height, type) that explains a recording's passages"),
     "study": (_node_main("railvib.prediction.study"), "PPV/VdB/KB_Fmax over speeds × defect sizes × receivers"),
-    "report": (_node_main("railvib.report.cli"), "the campaign report (HTML, optional PDF) of a bag or a folder of bags"),
+    "report": (_node_main("railvib.cli.report"), "the campaign report (HTML, optional PDF) of a bag or a folder of bags"),
     "repair": (_node_main("railvib.prediction.repair"), "rank a line's repairs by exceedances and KB_FTr removed"),
     "announce": (_node_main("nodes.announce"), "announce a passage; the simulator answers with forces"),
     "echo": (_node_main("nodes.echo"), "print messages of railvib topics as JSON lines"),
@@ -189,6 +161,3 @@ def main(argv=None) -> int:
         print(f"railvib {argv[0]}: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
         return 2
 
-
-if __name__ == "__main__":
-    sys.exit(main())

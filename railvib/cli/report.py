@@ -13,7 +13,7 @@ ANALYSIS_OPTIONS = ("line", "location", "duration", "area", "source", "cycles", 
 
 def build_parser():
     import pathlib
-    from railvib import analyze
+    from railvib.cli import analyze
     ap = Parser(prog="railvib report", description=__doc__.split("\n")[0].split(": ", 1)[1] +
                 " One self-contained HTML file (figures inline, no external URL), optionally printed to PDF.")
     ap.add_argument("input", type=pathlib.Path,
@@ -43,7 +43,7 @@ def parse_periods(text: str) -> tuple:
 
 
 def main(argv=None) -> int:
-    from railvib import analyze
+    from railvib.cli import analyze
     from railvib.io.tabular import RecordError
     from railvib.report.build import collect
     from railvib.report.html import render
@@ -77,5 +77,3 @@ def main(argv=None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
