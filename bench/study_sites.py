@@ -49,7 +49,7 @@ def main(argv=None) -> int:
         return 2
     tmp = tempfile.mkdtemp(prefix="railvib-sites-")
     write_sites(tmp, args.sites)
-    cmd = [sys.executable, "-m", "railvib.prediction.study", "--site", tmp, "--speeds", SPEEDS,
+    cmd = [sys.executable, "-m", "railvib.cli", "study", "--site", tmp, "--speeds", SPEEDS,
            "--heights", HEIGHTS, "--json", "--workers", str(args.workers)] + (["--dask"] if args.dask else [])
     load = os.getloadavg()[0]
     t = time.perf_counter()

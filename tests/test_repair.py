@@ -15,6 +15,7 @@ import yaml
 
 from railvib.config import ConfigError
 from railvib.prediction import repair
+from railvib.cli.repair import main as repair_main
 from railvib.prediction.repair import TrafficClass, kb_ftr_passages, load_line, period_assessment, receiver_assessment
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -201,7 +202,7 @@ def run(tmp_path_factory):
     out = tmp / "out"
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        rc = repair.main([str(p), "--json", "--out", str(out), "--workers", "2"])
+        rc = repair_main([str(p), "--json", "--out", str(out), "--workers", "2"])
     assert rc == 0, stderr.getvalue()
     with open(out / "passages.csv") as fh:
         passages = list(csv.DictReader(fh))

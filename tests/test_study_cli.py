@@ -1,4 +1,4 @@
-"""``railvib study`` (railvib.prediction.study.main), called directly: the JSON contract, the
+"""``railvib study`` (railvib.cli.study.main), called directly: the JSON contract, the
 files it writes, bad input."""
 import csv
 import json
@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from railvib.prediction.mobility import Mobility
-from railvib.prediction.study import main, parse_grid
+from railvib.cli.study import main
+from railvib.prediction.study import parse_grid
 
 
 def test_json_rows_and_files(tmp_path, capsys):

@@ -7,7 +7,8 @@ import pytest
 
 from railvib.config import config_path
 from railvib.prediction.site import load_site
-from railvib.prediction.study import Case, main, run_study
+from railvib.cli.study import main
+from railvib.prediction.study import Case, run_study
 
 SITES = ["seed001_like", "line4_j12_joint", "line4_w7_weld"]
 CASES = [Case("t2006", "ballasted", "step_up", h * 1e-3, 5e-3, v / 3.6) for h in (1.0, 2.0) for v in (20.0, 50.0)]
