@@ -23,9 +23,9 @@ def _parser():
     ap.add_argument("--defect", default="pulse", help="defect type (default pulse)")
     ap.add_argument("--height-mm", type=positive_float, default=1.0, help="defect height [mm] (default 1)")
     ap.add_argument("--length-mm", type=positive_float, default=5.0, help="defect length [mm] (default 5)")
-    ap.add_argument("--defect-id", default="")
+    ap.add_argument("--defect-id", default="", help="the defect's id in the announcement (default: empty)")
     ap.add_argument("--wait-forces", type=nonnegative_float, default=0.0,
-                    help="wait up to S seconds for the predicted forces")
+                    help="wait up to this long for the predicted forces [s] (default 0: do not wait)")
     return ap
 
 

@@ -22,13 +22,14 @@ Everything lands in ``bags/demo/``. No model of the site lives here: the world m
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import pathlib
 import subprocess
 import sys
 import time
+
+from railvib.cli import Parser
 
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -193,8 +194,9 @@ def campaign_after(out: pathlib.Path, cfg, mobs) -> dict:
 
 def main(argv=None) -> int:
     from railvib.world import load_world, resolve_world_path
-    ap = argparse.ArgumentParser(prog="railvib demo", description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=pathlib.Path, default=ROOT / "bags" / "demo")
+    ap = Parser(prog="railvib demo", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=pathlib.Path, default=ROOT / "bags" / "demo",
+                    help="the folder for the demo's bags, records and tables (default: bags/demo)")
     args = ap.parse_args(argv)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,6 @@ point for an alarm subscriber.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import signal
 import sys
@@ -24,6 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from railvib import topics
 from railvib.io.msg_schema import to_json
+from railvib.cli import Parser
 from nodes.ros_util import message_class, qos_for
 
 
@@ -87,10 +87,10 @@ class Echo(Node):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="railvib echo", description=__doc__.splitlines()[0])
-    ap.add_argument("topics", nargs="+")
-    ap.add_argument("--count", type=int, default=0, help="exit after N messages (0: never)")
-    ap.add_argument("--timeout", type=float, default=0.0, help="exit after S seconds (0: never)")
+    ap = Parser(prog="railvib echo", description=__doc__.splitlines()[0])
+    ap.add_argument("topics", nargs="+", help="railvib topics to print (e.g. /railvib/alarms)")
+    ap.add_argument("--count", type=int, default=0, help="exit after this many messages [-] (default 0: never)")
+    ap.add_argument("--timeout", type=float, default=0.0, help="exit after this long [s] (default 0: never)")
     args = ap.parse_args(argv)
     rclpy.init()
     try:

@@ -18,7 +18,6 @@
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
@@ -28,6 +27,7 @@ from rosgraph_msgs.msg import Clock
 
 from railvib import topics as T
 from railvib.io.bags import BagError, bag_info, iter_raw
+from railvib.cli import Parser
 from nodes import qos as Q
 from nodes.ros_util import message_class, qos_for
 
@@ -43,16 +43,16 @@ def _qos(topic, offered):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="railvib play", description=__doc__.splitlines()[0])
-    ap.add_argument("bag")
-    ap.add_argument("--rate", type=float, default=1.0, help="playback rate factor (2 = twice as fast)")
+    ap = Parser(prog="railvib play", description=__doc__.splitlines()[0])
+    ap.add_argument("bag", help="the bag folder (rosbag2, MCAP) to play")
+    ap.add_argument("--rate", type=float, default=1.0, help="playback rate factor [-] (2 = twice as fast; default 1)")
     ap.add_argument("--fast", action="store_true", help="as fast as possible, without dropping")
-    ap.add_argument("--loop", action="store_true")
+    ap.add_argument("--loop", action="store_true", help="play the bag again and again until Ctrl-C")
     ap.add_argument("--topics", help="comma-separated topics to play (default: all)")
-    ap.add_argument("--start-offset", type=float, default=0.0, help="skip the first S seconds")
-    ap.add_argument("--clock-hz", type=float, default=100.0, help="rate of /clock (0: none)")
+    ap.add_argument("--start-offset", type=float, default=0.0, help="skip the first seconds of the bag [s] (default 0)")
+    ap.add_argument("--clock-hz", type=float, default=100.0, help="rate of /clock [Hz] (default 100; 0: no /clock)")
     ap.add_argument("--wait-subscribers", type=float, default=3.0,
-                    help="wait up to S seconds for a subscriber on every played topic before playing")
+                    help="wait up to this long for a subscriber on every played topic before playing [s] (default 3)")
     args = ap.parse_args(argv)
     if not args.rate > 0:
         print("railvib play: --rate must be > 0", file=sys.stderr)

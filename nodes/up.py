@@ -21,7 +21,6 @@ supervisor; each gets SIGTERM from the kernel when this supervisor dies, even by
 """
 from __future__ import annotations
 
-import argparse
 import ctypes
 import os
 import signal
@@ -38,6 +37,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from railvib import topics
 from railvib.campaign import load_campaign
 from railvib.config import ConfigError
+from railvib.cli import Parser
 from nodes import qos
 from nodes.ros_util import ERROR, OK, WARN, diagnostic_array, status
 
@@ -133,9 +133,9 @@ def write_params(spec, folder) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="railvib up", description="Start a campaign's node graph.")
+    ap = Parser(prog="railvib up", description="Start a campaign's node graph.")
     ap.add_argument("campaign", help="config/campaigns/*.yaml")
-    ap.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (0: run until Ctrl-C)")
+    ap.add_argument("--duration", type=float, default=0.0, help="stop after this long [s] (default 0: run until Ctrl-C)")
     args = ap.parse_args(argv)
     try:
         camp = load_campaign(args.campaign)

@@ -90,7 +90,7 @@ def main(argv=None) -> int:
     spec = NODE_PARAMETERS["view"]
     ap = Parser(prog="railvib view", description=__doc__.splitlines()[0])
     ap.add_argument("--port", type=number(0, 65535, lo_open=False, integer=True), default=None,
-                    help=f"TCP port (default {spec['port'][1]}; 0: any free port, printed)")
+                    help=f"TCP port [-] (default {spec['port'][1]}; 0: any free port, printed)")
     ap.add_argument("--host", default=None,
                     help=f"address to listen on (default {spec['host'][1]}: this machine only; 0.0.0.0: the LAN, "
                          "needs --token)")

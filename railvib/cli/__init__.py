@@ -19,9 +19,25 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 # the argument types and parser every railvib command uses: bad input is one line naming the option
 
 
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's help, with " (default: X)" appended to an option whose help does not name its default
+    (a default that is not None or False)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.option_strings and action.default not in (None, False, argparse.SUPPRESS) \
+                and "default" not in text.lower():
+            text += " (default: %(default)s)"
+        return text
+
+
 class Parser(argparse.ArgumentParser):
     """argparse with a one-line error on stderr (``PROG: argument --x: expected ...``) and exit code 2;
-    ``--help`` is unchanged (exit 0)."""
+    ``--help`` (exit 0) shows every option's default (HelpFormatter)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message):
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")

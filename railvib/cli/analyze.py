@@ -16,13 +16,16 @@ def build_parser() -> Parser:
                     help="CSV (time,<channels>...), multichannel WAV, a bag directory, or a sensors file "
                          "(config/sensors/*.yaml) with a file backend (CSV/WAV/NPZ, calibrated as the driver does)")
     ap.add_argument("--unit", default="m/s", choices=["m/s", "mm/s"], help="unit of the CSV columns")
-    ap.add_argument("--scale", type=positive_float, help="WAV: m/s per full scale")
-    ap.add_argument("--line", type=int, default=2, choices=[1, 2, 3], help="DIN 4150-3 building line")
-    ap.add_argument("--location", default="foundation", choices=["foundation", "top_floor", "floor_slab"])
-    ap.add_argument("--duration", default="short_term", choices=["short_term", "long_term"])
+    ap.add_argument("--scale", type=positive_float, help="WAV: the velocity of full scale [m/s]")
+    ap.add_argument("--line", type=int, default=2, choices=[1, 2, 3], help="DIN 4150-3 building line [-]")
+    ap.add_argument("--location", default="foundation", choices=["foundation", "top_floor", "floor_slab"],
+                    help="DIN 4150-3 location of every channel of a CSV or WAV (a bag's or sensors file's own "
+                         "locations take precedence)")
+    ap.add_argument("--duration", default="short_term", choices=["short_term", "long_term"],
+                    help="DIN 4150-3 vibration duration (Table 1/2 short-term, Table 3/4 long-term)")
     ap.add_argument("--area", default="residential",
                     choices=["industrial", "commercial", "mixed", "residential", "special"], help="DIN 4150-2 area")
-    ap.add_argument("--period", default="day", choices=["day", "night"])
+    ap.add_argument("--period", default="day", choices=["day", "night"], help="DIN 4150-2 period (day 06-22, night 22-06)")
     ap.add_argument("--source", default="surface_tram",
                     choices=["general", "road", "rail", "surface_tram", "underground_rail"],
                     help="DIN 4150-2 rules: general (rest hours weighted), road, rail traffic, surface tram "
@@ -39,8 +42,9 @@ def build_parser() -> Parser:
     ap.add_argument("--cycles", default="clock", choices=["clock", "passage"],
                     help="30 s clock cycles, or the whole record as one cycle (one passage)")
     ap.add_argument("--trains-per-hour", type=number(0, 120),
-                    help="passages per hour the record stands for (KB_FTr), in (0, 120]")
-    ap.add_argument("--frequency-method", default="zero_crossings", choices=["zero_crossings", "spectrum"])
+                    help="passages per hour the record stands for (KB_FTr) [1/h], in (0, 120]")
+    ap.add_argument("--frequency-method", default="zero_crossings", choices=["zero_crossings", "spectrum"],
+                    help="DIN 4150-3 dominant frequency: from the zero crossings around the peak or the spectrum")
     ap.add_argument("--ppv-highpass-hz", type=positive_float,
                     help="high-pass the velocity before PPV [Hz], above 0 and below half the sample rate")
     ap.add_argument("--allow-low-rate", action="store_true",

@@ -33,7 +33,7 @@ def build_parser() -> Parser:
     ap.add_argument("--defect-type", default="step_up", help="step_up | step_down | pulse | ramp | auto (the type "
                     "that fits best)")
     ap.add_argument("--rails", type=int, default=2, choices=[1, 2],
-                    help="rails carrying the defect: 2 (default) or 1 (the two-rail model, ~3x slower)")
+                    help="rails carrying the defect [-]: 2 (default) or 1 (the two-rail model, ~3x slower)")
     ap.add_argument("--track", default="ballasted", help="track in config/tracks (default ballasted)")
     ap.add_argument("--receivers", default=None, help="comma-separated receivers to fit (default: those whose "
                     "trusted mobility band covers 10–80 Hz, the band the vehicle modes and impacts need)")

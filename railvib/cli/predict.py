@@ -64,19 +64,19 @@ def mobility_main(argv=None) -> int:
     ap.add_argument("--unit", default="m/s", choices=["m/s", "mm/s"], help="unit of the response columns")
     ap.add_argument("--window-s", type=number(0), default=2.0, help="record window per hit [s]")
     ap.add_argument("--pre-s", type=number(0), default=0.1, help="window start before the force peak [s]")
-    ap.add_argument("--coherence-min", type=number(0, 1), default=0.9, help="trusted where γ² ≥ this, in (0, 1]")
+    ap.add_argument("--coherence-min", type=number(0, 1), default=0.9, help="trusted where the coherence γ² ≥ this [-], in (0, 1]")
     ap.add_argument("--force-drop-db", type=number(0), default=20.0,
                     help="trusted where the force autospectrum is within this of its low-frequency level [dB]")
     ap.add_argument("--threshold-n", type=number(0), help="hit detection level above the median force [N]")
     ap.add_argument("--double-hit-ratio", type=number(0, 1, hi_open=True), default=0.1,
-                    help="a second force pulse above this fraction of the peak rejects the hit (default 0.1)")
+                    help="a second force pulse above this fraction of the peak rejects the hit [-] (default 0.1)")
     ap.add_argument("--decay-max", type=number(0, 1, hi_open=True), default=0.01,
-                    help="energy check: largest energy fraction in the last 10 %% of the window")
+                    help="energy check: largest energy fraction in the last 10 %% of the window [-]")
     ap.add_argument("--exp-tau-s", type=number(0, allow=("auto", "off")), default="auto",
                     help="exponential window time constant [s], auto or off")
     ap.add_argument("--no-force-window", action="store_true", help="do not window the force (noise-biased H1)")
     ap.add_argument("--force-full-scale", type=number(0), help="ADC full scale of the force channel [N]")
-    ap.add_argument("--full-scale", type=number(0), help="ADC full scale of the response channels (in --unit)")
+    ap.add_argument("--full-scale", type=number(0), help="ADC full scale of the response channels [m/s, or mm/s with --unit mm/s]")
     ap.add_argument("--out", type=output_file(".npz"), required=True, help="the mobility file to write (.npz)")
     ap.add_argument("--json", action="store_true", help="print the report as JSON")
     ap.add_argument("--plot", type=output_file(*PLOT_SUFFIXES), help="write |M|, phase and coherence per receiver "
@@ -157,7 +157,7 @@ def predict_main(argv=None) -> int:
                     help="resample the forces to this rate [Hz] first, anti-aliased (at most their rate; "
                     "default: their rate)")
     ap.add_argument("--line", type=int, default=2, choices=[1, 2, 3],
-                    help="DIN 4150-3 building line of the verdict (default 2)")
+                    help="DIN 4150-3 building line of the verdict [-] (default 2)")
     ap.add_argument("--location", default="foundation", choices=["foundation", "top_floor", "floor_slab"],
                     help="DIN 4150-3 location of the receivers (default foundation)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")

@@ -20,7 +20,7 @@ def build_parser() -> Parser:
     ap.add_argument("--json", action="store_true", help='print {"repairs": [...], ...} as one JSON object')
     ap.add_argument("--out", type=output_dir, default=None, help="folder for repairs.csv, passages.csv and "
                     "repairs.md (created)")
-    ap.add_argument("--workers", type=positive_int, default=None, help="processes (default: one per core)")
+    ap.add_argument("--workers", type=positive_int, default=None, help="processes [-] (default: one per core)")
     return ap
 
 

@@ -22,7 +22,7 @@ def build_parser():
     ap.add_argument("--pdf", type=output_file(".pdf"),
                     help="also print the report to this PDF through headless Chromium (Debian package chromium)")
     ap.add_argument("--worst", type=number(0, integer=True, lo_open=False), default=3,
-                    help="how many passages (largest measured PPV) are shown with their time histories, "
+                    help="how many passages [-] (largest measured PPV) are shown with their time histories, "
                          "KB_F(t) and spectra (default 3; 0: none)")
     ap.add_argument("--periods", default="day,night",
                     help="DIN 4150-2 periods judged, comma-separated: day, night or both (default day,night; the "

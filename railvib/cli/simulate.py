@@ -51,7 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--height-mm", type=positive_float, default=1.0, help="defect height [mm] (default 1)")
     ap.add_argument("--length-mm", type=positive_float, default=None,
                     help="defect length [mm] (default 5; 6 for rectangular_joint, seed 000)")
-    ap.add_argument("--track", default="ballasted", help="track name in config/tracks (ballasted, slab) or a YAML path")
+    ap.add_argument("--track", default="ballasted", help="track name in config/tracks (ballasted, slab) or a YAML path (default ballasted)")
     ap.add_argument("--dt-s", type=positive_float, default=None, help="time step [s] (default: the converged step)")
     ap.add_argument("--sample-rate-hz", type=float, default=None,
                     help="sample rate of the CSV [Hz], at most the simulation's 1/dt: the forces are resampled "

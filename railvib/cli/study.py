@@ -30,7 +30,7 @@ def build_parser() -> Parser:
                      "comma-separated, or a folder of site YAMLs: the forces of each passage are shared by every "
                      f"site; default {DEFAULT_SITE} (synthetic, seed-001-like)")
     src.add_argument("--mobility", default=None, help="a mobility file from railvib mobility (.npz) instead of a site")
-    ap.add_argument("--workers", type=positive_int, default=None, help="processes (default: one per core)")
+    ap.add_argument("--workers", type=positive_int, default=None, help="processes [-] (default: one per core)")
     dask = ap.add_mutually_exclusive_group()
     dask.add_argument("--scheduler", default=None, help="run every passage as a task on the Dask cluster at "
                       "tcp://HOST:PORT (its workers need the same railvib and config)")
