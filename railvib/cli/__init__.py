@@ -148,6 +148,7 @@ COMMANDS = {
     "repair": (_node_main("railvib.cli.repair"), "rank a line's repairs by exceedances and KB_FTr removed"),
     "announce": (_node_main("nodes.announce"), "announce a passage; the simulator answers with forces"),
     "echo": (_node_main("nodes.echo"), "print messages of railvib topics as JSON lines"),
+    "run": (_node_main("railvib.cli.run"), "start one node (sensor_driver, comparator, simulator, recorder, view) without a campaign"),
     "view": (_node_main("nodes.view"), "the live view in the browser: metrics, alarms, passages, recorder, health"),
 }
 
