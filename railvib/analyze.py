@@ -186,24 +186,34 @@ def record_passages(record, comp_settings, chunk_s: float = 0.05) -> list[dict]:
     return [p.speed_dict() for p in out]
 
 
-def analyze_bag(path, settings: EvaluationSettings, comp_settings=None, site=None) -> dict:
+#: a bag of at least this many sensor chunks [-] shows its progress (analyze_bag's ``progress``)
+PROGRESS_MIN_CHUNKS = 2000
+
+
+def analyze_bag(path, settings: EvaluationSettings, comp_settings=None, site=None, progress=None,
+                progress_min_chunks: int = PROGRESS_MIN_CHUNKS) -> dict:
     """The live comparator's core run over a bag's sensor chunks, without DDS.
 
     Chunks are fed in the bag's order (the order the recorder received them), so the alarms,
-    passages and metrics are those a live comparator with the same settings produced.
+    passages and metrics are those a live comparator with the same settings produced. A bag of
+    ``progress_min_chunks`` chunks or more shows a bar (a line per tenth) on ``progress`` (None: quiet).
     """
     import numpy as np
     from railvib.io.bags import Decoder, bag_info, iter_raw
     from railvib.monitoring.comparator import ChunkIn
+    from railvib.progress import Progress
     from railvib.topics import SENSOR_PREFIX, SENSOR_TYPE
     info = bag_info(path)
     sensor_topics = [t for t, v in info.topics.items() if t.startswith(SENSOR_PREFIX) and v.type == SENSOR_TYPE]
     if not sensor_topics:
         raise RecordError(f"{path}: no sensor topics ({SENSOR_PREFIX}<id>) in the bag; it has {sorted(info.topics)}")
     dec = Decoder(info)
+    total = sum(info.topics[t].count for t in sensor_topics)
+    bar = Progress(total, progress if total >= progress_min_chunks else None, "analyze", "chunks")
 
     def chunks():
-        for _topic, type_name, _t, data in iter_raw(path, sensor_topics, info):
+        for k, (_topic, type_name, _t, data) in enumerate(iter_raw(path, sensor_topics, info), 1):
+            bar(k)
             m = dec.decode(type_name, data)
             n = int(m.samples_per_axis)
             yield ChunkIn(m.sensor_id, m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, float(m.sample_rate),
@@ -294,7 +304,9 @@ def _refuse_low_rate(report, args):
     return report
 
 
-def run(args) -> dict:
+def run(args, progress=None) -> dict:
+    """The report of ``railvib analyze``'s options ``args`` (its parser's namespace); ``progress``: the
+    stream of a large bag's progress bar (None: quiet)."""
     settings = EvaluationSettings(line=args.line, location=args.location, duration=args.duration, area=args.area,
                                   period=args.period, source=args.source, cycles=args.cycles,
                                   trains_per_hour=args.trains_per_hour, frequency_method=args.frequency_method,
@@ -316,7 +328,7 @@ def run(args) -> dict:
             if args.site is not None:
                 from railvib.prediction.site import load_site
                 site = load_site(args.site)
-            return _refuse_low_rate(analyze_bag(args.input, settings, cs, site), args)
+            return _refuse_low_rate(analyze_bag(args.input, settings, cs, site, progress), args)
         return _refuse_low_rate(analyze_device_file(args.input, settings, cs), args)
     if args.site is not None:
         raise RecordError(f"{args.input}: --site applies to a bag (its recorded /railvib/forces), not to a CSV or "

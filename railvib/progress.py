@@ -4,9 +4,10 @@ from __future__ import annotations
 import sys
 
 
-def progress_line(done: int, total: int, stream=sys.stderr, label: str = "study", what: str = "passages"):
-    """``done`` of ``total`` items [-]: a bar on a terminal; a line at every tenth of the work
-    elsewhere (logs, CI); ``stream`` None: quiet."""
+def progress_line(done: int, total: int, stream=sys.stderr, label: str = "study", what: str = "passages",
+                  previous: int | None = None):
+    """``done`` of ``total`` items [-]: a bar on a terminal; elsewhere (logs, CI) a line when a tenth
+    of the work was passed since ``previous`` items (default done - 1); ``stream`` None: quiet."""
     if stream is None:
         return
     if getattr(stream, "isatty", lambda: False)():
@@ -14,6 +15,26 @@ def progress_line(done: int, total: int, stream=sys.stderr, label: str = "study"
         stream.write(f"\r{label} [{'#' * k}{'.' * (30 - k)}] {done}/{total} {what}")
         if done == total:
             stream.write("\n")
-    elif done == total or (done * 10) // max(total, 1) > ((done - 1) * 10) // max(total, 1):
+    elif done == total or (done * 10) // max(total, 1) > ((done - 1 if previous is None else previous) * 10) // max(total, 1):
         stream.write(f"{label}: {done}/{total} {what}\n")
     stream.flush()
+
+
+class Progress:
+    """progress_line for a loop over ``total`` items [-]: call it with each item's count (1, 2, ...);
+    it draws the bar at most ``steps`` times, never misses a tenth's line and ignores counts not above
+    the last drawn one. ``stream`` None: quiet."""
+
+    def __init__(self, total: int, stream=sys.stderr, label: str = "study", what: str = "passages", steps: int = 200):
+        self.total, self.stream, self.label, self.what = total, stream, label, what
+        self.step = max(1, total // steps)
+        self.last = 0
+
+    def __call__(self, done: int) -> None:
+        t = max(self.total, 1)
+        done = min(done, self.total)
+        if self.stream is None or done <= self.last:
+            return
+        if done % self.step == 0 or done == self.total or (done * 10) // t > (self.last * 10) // t:
+            progress_line(done, self.total, self.stream, self.label, self.what, self.last)
+            self.last = done

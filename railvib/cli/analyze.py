@@ -144,7 +144,7 @@ def main(argv=None) -> int:
     if isinstance(args, int):
         return args
     try:
-        report = run(args)
+        report = run(args, progress=sys.stderr)
     except (RecordError, ValueError) as exc:  # BagError and ConfigError are ValueErrors too
         print(f"railvib analyze: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
         return 2

@@ -65,7 +65,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_recover(args) -> int:
-    rep = recover(args.bag)
+    rep = recover(args.bag, progress=sys.stderr)
     if rep["healthy"]:
         print(f"{args.bag}: healthy ({len(rep['files'])} files, {rep['messages']} messages); nothing to recover, "
               "nothing changed")

@@ -36,7 +36,7 @@ FORMATS = ("csv", "jsonl")
 def export(bag, out_dir, topics=None, formats=FORMATS, progress=sys.stderr) -> list[pathlib.Path]:
     """Topics of ``bag`` as CSV and JSON lines in ``out_dir``; a progress bar (or a line per tenth)
     on ``progress`` (None: quiet)."""
-    from railvib.progress import progress_line
+    from railvib.progress import Progress
     info = bag_info(bag, completeness=False)
     bad = [f for f in formats if f not in FORMATS]
     if bad:
@@ -55,11 +55,9 @@ def export(bag, out_dir, topics=None, formats=FORMATS, progress=sys.stderr) -> l
 
     def fname(topic, ext):
         return out_dir / (topic.strip("/").replace("/", "__") + ext)
-    total = sum(t.count for name, t in info.topics.items() if name in wanted)
-    step = max(1, total // 200)
+    bar = Progress(sum(t.count for name, t in info.topics.items() if name in wanted), progress, "export", "messages")
     for k, (topic, type_name, t_ns, data) in enumerate(iter_raw(bag, topics, info), 1):
-        if k % step == 0 or k == total:
-            progress_line(min(k, total), total, progress, label="export", what="messages")
+        bar(k)
         if not dec.can_decode(type_name):
             skipped[topic] = skipped.get(topic, 0) + 1
             continue

@@ -493,12 +493,13 @@ class Decoder:
         return self.ts.deserialize_cdr(data, type_name)
 
 
-def recover(path) -> dict:
+def recover(path, progress=None) -> dict:
     """Rewrite each damaged MCAP file from its complete records (the original kept as
     ``<name>.mcap.damaged``, the rewritten file under the original name; a file with nothing valid
     is only renamed) and rewrite ``metadata.yaml``. A bag whose files are all intact is left as it
     is (``healthy``). BagError: no valid MCAP data at all, or not enough free space (nothing is
-    changed then, and no ``.recover/`` folder is left)."""
+    changed then, and no ``.recover/`` folder is left). ``progress``: a stream for a bar over the
+    damaged files' kB (railvib.progress; None: quiet)."""
     import shutil
     from railvib.io.bag_writer import RESERVE_BYTES
     bag = pathlib.Path(path)
@@ -526,10 +527,14 @@ def recover(path) -> dict:
                        "are; free space, or copy the bag to another disk and recover it there")
     custom = dict((meta or {}).get("custom_data") or {})
     rewritten = {}
+    from railvib.progress import Progress
+    bar = Progress(max(1, sum(f.stat().st_size for f in damaged) // 1024), progress, "recover", "kB")
+    read_kb = 0
     try:
         tmp_dir.mkdir()
         for f in damaged:
             writer = BagWriter(tmp_dir / f.stem, split_bytes=1 << 62, split_s=1e12)
+            data_bytes = 0
             schemas, n, err, rec_json = {}, 0, None, None
             for kind, rec in scan_mcap(f):
                 if kind == "schema":
@@ -545,6 +550,8 @@ def recover(path) -> dict:
                     if ch is not None and ch.topic in writer.topics:
                         writer.write(ch.topic, bytes(m.data), m.log_time, m.publish_time)
                         n += 1
+                        data_bytes += len(m.data)
+                        bar(min(read_kb + data_bytes // 1024, bar.total - 1))
                 elif kind == "metadata" and rec.name == "railvib_completeness":
                     rec_json = _record(rec)
                 elif kind == "end":
@@ -553,6 +560,9 @@ def recover(path) -> dict:
             writer.close()
             report["files"][f.name] = {"messages": n, "damage": err}
             report["messages"] += n
+            read_kb += f.stat().st_size // 1024
+            if n:
+                bar(read_kb if f is not damaged[-1] else bar.total)
             if n:
                 rewritten[f] = tmp_dir / f.stem / f"{f.stem}_0.mcap"
         if not rewritten and len(damaged) == len(files):
