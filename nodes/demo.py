@@ -56,7 +56,7 @@ def site_survey(out: pathlib.Path, cfg) -> dict:
             raise RuntimeError("railvib mobility failed")
         mobs[side] = out / f"mobility_{rail}.npz"
     receivers = "\n".join(
-        f"  - {{sensor_id: {r['id']}, axis: {a}, location: {'top_floor' if r['location'] == 'top_floor' else 'foundation'}}}"
+        f"  - {{sensor_id: {r['id']}, axis: {a}, location: {din4150_3_location(r['location'])}}}"
         for r in cfg_receivers(cfg) for a in r["axes"])
     (out / "site.yaml").write_text(f"""site: demo_joint
 description: the world's joint as surveyed - drop tests on both rails; the defect ASSUMED (not measured)
@@ -71,6 +71,12 @@ receivers:
 
 def cfg_receivers(cfg) -> list:
     return [{"id": r.id, "location": r.location, "axes": list(r.axes)} for r in cfg.receivers]
+
+
+def din4150_3_location(world_location: str) -> str:
+    """The DIN 4150-3 location a world receiver is judged at: its own (top_floor, floor_slab), else the
+    foundation (a sensor on the ground beside the building stands for its foundation)."""
+    return world_location if world_location in ("top_floor", "floor_slab") else "foundation"
 
 
 def live_campaign(out: pathlib.Path, env) -> tuple[int, list]:
@@ -220,9 +226,14 @@ def main(argv=None) -> int:
         from railvib.cli.analyze import main as analyze
         analyze([str(bags[-1])])
     after = campaign_after(out, cfg, mobs)
-    print("\nrailvib demo: the campaign record analyzed (DIN 4150-2 with one cycle per passage, 12 trams/h)")
+    where = {r["id"]: din4150_3_location(r["location"]) for r in cfg_receivers(cfg)}
+    print("\nrailvib demo: the campaign record analyzed (DIN 4150-2 with one cycle per passage, 12 trams/h); "
+          "DIN 4150-3 judges each sensor at its location in the world: "
+          + ", ".join(f"{sid} {loc}" for sid, loc in sorted(where.items()))
+          + " (a sensor on the ground stands for the foundation; at the top floor only the horizontal axes)")
     from railvib.cli.analyze import main as analyze
     code = analyze([str(after["record"]), "--cycles", "passage", "--trains-per-hour", "12",
+                    "--locations", ",".join(f"{sid}={loc}" for sid, loc in sorted(where.items())),
                     "--plot", str(out / "analysis.png")])
     print(f"\nrailvib demo: figures in {out / 'analysis.png'}, {out / 'mobility.png'}")
     return code

@@ -159,9 +159,47 @@ def passage_class_averages(passages) -> dict:
     return out
 
 
-def record_passages(record, comp_settings, chunk_s: float = 0.05) -> list[dict]:
+def parse_locations(text: str, channels) -> dict:
+    """``--locations``: "KEY=LOCATION,..." → {channel: DIN 4150-3 location} for the channels a KEY
+    names: the channel itself, or the sensor of ``geo_z``/``geo/z``/``geo.z`` (KEY ``geo``)."""
+    import re
+    from railvib.standards.din4150_3 import Location
+    names = [loc.value for loc in Location]
+    out = {}
+    for item in (x.strip() for x in text.split(",")):
+        key, sep, loc = (x.strip() for x in item.partition("="))
+        if not sep or not key:
+            raise ValueError(f"--locations {item!r}: expected CHANNEL=LOCATION (or SENSOR=LOCATION)")
+        if loc not in names:
+            raise ValueError(f"--locations {key}={loc}: expected a DIN 4150-3 location, one of {', '.join(names)}")
+        hit = [c for c in channels if c == key or re.fullmatch(re.escape(key) + r"[_.\-/][xyzXYZ]", c)]
+        if not hit:
+            raise ValueError(f"--locations {key}: no channel or sensor of that name; the channels are "
+                             f"{', '.join(channels)}")
+        out.update({c: loc for c in hit})
+    return out
+
+
+def _not_judged_axes(channels: dict, where: dict) -> None:
+    """Channels given a location by --locations whose axis DIN 4150-3 does not judge there (the
+    vertical axis at the top floor, the horizontal ones on a floor slab), marked as the live
+    comparator marks them (railvib.monitoring.comparator.din4150_3_axes; z vertical)."""
+    import re
+    from railvib.monitoring.comparator import din4150_3_axes
+    for name, loc in where.items():
+        m = re.fullmatch(r"(.+?)[_.\-/]([xyzXYZ])", name)
+        if m is None:
+            continue
+        axes = sorted({k[-1].lower() for k in channels if re.fullmatch(re.escape(m.group(1)) + r"[_.\-/][xyzXYZ]", k)})
+        note = din4150_3_axes(loc, axes).get(m.group(2).lower(), "")
+        if note:
+            channels[name]["din4150_3"].update(limit_mm_s=None, utilisation=None, verdict="not judged", notes=[note])
+
+
+def record_passages(record, comp_settings, chunk_s: float = 0.05, locations=None) -> list[dict]:
     """Passages of a CSV/WAV record through the comparator's core (as if each column group were a
-    sensor streaming ``chunk_s`` chunks): times, peaks, speed and vehicle (``analyze --json``)."""
+    sensor streaming ``chunk_s`` chunks): times, peaks, speed and vehicle (``analyze --json``);
+    ``locations``: {channel: DIN 4150-3 location} (parse_locations; others: the settings')."""
     import re
     import numpy as np
     from railvib.monitoring.comparator import ChunkIn, Comparator
@@ -172,6 +210,7 @@ def record_passages(record, comp_settings, chunk_s: float = 0.05) -> list[dict]:
         if axis in [a for a, _ in groups.get(sid, [])]:
             sid, axis = name, "z"
         groups.setdefault(sid, []).append((axis, i))
+    where = {sid: (locations or {}).get(record.channels[cols[0][1]], "") for sid, cols in groups.items()}
     comp = Comparator(comp_settings, emit_metrics=False)
     n = max(int(round(chunk_s * record.fs_hz)), 1)
     v = np.asarray(record.v_m_s, dtype=float)
@@ -179,7 +218,8 @@ def record_passages(record, comp_settings, chunk_s: float = 0.05) -> list[dict]:
     for k, i0 in enumerate(range(0, v.shape[1], n)):
         t0 = record.t0_s + i0 / record.fs_hz
         for sid, cols in groups.items():
-            chunks.append(ChunkIn(sid, t0, record.fs_hz, [a for a, _ in cols], v[[i for _, i in cols], i0:i0 + n], k))
+            chunks.append(ChunkIn(sid, t0, record.fs_hz, [a for a, _ in cols], v[[i for _, i in cols], i0:i0 + n], k,
+                                  location=where.get(sid, "")))
     out = []
     for b in range(0, len(chunks), 4000):
         out += comp.process_many(chunks[b:b + 4000])[2]
@@ -319,10 +359,12 @@ def run(args, progress=None) -> dict:
                              indicative_kb=args.indicative_kb)
     if args.input.is_dir() or args.input.suffix.lower() in (".yaml", ".yml"):
         ignored = [o for o, v in (("--plot", args.plot), ("--ppv-highpass-hz", args.ppv_highpass_hz),
+                                  ("--locations", getattr(args, "locations", None)),
                                   ("--scale", args.scale), ("--unit", args.unit != "m/s")) if v]
         if ignored:
             raise RecordError(f"{args.input}: {', '.join(ignored)} apply to CSV and WAV records, not to bags or "
-                              "sensors files")
+                              "sensors files" + (" (their sensors carry their own locations)" if "--locations"
+                                                 in ignored else ""))
         if args.input.is_dir():
             site = None
             if args.site is not None:
@@ -347,8 +389,12 @@ def run(args, progress=None) -> dict:
     results = analyze_record(record.v_m_s, record.fs_hz, record.channels, record.t0_s, args.ppv_highpass_hz,
                              vector_groups=groups, allow_low_rate=True, indicative_kb=args.indicative_kb)
     pvs = results.pop("_pvs", {})
-    channels = {name: evaluate(results[name], settings, record.v_m_s[i], record.fs_hz)
+    from dataclasses import replace
+    where = parse_locations(args.locations, record.channels) if getattr(args, "locations", None) else {}
+    channels = {name: evaluate(results[name], replace(settings, location=where.get(name, settings.location)),
+                               record.v_m_s[i], record.fs_hz)
                 for i, name in enumerate(record.channels)}
+    _not_judged_axes(channels, where)
     warnings = []
     if record.fs_hz < din45669_1.MIN_SAMPLE_RATE_HZ and args.indicative_kb:
         warnings.append(f"{args.input}: sample rate {record.fs_hz:.6g} Hz is below the 200 Hz DIN 45669-1 needs: KB "
@@ -365,13 +411,14 @@ def run(args, progress=None) -> dict:
         warnings.append(f"sample rate {record.fs_hz:g} Hz: the digital KB weighting deviates from DIN 45669-1 "
                         f"by up to {dev * 100:.1f} % below 80 Hz (use >= 1 kHz for 1 % accuracy)")
     report = {"input": str(args.input), "sample_rate_hz": record.fs_hz, "duration_s": record.v_m_s.shape[1] / record.fs_hz,
-              "settings": settings_dict(settings), "channels": channels, "worst": worst(channels),
+              "settings": settings_dict(settings), "channels": channels,
+              "worst": worst({k: c for k, c in channels.items() if c["din4150_3"]["utilisation"] is not None} or channels),
               "peak_vector_sum_mm_s": {g.replace("+", ","): v * 1e3 for g, v in pvs.items()},
               "warnings": (record.problems or []) + warnings + plausibility_warnings(
                   channels, str(args.input), "(for mm/s: --unit mm/s)" if args.unit == "m/s" and
                   args.input.suffix.lower() == ".csv" else "(--scale is m/s per full scale)" if args.scale else "")}
     _refuse_low_rate(report, args)
-    report["passages"] = record_passages(record, cs)
+    report["passages"] = record_passages(record, cs, locations=where)
     report["din45672_2_classes"] = passage_class_averages(report["passages"])
     if args.plot:
         from railvib.plots import analyze_figure

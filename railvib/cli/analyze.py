@@ -21,6 +21,9 @@ def build_parser() -> Parser:
     ap.add_argument("--location", default="foundation", choices=["foundation", "top_floor", "floor_slab"],
                     help="DIN 4150-3 location of every channel of a CSV or WAV (a bag's or sensors file's own "
                          "locations take precedence)")
+    ap.add_argument("--locations", default=None, metavar="CH=LOC,...",
+                    help="CSV/WAV: the DIN 4150-3 location of single channels or sensors (geo=top_floor judges "
+                         "geo_x, geo_y, geo_z at the top floor); the others take --location (default: none)")
     ap.add_argument("--duration", default="short_term", choices=["short_term", "long_term"],
                     help="DIN 4150-3 vibration duration (Table 1/2 short-term, Table 3/4 long-term)")
     ap.add_argument("--area", default="residential",
@@ -80,21 +83,28 @@ def _when(t_s: float) -> str:
     return f"t = {t_s:9.3f} s"
 
 
+def location_of(d3: dict) -> str:
+    """The DIN 4150-3 location a channel is judged at, from its class text ("line 2, top floor, short-term")."""
+    parts = str(d3.get("class", "")).split(", ")
+    return parts[1] if len(parts) == 3 else "-"
+
+
 def print_table(report, out=None):
+    """The table of ``railvib analyze`` (channels sorted by name, each with its DIN 4150-3 location)."""
     out = out or sys.stdout
     s = report["settings"]
     print(f"{report['input']}: {len(report['channels'])} channels, {report['duration_s']:.2f} s at "
           f"{report['sample_rate_hz'] or 0:g} Hz", file=out)
     classes = sorted({c["din4150_3"]["class"] for c in report["channels"].values()})
     print(f"DIN 4150-3 {' / '.join(classes) or '-'}; DIN 4150-2 {s['area']}, {s['period']}, {s['source']}", file=out)
-    hdr = (f"{'channel':<14}{'PPV mm/s':>10}{'f Hz':>8}{'limit mm/s':>11}{'util':>7}  {'4150-3':<9}"
+    hdr = (f"{'channel':<14}{'location':<12}{'PPV mm/s':>10}{'f Hz':>8}{'limit mm/s':>11}{'util':>7}  {'4150-3':<9}"
            f"{'KB_Fmax':>9}{'KB_FTm':>8}{'KB_FTr':>8}  {'4150-2':<13}{'VdB':>6}")
     print(hdr, file=out)
     fmt = lambda x, p: "-" if x is None else f"{x:.{p}f}"  # noqa: E731
     notes = []
-    for name, c in report["channels"].items():
+    for name, c in sorted(report["channels"].items()):    # a stable order, whatever the arrival order
         d3, d2 = c["din4150_3"], c["din4150_2"]
-        print(f"{name:<14}{c['ppv_mm_s']:>10.3f}{fmt(c['dominant_frequency_hz'], 1):>8}{fmt(d3['limit_mm_s'], 2):>11}"
+        print(f"{name:<14}{location_of(d3):<12}{c['ppv_mm_s']:>10.3f}{fmt(c['dominant_frequency_hz'], 1):>8}{fmt(d3['limit_mm_s'], 2):>11}"
               f"{fmt(d3['utilisation'], 2):>7}  {d3['verdict']:<9}{fmt(c['kb_fmax'], 3):>9}{fmt(c['kb_ftm'], 3):>8}"
               f"{fmt(d2['kb_ftr'], 3):>8}  {d2['verdict'] + ('*' if d2['investigate'] else ''):<13}"
               f"{fmt(c['vdb_max'], 1):>6}", file=out)
