@@ -83,8 +83,8 @@ def _overall_verdicts(rep) -> str:
     for i, b in enumerate(rep["bags"]):
         for period, a in b["analysis"].items():
             for n, c in a["channels"].items():
-                if period == rep["periods"][0]:
-                    items3.append((c["din4150_3"]["utilisation"], n, c, i))
+                if period == rep["periods"][0] and c["din4150_3"]["utilisation"] is not None:
+                    items3.append((c["din4150_3"]["utilisation"], n, c, i))   # None: an axis the location does not judge
                 if c["kb_fmax"] is not None:
                     items2.append((c["din4150_2"]["verdict"], n, c, period, i))
     out = []
