@@ -62,3 +62,24 @@ def test_locations_are_refused_for_a_bag(tmp_path, capsys):
     assert main([str(tmp_path / "bag"), "--locations", "geo=top_floor"]) == 2
     err = capsys.readouterr().err
     assert "--locations apply to CSV and WAV records" in err and err.count("\n") == 1, err
+
+
+def test_fuzz_locations_texts_are_parsed_or_refused_with_a_value_error():
+    """Any --locations text: {channel: location} of known channels and locations, or a ValueError."""
+    from hypothesis import given, settings, strategies as st
+    from railvib.analyze import parse_locations
+    channels = ["geo_x", "geo_z", "zz_z", "a/z"]
+    word = st.sampled_from(["geo", "geo_x", "zz", "a", "a/z", "top_floor", "foundation", "floor_slab", "", "x"])
+    text = st.one_of(st.text(max_size=40), st.lists(st.tuples(word, word).map("=".join), min_size=1, max_size=3)
+                     .map(",".join))
+
+    @settings(deadline=None, max_examples=300)
+    @given(text)
+    def check(t):
+        try:
+            out = parse_locations(t, channels)
+        except ValueError as exc:
+            assert str(exc).startswith("--locations") and "\n" not in str(exc)
+            return
+        assert set(out) <= set(channels) and set(out.values()) <= {"foundation", "top_floor", "floor_slab"}
+    check()

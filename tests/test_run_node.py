@@ -66,3 +66,23 @@ def test_a_driver_and_a_recorder_started_with_run_record_every_chunk(ros_env, tm
     with Reader(bag) as r:
         n = sum(1 for c, _t, _raw in r.messages() if c.topic == "/railvib/sensors/geo1")
     assert n == int(round(dur / chunk_s))    # 3 s in 0.05 s chunks: 60, none lost on localhost
+
+
+def test_fuzz_param_texts_are_parsed_or_refused_with_a_value_error():
+    """Any --param text: a params mapping, or a ValueError (one line naming --param); nothing else."""
+    from hypothesis import given, settings, strategies as st
+    from railvib.cli.run import parse_params
+    from railvib.node_specs import NODE_PARAMETERS
+    keys = st.sampled_from(list(NODE_PARAMETERS["comparator"]) + ["bogus", "", " line"])
+    texts = st.one_of(st.text(max_size=30), st.tuples(keys, st.text(max_size=20)).map(lambda kv: f"{kv[0]}={kv[1]}"))
+
+    @settings(deadline=None, max_examples=300)
+    @given(st.lists(texts, max_size=4))
+    def check(items):
+        try:
+            out = parse_params("comparator", items)
+        except ValueError as exc:
+            assert str(exc).startswith("--param") and "\n" not in str(exc)
+            return
+        assert len(out) == len(items)
+    check()
