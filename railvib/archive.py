@@ -74,9 +74,9 @@ def analyze_bags(bags, settings, comp_settings=None, workers: int | None = None,
     if not paths:
         raise ValueError("no bags to analyse")
     done = 0
-    progress_line(0, len(paths), progress, "analyze", "bags")
     if scheduler is not None:
-        client, own = _client(scheduler)
+        client, own = _client(scheduler)  # before any output: a wrong address is a one-line error
+        progress_line(0, len(paths), progress, "analyze", "bags")
         try:
             futures = client.map(_one, paths, settings=settings, comp_settings=comp_settings, pure=False)
             out = []
@@ -88,6 +88,7 @@ def analyze_bags(bags, settings, comp_settings=None, workers: int | None = None,
         finally:
             if own:
                 client.close()
+    progress_line(0, len(paths), progress, "analyze", "bags")
     workers = workers or os.cpu_count() or 1
     if workers == 1 or len(paths) == 1:
         out = []

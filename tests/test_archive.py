@@ -85,7 +85,7 @@ def test_bad_inputs_one_line_exit_2(bags_dir, tmp_path, capsys, argv, message):
     argv = [a.format(empty=tmp_path / "empty", bags=bags_dir) for a in argv]
     assert analyze_main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) <= 2 and message in err[-1] and "Traceback" not in "".join(err)
+    assert len(err) == 1 and message in err[-1] and "Traceback" not in "".join(err)
 
 
 def test_many_bags_mode_only_when_asked(bags_dir):

@@ -131,6 +131,10 @@ def run_study(cases: list[Case], mob, workers: int | None = None, progress=sys.s
         raise ValueError("the study has no sites")
     rows = []
     done = 0
+    client = own = None
+    if scheduler is not None:
+        from railvib.archive import _client
+        client, own = _client(scheduler)  # before any output: a wrong address is a one-line error
     progress_line(0, len(cases), progress)
 
     def collect(case_out):
@@ -139,9 +143,7 @@ def run_study(cases: list[Case], mob, workers: int | None = None, progress=sys.s
         done += 1
         progress_line(done, len(cases), progress)
 
-    if scheduler is not None:
-        from railvib.archive import _client
-        client, own = _client(scheduler)
+    if client is not None:
         try:
             shared = client.scatter(mobs, broadcast=True)  # sent to each worker once
             for fut in client.map(case_rows, cases, mobs=shared, pure=False):
