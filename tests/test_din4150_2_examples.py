@@ -266,3 +266,24 @@ def test_evaluation_settings_choose_the_edition():
         EvaluationSettings(edition="2023", source="rail")
     e99 = evaluate(res, EvaluationSettings(cycles="passage", trains_per_hour=12))["din4150_2"]
     assert e99["edition"] == "1999" and e99["kb_fmax_assessed"] == pytest.approx(k)
+
+
+def test_ppv_after_the_band_limit_is_a_setting_and_says_so():
+    """A 1 mm/s drift at 0.2 Hz under a 1 mm/s 20 Hz sine: unfiltered, PPV is their sum (~2 mm/s);
+    after the DIN 45669-1 band limit the 0.8 Hz 2-pole high-pass passes the drift with
+    (0.2/0.8)² / sqrt(1 + (0.2/0.8)^4) = 0.062, so PPV is 1 + 0.062 at most (and at least the
+    sine's 0.999), once the filters have settled. Every result says which was taken."""
+    from railvib.evaluation import EvaluationSettings, evaluate
+    fs = 1024.0
+    t = np.arange(int(60 * fs)) / fs
+    v = 1e-3 * np.sin(2 * np.pi * 0.2 * t) + 1e-3 * np.sin(2 * np.pi * 20.0 * t)
+    def steady(**kw):   # the interval after the filters' start-up (20 s)
+        m = VibrationMeter(fs, ["z"], **kw)
+        m.feed(v[:int(20 * fs)])
+        m.take_interval()
+        m.feed(v[int(20 * fs):])
+        return m.take_interval()[0]["z"]
+    raw, lim = steady(), steady(ppv_band_limit=True)
+    assert raw.ppv_mm_s == pytest.approx(2.0, abs=0.01) and raw.ppv_filter == "unfiltered"
+    assert 0.999 <= lim.ppv_mm_s <= 1.0 + 0.0624 and "band-limited 1–80 Hz" in lim.ppv_filter
+    assert evaluate(lim, EvaluationSettings())["din4150_3"]["ppv_filter"] == lim.ppv_filter

@@ -70,6 +70,7 @@ class ChannelResult:
     kb_ftm: float = _NAN
     vdb_max: float = _NAN
     kb_indicative: bool = False   # KB from the indicative chain (fs < 200 Hz): din45669_1.INDICATIVE_NOTE
+    ppv_filter: str = "unfiltered"  # what the velocity went through before PPV (VibrationMeter.ppv_filter)
 
     @property
     def ppv_mm_s(self) -> float:
@@ -86,6 +87,9 @@ class VibrationMeter:
     t0_s : time of the first sample [s] (sample clock); times in results are t0_s + index / fs.
     ppv_highpass_hz : optional Butterworth (2-pole) high-pass applied before PPV, dominant
         frequency and VdB [Hz]; None leaves the velocity as it is.
+    ppv_band_limit : PPV, dominant frequency and VdB taken after the DIN 45669-1 band limitation
+        1–80 Hz (as some implementations of DIN 4150-3 do); False (default): the velocity as
+        measured. :attr:`ppv_filter` says which, and every result carries it.
     vector_groups : channel-name tuples of triaxial sensors, e.g. [("x", "y", "z")]: for each the peak
         vector sum max sqrt(vx² + vy² + vz²) of the same samples [m/s] (:attr:`pvs_m_s`).
     allow_low_rate : below 200 Hz the DIN 45669-1 chain cannot be applied; with True the meter
@@ -97,7 +101,8 @@ class VibrationMeter:
     """
 
     def __init__(self, fs_hz: float, channels, t0_s: float = 0.0, ppv_highpass_hz: float | None = None,
-                 allow_low_rate: bool = False, vector_groups=(), indicative_kb: bool = False):
+                 allow_low_rate: bool = False, vector_groups=(), indicative_kb: bool = False,
+                 ppv_band_limit: bool = False):
         self.fs_hz = float(fs_hz)
         if not (self.fs_hz > 0) or not math.isfinite(self.fs_hz):
             raise ValueError(f"sample rate {fs_hz}: expected a positive number of Hz")
@@ -116,10 +121,15 @@ class VibrationMeter:
         self.t0_s = float(t0_s)
         self.n_seen = 0
         self._a = math.exp(-1.0 / (self.fs_hz * din4150_2.TAU_S))
+        ppv_sections, what = [], []
+        if ppv_band_limit:
+            ppv_sections.append(din45669_1.band_limit_sos(self.fs_hz, "building"))
+            what.append(f"band-limited {din45669_1.F_U_HZ:g}–{din45669_1.F_O_HZ:g} Hz (DIN 45669-1)")
         if ppv_highpass_hz:
-            self._hp_sos = din45669_1.butterworth_highpass_sos(ppv_highpass_hz, self.fs_hz)
-        else:
-            self._hp_sos = np.zeros((0, 6))
+            ppv_sections.append(din45669_1.butterworth_highpass_sos(ppv_highpass_hz, self.fs_hz))
+            what.append(f"high-passed at {ppv_highpass_hz:g} Hz")
+        self._hp_sos = np.vstack(ppv_sections) if ppv_sections else np.zeros((0, 6))
+        self.ppv_filter = ", ".join(what) or "unfiltered"
         # every state of the kernel in three arrays, channels the last (contiguous) axis
         self._all_sos = np.ascontiguousarray(np.concatenate([self.sos, self._hp_sos]))
         self._z = np.zeros((self._all_sos.shape[0], 2, n))     # biquad states: KB chain, then high-pass
@@ -290,7 +300,7 @@ class VibrationMeter:
                                 if self.kb_fmax_index[i] >= 0 and self.kb_valid else _NAN),
                 cycle_maxima=maxima, kb_ftm=din4150_2.kb_ftm(maxima),
                 vdb_max=float(fta.vdb(math.sqrt(self.vms2_max[i]))) if np.isfinite(self.vms2_max[i]) else _NAN,
-                kb_indicative=self.kb_indicative,
+                kb_indicative=self.kb_indicative, ppv_filter=self.ppv_filter,
             )
         return out
 
@@ -310,7 +320,8 @@ BATCH_BLOCK = 1 << 13
 
 def analyze_record(v_m_s, fs_hz: float, channels=None, t0_s: float = 0.0,
                    ppv_highpass_hz: float | None = None, vector_groups=(),
-                   allow_low_rate: bool = False, indicative_kb: bool = False) -> dict[str, ChannelResult]:
+                   allow_low_rate: bool = False, indicative_kb: bool = False,
+                   ppv_band_limit: bool = False) -> dict[str, ChannelResult]:
     """Batch metrics of a whole record ``v_m_s`` [n_channels, n] (or [n]) in m/s.
 
     With ``vector_groups`` the peak vector sums are in ``results["_pvs"]`` ({group: m/s}).
@@ -318,7 +329,8 @@ def analyze_record(v_m_s, fs_hz: float, channels=None, t0_s: float = 0.0,
     v = np.atleast_2d(np.asarray(v_m_s))
     names = channels or [f"ch{i}" for i in range(v.shape[0])]
     meter = VibrationMeter(fs_hz, names, t0_s, ppv_highpass_hz, vector_groups=vector_groups,
-                           allow_low_rate=allow_low_rate, indicative_kb=indicative_kb)
+                           allow_low_rate=allow_low_rate, indicative_kb=indicative_kb,
+                           ppv_band_limit=ppv_band_limit)
     for i in range(0, v.shape[1], BATCH_BLOCK):
         meter.feed(v[:, i:i + BATCH_BLOCK])
     res = meter.results()
