@@ -212,6 +212,10 @@ def main(argv=None) -> int:
     mobs = site_survey(out, cfg)
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # a domain of its own (unless ROS_DOMAIN_ID says otherwise), so a running campaign is not disturbed
+    env.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
+    print(f"railvib demo: ROS domain {env['ROS_DOMAIN_ID']}, discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']} "
+          "(set ROS_DOMAIN_ID to choose; `ROS_DOMAIN_ID=N railvib echo /railvib/alarms` to listen in)", flush=True)
     code, events = live_campaign(out, env)
     if code != 0:
         print(f"railvib demo: railvib up failed with exit code {code}", file=sys.stderr)
