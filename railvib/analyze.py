@@ -359,6 +359,7 @@ def run(args, progress=None) -> dict:
                              indicative_kb=args.indicative_kb)
     if args.input.is_dir() or args.input.suffix.lower() in (".yaml", ".yml"):
         ignored = [o for o, v in (("--plot", args.plot), ("--ppv-highpass-hz", args.ppv_highpass_hz),
+                                  ("--ppv-band-limit", getattr(args, "ppv_band_limit", False)),
                                   ("--locations", getattr(args, "locations", None)),
                                   ("--scale", args.scale), ("--unit", args.unit != "m/s")) if v]
         if ignored:
@@ -387,7 +388,8 @@ def run(args, progress=None) -> dict:
                           f"{args.input} ({record.fs_hz / 2:g} Hz)")
     groups = triaxial_groups(record.channels)
     results = analyze_record(record.v_m_s, record.fs_hz, record.channels, record.t0_s, args.ppv_highpass_hz,
-                             vector_groups=groups, allow_low_rate=True, indicative_kb=args.indicative_kb)
+                             vector_groups=groups, allow_low_rate=True, indicative_kb=args.indicative_kb,
+                             ppv_band_limit=getattr(args, "ppv_band_limit", False) and record.fs_hz >= 200.0)
     pvs = results.pop("_pvs", {})
     from dataclasses import replace
     where = parse_locations(args.locations, record.channels) if getattr(args, "locations", None) else {}

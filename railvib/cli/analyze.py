@@ -48,6 +48,9 @@ def build_parser() -> Parser:
                     help="passages per hour the record stands for (KB_FTr) [1/h], in (0, 120]")
     ap.add_argument("--frequency-method", default="zero_crossings", choices=["zero_crossings", "spectrum"],
                     help="DIN 4150-3 dominant frequency: from the zero crossings around the peak or the spectrum")
+    ap.add_argument("--ppv-band-limit", action="store_true",
+                    help="take PPV, frequency and VdB after the DIN 45669-1 band limitation 1-80 Hz (CSV/WAV "
+                         "records); the output says what PPV was taken after (din4150_3.ppv_filter)")
     ap.add_argument("--ppv-highpass-hz", type=positive_float,
                     help="high-pass the velocity before PPV [Hz], above 0 and below half the sample rate")
     ap.add_argument("--allow-low-rate", action="store_true",
