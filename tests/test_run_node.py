@@ -52,14 +52,18 @@ def test_a_driver_and_a_recorder_started_with_run_record_every_chunk(ros_env, tm
     bags = tmp_path / "bags"
     rec = start(["-m", "railvib.cli", "run", "recorder", "--param", f"bags_dir={bags}", "--param", "campaign=runtest",
                  "--param", "topics=/railvib/sensors/geo1"], ros_env)
-    time.sleep(2.5)
-    drv = railvib("sensor_driver", "--param", f"sensors_file={sens}", "--name", "daq_run", env=ros_env)
-    assert drv.returncode == 0, drv.stderr
-    time.sleep(1.5)
+    # the driver stays up after its replay (exit_when_done false), so a recorder that discovers it
+    # late (a loaded machine) still gets every chunk from the transient-local history
+    drv = start(["-m", "railvib.cli", "run", "sensor_driver", "--param", f"sensors_file={sens}",
+                 "--param", "exit_when_done=false", "--name", "daq_run"], ros_env)
+    time.sleep(dur + 6.0)
     rec.send_signal(signal.SIGINT)          # Ctrl-C: railvib run passes it on to the node
     rec.wait(30)
     _out, err = stop(rec)
     assert rec.returncode == 0, err
+    drv.send_signal(signal.SIGINT)
+    drv.wait(30)
+    assert stop(drv) and drv.returncode == 0
     assert "ROS domain " + ros_env["ROS_DOMAIN_ID"] in err
     from rosbags.rosbag2 import Reader      # an independent reader of the bag
     bag = next((bags / "runtest").iterdir())

@@ -46,6 +46,8 @@ def parse_params(node: str, items) -> dict:
             raise ValueError(f"--param {item!r}: expected KEY=VALUE")
         if key in out:
             raise ValueError(f"--param {key}: given twice")
+        if "\x00" in item:
+            raise ValueError(f"--param {key!r}: expected text without NUL bytes")
         typ = spec.get(key, (None,))[0]
         if typ is str:
             value = text
