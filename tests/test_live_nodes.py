@@ -100,7 +100,9 @@ sensors:
     chunks_file = tmp_path / "chunks.jsonl"
     with open(chunks_file, "w") as fh:
         sub = start(["-m", "nodes.echo", "/railvib/sensors/shake1", "--timeout", "40"], ros_env, stdout=fh)
-    diag = echo(ros_env, "/diagnostics", timeout=40)
+    diag_file = tmp_path / "diag.jsonl"
+    with open(diag_file, "w") as fh:   # a file, so the test can wait for the device's status
+        diag = start(["-m", "nodes.echo", "/diagnostics", "--timeout", "60"], ros_env, stdout=fh)
     drv = node("nodes.sensor_driver", ros_env, sensors_file=str(sens))
     _wait_udp_bound(port)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -163,7 +165,9 @@ sensors:
     chunks_file = tmp_path / "chunks.jsonl"
     with open(chunks_file, "w") as fh:
         sub = start(["-m", "nodes.echo", "/railvib/sensors/adc1", "--timeout", "40"], ros_env, stdout=fh)
-    diag = echo(ros_env, "/diagnostics", timeout=40)
+    diag_file = tmp_path / "diag.jsonl"
+    with open(diag_file, "w") as fh:   # a file, so the test can wait for the device's status
+        diag = start(["-m", "nodes.echo", "/diagnostics", "--timeout", "60"], ros_env, stdout=fh)
     drv = node("nodes.sensor_driver", ros_env, sensors_file=str(sens))
     fs, t0 = 1000.0, 1765620000.0
     from railvib.acquisition.backends.serial_line import frame
@@ -182,10 +186,13 @@ sensors:
         time.sleep(0.05)
         if k > 20 and len(chunks_file.read_text().splitlines()) >= 12:
             break
-    time.sleep(1.0)
+    t_end = time.monotonic() + 20.0    # the device status comes once a second; a loaded machine is slow
+    while time.monotonic() < t_end and diag_file.read_text().count('"railvib device adc"') < 2:
+        time.sleep(0.25)
     stop(sub)
     stop(drv)
-    d_out, _ = stop(diag)
+    stop(diag)
+    d_out = diag_file.read_text()
     os.close(master)
     os.close(slave)
     chunks = [r["msg"] for r in records(chunks_file.read_text())]
