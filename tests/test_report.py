@@ -1,5 +1,5 @@
 """railvib report: a bag recorded by the real nodes over DDS (the simulated world through the sensor
-driver, the comparator, the recorder), its report read back and checked against ``railvib analyze
+driver, the comparator, the simulator publishing each detected passage's /railvib/forces, the recorder), its report read back and checked against ``railvib analyze
 --json`` and the mcap library; rendered in headless Chromium (every image loads, no request leaves the
 file, every section's screenshot is non-blank); the PDF; a folder of bags; every bad input."""
 import json
@@ -19,6 +19,7 @@ from tests.conftest import ROOT, stop
 from tests.helpers.chromium import Browser, chromium_path
 
 WORLD_S = 20.0     # world time recorded: the world's first tram passes at about 8 s
+SITE = ROOT / "config" / "sites" / "seed001_like.yaml"   # receivers track_edge/z, foundation/z, ... of the sensors
 _CACHE = {}
 
 
@@ -31,7 +32,8 @@ def node(module, env, **params):
 
 def recorded_bag(env, tmp_path_factory):
     """A campaign's bag (recorded once per test session): the world's sensors file with its backend
-    limited to WORLD_S of real-time world, the comparator and the recorder over DDS."""
+    limited to WORLD_S of real-time world, the comparator, the simulator (forces of every detected
+    passage on /railvib/forces) and the recorder over DDS."""
     if "bag" in _CACHE:
         return _CACHE["bag"], _CACHE["sensors"]
     d = tmp_path_factory.mktemp("report_bag")
@@ -44,10 +46,12 @@ def recorded_bag(env, tmp_path_factory):
     sensors.write_text(text)
     recorder = node("nodes.recorder", env, campaign="rtest", bags_dir=str(d / "bags"))
     comp = node("nodes.comparator", env, campaign="rtest")
+    sim = node("nodes.simulator", env)
     time.sleep(2.5)
     drv = node("nodes.sensor_driver", env, sensors_file=str(sensors))
     drv.wait(WORLD_S + 40)
     time.sleep(2.0)
+    stop(sim)
     stop(comp)
     stop(recorder)
     assert drv.returncode == 0, drv.stderr.read()
@@ -71,7 +75,7 @@ class Values(HTMLParser):
 
     def handle_starttag(self, tag, attrs):
         a = dict(attrs)
-        if tag == "tr":
+        if tag in ("tr", "figure"):
             self.row = {k: v for k, v in a.items() if k.startswith("data-")}
         if tag == "section":
             self.sections.append(a.get("id"))
@@ -107,10 +111,11 @@ def report(ros_env, tmp_path_factory):
     if "html" not in _CACHE:
         out = tmp_path_factory.mktemp("report")
         pdf = ["--pdf", out / "report.pdf"] if chromium_path() else []
-        r = railvib("report", bag, "--out", out / "report.html", "--worst", 2, *pdf)
+        r = railvib("report", bag, "--out", out / "report.html", "--worst", 2, "--site", SITE, *pdf)
         assert r.returncode == 0, r.stderr
         _CACHE.update(html=out / "report.html", pdf=out / "report.pdf" if pdf else None, stderr=r.stderr,
-                      day=json.loads(railvib("analyze", bag, "--json").stdout))
+                      day=json.loads(railvib("analyze", bag, "--json").stdout),
+                      site=json.loads(railvib("analyze", bag, "--site", SITE, "--json").stdout))
     return bag, sensors, _CACHE["html"]
 
 
@@ -174,8 +179,10 @@ def test_report_in_headless_chromium(ros_env, tmp_path_factory, tmp_path):
         shots = {sid: b.screenshot(x, y, w, min(h, 4000)) for sid, x, y, w, h in boxes}
         urls = b.requested_urls()
     # one DIN 4150-3 chart per sensor and, for each of the worst passages shown, one figure per sensor
+    # and one predicted history per receiver analyze --site compared
     worst = min(2, len(_CACHE["day"]["passages"]))
-    assert len(widths) == n_sensors * (1 + worst) and all(w > 0 for w in widths), widths
+    n_pred = len(predicted_pairs(html_path.read_text()))
+    assert len(widths) == n_sensors * (1 + worst) + n_pred and all(w > 0 for w in widths), widths
     assert urls and all(u.startswith(("file://", "data:")) for u in urls), [u[:60] for u in urls]
     from matplotlib.image import imread
     import io
@@ -187,15 +194,55 @@ def test_report_in_headless_chromium(ros_env, tmp_path_factory, tmp_path):
         assert img.shape[0] > 20 and len(colours) > 2, (sid, img.shape, len(colours))
 
 
+def worst_ids(html_text) -> list:
+    return re.findall(r'<div class="passage" data-passage-id="([^"]+)"', html_text)
+
+
+def predicted_pairs(html_text) -> list:
+    return re.findall(r'<figure class="predicted" data-passage-id="([^"]+)" data-channel="([^"]+)"><img ', html_text)
+
+
+def test_report_with_site_draws_the_predicted_history_of_analyze_site(ros_env, tmp_path_factory):
+    bag, _sensors, html_path = report(ros_env, tmp_path_factory)
+    text = html_path.read_text()
+    counts = mcap_counts(bag)
+    assert counts.get("/railvib/forces", 0) >= 1, counts       # the simulator's forces were recorded
+    comp = {c["passage_id"]: c for c in _CACHE["site"]["comparison"]["passages"]}
+    worst = worst_ids(text)
+    assert len(worst) == min(2, len(_CACHE["day"]["passages"]))
+    assert any(pid in comp for pid in worst)
+    # one predicted history per (worst passage, receiver analyze --site compared), nothing else
+    expected = [(pid, r["receiver"]) for pid in worst if pid in comp for r in comp[pid]["receivers"]]
+    site_names = {f"{r['sensor_id']}/{r['axis']}" for r in yaml.safe_load(SITE.read_text())["receivers"]}
+    assert expected and all(n in site_names for _p, n in expected)
+    assert predicted_pairs(text) == expected
+    v = Values()
+    v.feed(text)
+    for pid, name in expected:
+        (r,) = [r for r in comp[pid]["receivers"] if r["receiver"] == name]
+        assert v.get("worst", "predicted_ppv_mm_s", passage_id=pid, channel=name) == [r["predicted"]["ppv"] * 1e3]
+        assert v.get("worst", "predicted_kb_fmax", passage_id=pid, channel=name) == [r["predicted"]["kb_fmax"]]
+        assert f"forces of passage {pid} recorded on /railvib/forces through site seed001_like's mobility of " \
+               f"receiver {name}" in text
+    # a worst passage without recorded forces says so in one sentence
+    for pid in worst:
+        if pid not in comp:
+            assert f"no /railvib/forces recorded for passage {pid}." in text
+
+
 def test_report_of_a_folder_of_bags(ros_env, tmp_path_factory, tmp_path):
     bag, _sensors = recorded_bag(ros_env, tmp_path_factory)
     camp = tmp_path / "campaign"
     for name in ("a", "b"):
         shutil.copytree(bag, camp / "rtest" / name)
-    r = railvib("report", camp, "--out", tmp_path / "c.html", "--worst", 0, "--periods", "day")
+    r = railvib("report", camp, "--out", tmp_path / "c.html", "--worst", 1, "--periods", "day")
     assert r.returncode == 0, r.stderr
+    text = (tmp_path / "c.html").read_text()
     v = Values()
-    v.feed((tmp_path / "c.html").read_text())
+    v.feed(text)
+    # without --site: per worst passage (one per bag) one sentence, no predicted figure
+    assert not predicted_pairs(text) and len(worst_ids(text)) == 2
+    assert text.count("No predicted time history: the report was made without <code>--site</code>.") == 2
     n = len(json.loads(railvib("analyze", bag, "--json").stdout)["passages"]) if "day" not in _CACHE else \
         len(_CACHE["day"]["passages"])
     assert v.get("passages", "passage_count") == [2 * n] and v.get("campaign", "bags") == [2]
@@ -210,6 +257,7 @@ def test_report_of_a_folder_of_bags(ros_env, tmp_path_factory, tmp_path):
     ("empty", ["empty", "--periods", "noon"], "--periods 'noon': expected day, night or day,night"),
     ("empty", ["empty", "--worst", "-1"], "argument --worst: expected an integer >= 0, got -1"),
     ("empty", ["empty", "--line", "4"], "argument --line: invalid choice: 4"),
+    ("empty", ["empty", "--site", "no_such_site.yaml"], "no_such_site.yaml"),
 ])
 def test_bad_inputs_exit_2_with_one_line(tmp_path, make, args, pattern):
     if make == "file":

@@ -1,4 +1,4 @@
-"""``railvib report BAG|CAMPAIGN_DIR --out report.html [--pdf report.pdf] [--worst N]``: the campaign report."""
+"""``railvib report BAG|CAMPAIGN_DIR --out report.html [--pdf report.pdf] [--worst N] [--site SITE.yaml]``: the campaign report."""
 from __future__ import annotations
 
 import sys
@@ -24,6 +24,10 @@ def build_parser():
     ap.add_argument("--worst", type=number(0, integer=True, lo_open=False), default=3,
                     help="how many passages [-] (largest measured PPV) are shown with their time histories, "
                          "KB_F(t) and spectra (default 3; 0: none)")
+    ap.add_argument("--site", type=pathlib.Path, default=None,
+                    help="a site file (config/sites/*.yaml): the worst passages' recorded /railvib/forces through "
+                         "its mobilities give their predicted velocity and KB_F(t) beside the measured ones at each "
+                         "receiver, as railvib analyze BAG --site (default: none, no predicted histories)")
     ap.add_argument("--periods", default="day,night",
                     help="DIN 4150-2 periods judged, comma-separated: day, night or both (default day,night; the "
                          "first is the main analysis, whose alarms and passages are shown)")
@@ -56,10 +60,14 @@ def main(argv=None) -> int:
         periods = parse_periods(args.periods)
         if args.pdf is not None:
             chromium()           # before the analysis: a missing browser is known at once
+        site = None
+        if args.site is not None:
+            from railvib.prediction.site import load_site
+            site = load_site(args.site)
         base = analyze.build_parser().parse_args([str(args.input)])
         for dest in ANALYSIS_OPTIONS:
             setattr(base, dest, getattr(args, dest))
-        rep = collect(args.input, base, periods, args.worst)
+        rep = collect(args.input, base, periods, args.worst, site=site)
         text = render(rep)
         args.out.write_text(text, encoding="utf-8")
         print(f"railvib report: {args.out} ({len(text.encode()) / 1e6:.2f} MB, {len(rep['bags'])} bag"

@@ -5,13 +5,16 @@ bag analysis (:func:`railvib.analyze.run`, so every number equals ``railvib anal
 same options) once per DIN 4150-2 period asked for, the recorded ``/railvib/passages`` (measured and
 predicted, as the live comparator published them) and ``/railvib/alarms``, and one pass over the sensor
 chunks for the instruments and the samples around each passage (its dominant frequency for the
-DIN 4150-3 chart; the time histories of the worst passages). Figures come from :mod:`railvib.plots`.
+DIN 4150-3 chart; the time histories of the worst passages). With a site, the worst passages' recorded
+``/railvib/forces`` through the site's mobilities (``railvib analyze BAG --site``'s prediction) give
+the predicted velocity beside the measured one. Figures come from :mod:`railvib.plots`.
 """
 from __future__ import annotations
 
 import base64
 import copy
 import datetime
+import inspect
 import io
 import math
 import pathlib
@@ -233,16 +236,97 @@ def din4150_3_figure(title, channels: dict, passage_points: dict, location, dura
     return figure_uri(write)
 
 
+def predicted_histories(bag, info, dec, site, pids) -> dict:
+    """{passage_id: (time [s] (epoch), velocity [m/s] [n_mobility_receivers, n], fs [Hz], mobility
+    receiver names)} of the passages ``pids`` that have recorded /railvib/forces: the first message
+    of each through ``site``'s mobilities, exactly as ``railvib analyze BAG --site``
+    (railvib.analyze.bag_comparison → passage_compare.predicted_of_forces → predict_passage)."""
+    from railvib.analyze import iter_forces
+    from railvib.monitoring.passage_compare import force_record_of_histories, predicted_of_forces
+    from railvib.prediction.predict import predict_passage
+    from railvib.topics import FORCES
+    out = {}
+    if site is None or FORCES not in info.topics:
+        return out
+    fs_out = inspect.signature(predicted_of_forces).parameters["fs_out_hz"].default
+    for _topic, type_name, _t, data in iter_forces(bag, info):
+        m = dec.decode(type_name, data)
+        if m.passage_id not in pids or m.passage_id in out:
+            continue
+        rec = force_record_of_histories([np.asarray(w.force, dtype=float) for w in m.wheelsets], m.sample_rate,
+                                        _stamp(m.header.stamp), m.rails, [w.name for w in m.wheelsets],
+                                        [w.rail or "both" for w in m.wheelsets])
+        fs = min(fs_out, rec.fs_hz)
+        t, v = predict_passage(rec, site.prediction_mobility, fs_out=fs)
+        out[m.passage_id] = (t, v, fs, list(site.prediction_mobility.receivers))
+    return out
+
+
+def predicted_history_figure(name, t_meas, v_meas, fs_meas, t_pred, v_pred, fs_pred) -> str:
+    """Measured and predicted velocity [m/s] at one receiver, and their KB_F(t) (railvib.signal
+    .meter.kb_f_series), over time from the passage's start [s] (PNG data URI)."""
+    from railvib.plots import _plt
+    from railvib.signal.meter import kb_f_series
+    plt = _plt()
+
+    def write(path):
+        fig, axes = plt.subplots(1, 2, figsize=(13, 4.2))
+        for t, v, fs, label, style in ((t_meas, v_meas, fs_meas, "measured", "-"),
+                                       (t_pred, v_pred, fs_pred, "predicted", "-")):
+            axes[0].plot(t, v * 1e3, style, lw=0.6, label=f"{name} {label}")
+            axes[1].plot(t, kb_f_series(v[None, :], fs)[0], style, lw=0.8, label=f"{name} {label}")
+        axes[0].set(xlabel="time from the passage's start [s]", ylabel="velocity [mm/s]",
+                    title=f"{name}: measured and predicted velocity")
+        axes[1].set(xlabel="time from the passage's start [s]", ylabel="KB_F [-]", title=f"{name}: KB_F(t)")
+        for ax in axes:
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+    return figure_uri(write)
+
+
+def prediction_panels(site, worst, passages, measured, predicted) -> dict:
+    """{passage_id: [{receiver, predicted_ppv_mm_s, predicted_kb_fmax, uri}]} for the worst passages
+    with recorded forces, one per site receiver the passage measured (the receivers ``analyze
+    --site`` compares); the predicted metrics are those of the drawn history (passage_compare.metrics_of)."""
+    from railvib.monitoring.passage_compare import metrics_of
+    out = {}
+    by_id = {p["passage_id"]: p for p in passages}
+    names = [r.name for r in site.receivers]
+    for pid in worst:
+        if pid not in predicted:
+            continue
+        t, v, fs, mob_names = predicted[pid]
+        p = by_id[pid]
+        chans = [f"{s}/{a}" for s, a, _ppv, _kb in p["sensors"]]
+        panels = []
+        for n in [c for c in chans if c in names]:
+            row = v[mob_names.index(n)]
+            met = metrics_of(row[None, :], fs, [n])[n]
+            fs_m, v_m = measured.get((pid, n), (None, None))
+            if v_m is None:
+                continue
+            t_m = -PRE_S + np.arange(v_m.size) / fs_m
+            panels.append({"receiver": n, "predicted_ppv_mm_s": _num(met["ppv"], 1e3),
+                           "predicted_kb_fmax": _num(met["kb_fmax"]),
+                           "uri": predicted_history_figure(n, t_m, v_m, fs_m, t - p["t_start_s"], row, fs)})
+        out[pid] = panels
+    return out
+
+
 def _analyze_args(base, bag, period):
     ns = copy.copy(base)
     ns.input, ns.period = pathlib.Path(bag), period
     return ns
 
 
-def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, progress=sys.stderr) -> dict:
+def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, progress=sys.stderr, site=None) -> dict:
     """Everything the report shows for a bag or a folder of bags. ``analyze_args``: the namespace of
     ``railvib analyze``'s parser (its evaluation options); ``periods``: the DIN 4150-2 periods judged
-    (the first is the main analysis); ``worst_n``: passages shown with their time histories."""
+    (the first is the main analysis); ``worst_n``: passages shown with their time histories; ``site``
+    (railvib.prediction.site.Site or None): their predicted histories from the recorded forces."""
     from railvib import analyze
     from railvib.io.bags import Decoder, bag_info
     from railvib.progress import progress_line
@@ -256,7 +340,8 @@ def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, prog
         progress_line(done, total, progress, label="report", what="steps")
     progress_line(0, total, progress, label="report", what="steps")
     out = {"input": str(path), "software": software_version(), "generated": utc(datetime.datetime.now().timestamp()),
-           "settings": None, "periods": list(periods), "worst_n": worst_n, "bags": [], "warnings": []}
+           "settings": None, "periods": list(periods), "worst_n": worst_n, "bags": [], "warnings": [],
+           "site": None if site is None else {"name": site.name, "path": site.path}}
     for bag in bags:
         info = bag_info(bag)
         step()
@@ -276,7 +361,8 @@ def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, prog
             return max([r[2] for r in p["sensors"] if r[2] is not None] or [0.0])
         worst = [p["passage_id"] for p in sorted(passages, key=peak, reverse=True)[:worst_n]]
         windows = [(p["passage_id"], p["t_start_s"] - PRE_S, p["t_end_s"] + POST_S) for p in passages]
-        freq, histories = {}, {}
+        freq, histories, measured = {}, {}, {}
+        site_names = set() if site is None else {r.name for r in site.receivers}
 
         def on_close(w: _Window):
             from railvib.evaluation import EvaluationSettings, evaluate
@@ -291,6 +377,9 @@ def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, prog
                 for n in names:
                     freq[(w.pid, n)] = _num(res[n].dominant_frequency_hz)
                 if w.pid in worst:
+                    for i, n in enumerate(names):
+                        if n in site_names:
+                            measured[(w.pid, n)] = (fs, v[i].copy())
                     s = main["settings"]
                     loc, dur = ev.get(names[0], ("foundation", "short_term"))
                     es = EvaluationSettings(**{**s, "location": loc, "duration": dur, "cycles": "passage"})
@@ -302,6 +391,8 @@ def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, prog
                         {"sensor_id": sid, "missing_samples": missing,
                          "uri": figure_uri(lambda p: analyze_figure(p, rec, rep, es))})
         instruments = scan_chunks(bag, info, dec, windows, on_close)
+        predicted = prediction_panels(site, worst, passages, measured,
+                                      predicted_histories(bag, info, dec, site, set(worst))) if site else {}
         step()
         for p in passages:
             p["frequency_hz"] = {f"{r[0]}/{r[1]}": freq.get((p["passage_id"], f"{r[0]}/{r[1]}")) for r in p["sensors"]}
@@ -319,7 +410,7 @@ def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, prog
         out["bags"].append({"path": str(bag), "info": info, "analysis": runs, "instruments": instruments,
                             "passages": passages, "only_recorded": only_recorded, "recorded_alarms": alarms,
                             "has_alarm_topic": any(t.endswith("/alarms") for t in info.topics),
-                            "worst": worst, "histories": histories, "charts": charts,
+                            "worst": worst, "histories": histories, "predicted": predicted, "charts": charts,
                             "locations": ev, "problems": list(info.problems) + problems})
         out["warnings"] += main["warnings"] + problems
     return out

@@ -247,6 +247,31 @@ def passages(rep) -> str:
                    "predicted PPV [mm/s]", "KB_Fmax", "predicted KB_Fmax", "PPV error [dB]"], rows, "small"))
 
 
+def _predicted(rep, b, pid) -> str:
+    """The predicted histories of one worst passage, or one sentence why there are none."""
+    site = rep.get("site")
+    if site is None:
+        return ("<p class='note' data-predicted='none'>No predicted time history: the report was made without "
+                "<code>--site</code>.</p>")
+    panels = b.get("predicted", {}).get(pid)
+    if panels is None:
+        return (f"<p class='note' data-predicted='none'>No predicted time history: no /railvib/forces recorded "
+                f"for passage {e(pid)}.</p>")
+    if not panels:
+        return (f"<p class='note' data-predicted='none'>No predicted time history: site {e(site['name'])} maps no "
+                f"receiver to a channel measured in passage {e(pid)}.</p>")
+    return "".join(
+        f'<figure class="predicted" data-passage-id="{e(pid)}" data-channel="{e(h["receiver"])}">'
+        f'<img alt="measured and predicted velocity of {e(h["receiver"])} in passage {e(pid)}" src="{h["uri"]}">'
+        f"<figcaption>{e(h['receiver'])}: measured and predicted velocity and KB_F(t). Predicted from the "
+        f"forces of passage {e(pid)} recorded on /railvib/forces through site {e(site['name'])}'s mobility of "
+        f"receiver {e(h['receiver'])} ({e(site['path'])}), as <code>railvib analyze BAG --site</code>: "
+        f"predicted PPV <span data-key='predicted_ppv_mm_s' data-value=\"{e(json.dumps(h['predicted_ppv_mm_s']))}\">"
+        f"{fmt(h['predicted_ppv_mm_s'], 3)}</span> mm/s, predicted KB_Fmax <span data-key='predicted_kb_fmax' "
+        f"data-value=\"{e(json.dumps(h['predicted_kb_fmax']))}\">{fmt(h['predicted_kb_fmax'], 3)}</span>."
+        "</figcaption></figure>" for h in panels)
+
+
 def worst(rep) -> str:
     out = []
     for b in rep["bags"]:
@@ -266,7 +291,7 @@ def worst(rep) -> str:
                           + ", ".join(f"{e(s['sensor_id'])}/{e(s['axis'])} {fmt(s['predicted_ppv_mm_s'], 3)} mm/s"
                                       for s in rec["sensors"] if s.get("predicted_ppv_mm_s") is not None) + "</p>"
                           if has_pred else "<p class='note'>No prediction recorded for this passage.</p>")
-                       + figs + "</div>")
+                       + figs + _predicted(rep, b, pid) + "</div>")
     if not out:
         return "<p>No passage was found.</p>"
     return (f"<p>The {min(rep['worst_n'], max(len(b['passages']) for b in rep['bags']))} passages with the largest "
