@@ -268,7 +268,9 @@ def _predicted(rep, b, pid) -> str:
         f"receiver {e(h['receiver'])} ({e(site['path'])}), as <code>railvib analyze BAG --site</code>: "
         f"predicted PPV <span data-key='predicted_ppv_mm_s' data-value=\"{e(json.dumps(h['predicted_ppv_mm_s']))}\">"
         f"{fmt(h['predicted_ppv_mm_s'], 3)}</span> mm/s, predicted KB_Fmax <span data-key='predicted_kb_fmax' "
-        f"data-value=\"{e(json.dumps(h['predicted_kb_fmax']))}\">{fmt(h['predicted_kb_fmax'], 3)}</span>."
+        f"data-value=\"{e(json.dumps(h['predicted_kb_fmax']))}\">{fmt(h['predicted_kb_fmax'], 3)}</span>. "
+        "The predicted history starts at the forces' stamp (the passage's start) and includes the simulated "
+        "run-up to the defect, so its impacts are not aligned with the measured ones."
         "</figcaption></figure>" for h in panels)
 
 
