@@ -67,7 +67,7 @@ def _client(scheduler):
 
 
 def analyze_bags(bags, settings, comp_settings=None, workers: int | None = None, scheduler=None,
-                 progress=sys.stderr) -> list[dict]:
+                 progress="stderr") -> list[dict]:
     """The report of every bag (:func:`railvib.analyze.analyze_bag`), in the order of ``bags``."""
     from railvib.progress import progress_line
     paths = [str(b) for b in bags]

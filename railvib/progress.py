@@ -3,13 +3,19 @@ from __future__ import annotations
 
 import sys
 
+#: the default stream: ``sys.stderr`` as it is when the line is written (not when a module was
+#: imported: a test harness replaces and closes it)
+STDERR = "stderr"
 
-def progress_line(done: int, total: int, stream=sys.stderr, label: str = "study", what: str = "passages",
+
+def progress_line(done: int, total: int, stream=STDERR, label: str = "study", what: str = "passages",
                   previous: int | None = None):
     """``done`` of ``total`` items [-]: a bar on a terminal; elsewhere (logs, CI) a line when a tenth
     of the work was passed since ``previous`` items (default done - 1); ``stream`` None: quiet."""
     if stream is None:
         return
+    if isinstance(stream, str):
+        stream = sys.stderr
     if getattr(stream, "isatty", lambda: False)():
         k = int(30 * done / max(total, 1))
         stream.write(f"\r{label} [{'#' * k}{'.' * (30 - k)}] {done}/{total} {what}")
@@ -25,7 +31,7 @@ class Progress:
     it draws the bar at most ``steps`` times, never misses a tenth's line and ignores counts not above
     the last drawn one. ``stream`` None: quiet."""
 
-    def __init__(self, total: int, stream=sys.stderr, label: str = "study", what: str = "passages", steps: int = 200):
+    def __init__(self, total: int, stream=STDERR, label: str = "study", what: str = "passages", steps: int = 200):
         self.total, self.stream, self.label, self.what = total, stream, label, what
         self.step = max(1, total // steps)
         self.last = 0

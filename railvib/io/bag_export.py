@@ -33,7 +33,7 @@ def _flatten(d, prefix=""):
 FORMATS = ("csv", "jsonl")
 
 
-def export(bag, out_dir, topics=None, formats=FORMATS, progress=sys.stderr) -> list[pathlib.Path]:
+def export(bag, out_dir, topics=None, formats=FORMATS, progress="stderr") -> list[pathlib.Path]:
     """Topics of ``bag`` as CSV and JSON lines in ``out_dir``; a progress bar (or a line per tenth)
     on ``progress`` (None: quiet)."""
     from railvib.progress import Progress

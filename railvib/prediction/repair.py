@@ -411,7 +411,7 @@ def plan(line: Line) -> dict:
     return jobs
 
 
-def simulate_line(line: Line, workers: int | None = None, progress=sys.stderr) -> dict:
+def simulate_line(line: Line, workers: int | None = None, progress="stderr") -> dict:
     """Metrics of every (site, state, class): {(site index, state): {(vehicle, kmh): {receiver: metrics}}}."""
     jobs = plan(line)
     mobilities = {i: ls.site.prediction_mobility for i, ls in enumerate(line.sites)}

@@ -114,7 +114,7 @@ def case_rows(case: Case, mobs: dict | None = None) -> list[dict]:
     return rows
 
 
-def run_study(cases: list[Case], mob, workers: int | None = None, progress=sys.stderr,
+def run_study(cases: list[Case], mob, workers: int | None = None, progress="stderr",
               scheduler=None) -> list[dict]:
     """Simulate every case once and evaluate it at every receiver of ``mob`` (a Mobility, or
     {site name: mobility} for several sites sharing the forces); rows {[site,] speed_kmh,

@@ -322,7 +322,7 @@ def _analyze_args(base, bag, period):
     return ns
 
 
-def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, progress=sys.stderr, site=None) -> dict:
+def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, progress="stderr", site=None) -> dict:
     """Everything the report shows for a bag or a folder of bags. ``analyze_args``: the namespace of
     ``railvib analyze``'s parser (its evaluation options); ``periods``: the DIN 4150-2 periods judged
     (the first is the main analysis); ``worst_n``: passages shown with their time histories; ``site``
