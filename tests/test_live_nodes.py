@@ -125,7 +125,8 @@ sensors:
     time.sleep(3.0)
     stop(sub)
     stop(drv)
-    d_out, _ = stop(diag)
+    stop(diag)
+    d_out = diag_file.read_text()
     chunks = [r["msg"] for r in records(chunks_file.read_text())]
     assert len(chunks) >= 8
     for c in chunks:
