@@ -122,14 +122,16 @@ def test_driver_restart_loss_counted_by_the_bag_and_the_comparator(ros_env, tmp_
     held = len(a) + len(b)
     expected = (max(s for s, _ in a) - min(s for s, _ in a) + 1) + (max(s for s, _ in b) + 1) + lost
     assert (c["held"], c["expected"]) == (held, expected)
-    # the comparator saw the same restart and counted the same loss
+    # the comparator saw the same restart and counted the same loss — or a few chunks more: it
+    # subscribes volatile, so the new run's first chunks published before it matched the new driver
+    # reach the bag (transient local) but not the comparator, which counts them with the gap
     last = None
     for line in out.splitlines():
         for s in json.loads(line)["msg"]["status"]:
             if s["name"] == "railvib comparator: sensor geo1":
                 last = {kv["key"]: kv["value"] for kv in s["values"]}
     assert last is not None
-    assert int(last["lost_across_restarts"]) == lost and int(last["restarts"]) == 1
+    assert lost <= int(last["lost_across_restarts"]) <= lost + 20 and int(last["restarts"]) == 1   # 20: 1 s
 
 
 def test_full_disk_at_start_raises_one_alarm_keeps_retrying_and_counts_the_drops(ros_env, tmp_path):
