@@ -83,8 +83,9 @@ def test_bag_from_live_nodes_reads_identically_in_rosbags_and_mcap(ros_env, tmp_
                 by_mcap.setdefault(ch.topic, []).append(bytes(msg.data))
             assert {m.name for m in reader.iter_metadata()} >= {"rosbag2", "railvib_completeness"}
     assert by_rosbags.keys() == by_mcap.keys() and counts_meta == {k: len(v) for k, v in by_mcap.items()}
-    for topic in by_mcap:
-        assert by_rosbags[topic] == by_mcap[topic], topic
+    for topic in by_mcap:   # the same messages; their order may differ: rosbags yields by log time, the mcap
+        # reader above in file order, and history received late is logged at its (earlier) publish time
+        assert sorted(by_rosbags[topic]) == sorted(by_mcap[topic]), topic
     # every chunk the driver published is in the bag (transient local sensor topics)
     chunks = len(by_mcap["/railvib/sensors/geo1"])
     assert chunks == int(np.ceil(10.0 * 1024 / 51))
