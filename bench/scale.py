@@ -38,7 +38,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from soak import proc_stat  # noqa: E402
+from soak import proc_stat, stop_nodes  # noqa: E402
 
 FS = 2048.0
 CHUNK_S = 0.05
@@ -137,17 +137,7 @@ def run_one(n_channels: int, minutes: float, domain: int):
         wall = time.monotonic() - t0
         end = {n: (proc_stat(p.pid) if p.poll() is None else start[n]) for n, p in procs.items()}
     finally:
-        for name in ("sensor_driver", "comparator", "recorder"):   # the recorder last: it gets everything
-            p = procs.get(name)
-            if p and p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                try:
-                    p.wait(60)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
-            if name == "sensor_driver":
-                time.sleep(2.0)
+        stop_nodes(procs, 60.0)
     lost, lag, mlag, missing = read_bag(bags, sensors)
     cpu = {n: round(100.0 * (end[n][0] - start[n][0]) / wall, 1) for n in procs}
     # the replay's clock starts when the driver's backend does, a second or two after the epoch

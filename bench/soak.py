@@ -70,6 +70,22 @@ def proc_stat(pid: int):
     return cpu, rss
 
 
+def stop_nodes(procs: dict, timeout_s: float) -> None:
+    """SIGINT the driver, then the comparator, then the recorder (last: it gets everything), each
+    killed if it does not end within ``timeout_s`` [s]; 2 s after the driver for the rest to arrive."""
+    for name in ("sensor_driver", "comparator", "recorder"):
+        p = procs.get(name)
+        if p and p.poll() is None:
+            p.send_signal(signal.SIGINT)
+            try:
+                p.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        if name == "sensor_driver":
+            time.sleep(2.0)
+
+
 def count_bag(bag_root: str):
     """{sensor: (unique chunks, expected from first to last sequence)} from the MCAP files."""
     from mcap.reader import make_reader
@@ -131,17 +147,7 @@ def main(argv=None) -> int:
         if after_1min is None:
             after_1min = {n: s[1] for n, s in start.items()}
     finally:
-        for name in ("sensor_driver", "comparator", "recorder"):   # the recorder last: it gets everything
-            p = procs.get(name)
-            if p and p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                try:
-                    p.wait(30)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
-            if name == "sensor_driver":
-                time.sleep(2.0)
+        stop_nodes(procs, 30.0)
     counts = count_bag(bags)
     lost = sum(exp - got for got, exp in counts.values())
     cpu = {n: round(100.0 * (end[n][0] - start[n][0]) / wall, 1) for n in procs}

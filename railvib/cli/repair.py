@@ -31,8 +31,6 @@ def main(argv=None) -> int:
     if isinstance(args, int):
         return args
     try:
-        if args.workers is not None and args.workers < 1:
-            raise ValueError(f"--workers must be >= 1, got {args.workers}")
         line = load_line(args.line)
     except (ValueError, ConfigError) as exc:
         print(f"railvib repair: {exc}", file=sys.stderr)
