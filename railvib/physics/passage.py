@@ -21,7 +21,6 @@ import dataclasses
 import math
 
 import numpy as np
-import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit
@@ -376,10 +375,7 @@ def step_matrices(s: _Setup, dt: float):
     A = (tm.K + (2 / dt) * tm.C + (4 / dt**2) * tm.M).tocsr()
     ab = lower_band(A)
     Lrow, Lcol, invd = solver.band_factor_rows(ab)
-    Ainv = scipy.linalg.solveh_banded(ab, np.eye(tm.n_dof), lower=True)
-    big = np.abs(Ainv) > 1e-18 * np.abs(Ainv).max()
-    ii, jj = np.nonzero(big)
-    reach = int(np.abs(ii - jj).max())
+    Ainv, reach = solver.band_inverse(Lrow, Lcol, invd)
     rw = tm.rail_w
     sub = np.abs(Ainv[np.ix_(rw, rw)]) > 1e-10 * np.diag(Ainv)[rw].min()
     ii, jj = np.nonzero(sub)
@@ -471,6 +467,9 @@ def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_
     if not np.allclose(np.diag(np.diag(s.vm.M)), s.vm.M):
         raise ValueError("the kernel expects a diagonal vehicle mass matrix")
     mc_off, Mt, Ct = diagonals(s.tm.M, s.tm.C)
+    # the known right-hand side of each rate, P u_n + Q v_n (solver.run)
+    Pu = np.stack([(4 / (s.dt * k)) * ((2 / (s.dt * k)) * Mt + Ct) for k in factors])
+    Qv = np.stack([(4 / (s.dt * k)) * Mt for k in factors])
     Cv = sp.csr_matrix(s.vm.C)
     # rows of Â⁻¹ cost 4 n_w (2 reach + 1) multiply-adds; a band solve 2 HB_MAX n_t (zero
     # padding included), each row waiting on the previous one, but about twice as fast per
@@ -496,7 +495,7 @@ def run_prepared(s: _Setup, output_every: int = 1, *, max_sweeps: int = 50, tol_
     status, step, wheel = solver.run(
         s.dt, sub, rate, s.speed, s.x0.astype(float), float(s.window_x0), s.shift, float(s.shift_front_m),
         float(s.trk.sleeper_spacing_m), int(tm.dofs_per_bay),
-        Lrow, Lcol, invd, mc_off, Mt, Ct,
+        Lrow, Lcol, invd, mc_off, Pu, Qv,
         Ainv, reach.astype(np.int64), resolve, pair_reach.astype(np.int64), tm.rail_w.astype(np.int64), tm.rail_t.astype(np.int64),
         float(tm.element_length_m), int(n_elem), float(s.trk.rail_bending_stiffness_n_m2), block_w,
         Ainv_v, np.ascontiguousarray(np.diag(vm.M)), Cv.indptr.astype(np.int64), Cv.indices.astype(np.int64),

@@ -120,6 +120,34 @@ def band_solve_padded(Lrow, Lcol, inv_diag, b, xp):
 
 
 @njit(cache=True)
+def band_inverse(Lrow, Lcol, inv_diag):
+    """Dense (L Lᵀ)⁻¹ from the factor of band_factor_rows, column by column by
+    band_solve_padded (about 3× faster than LAPACK's banded solve of the identity here), and
+    its reach: the largest |i − j| of an entry above 1e-18 of the largest entry."""
+    n = inv_diag.shape[0]
+    out = np.empty((n, n))
+    b = np.zeros(n)
+    xp = np.zeros(n + 2 * HB_MAX)
+    big = 0.0
+    for j in range(n):
+        b[j] = 1.0
+        band_solve_padded(Lrow, Lcol, inv_diag, b, xp)
+        b[j] = 0.0
+        for i in range(n):
+            x = xp[HB_MAX + i]
+            out[i, j] = x
+            if abs(x) > big:
+                big = abs(x)
+    reach = 0
+    thr = 1e-18 * big
+    for j in range(n):
+        for i in range(n):
+            if abs(out[i, j]) > thr and abs(i - j) > reach:
+                reach = abs(i - j)
+    return out, reach
+
+
+@njit(cache=True)
 def dia2_matvec(offsets, a, b, x, y, out):
     """out = A x + B y for A, B by diagonals (passage.diagonals: a[d, i] = A[i, i + offsets[d]],
     offsets increasing). Diagonal by diagonal on slices, so that every index is the loop's own
@@ -186,7 +214,7 @@ def _contact_force(a, h, k_h, d_guess):
 
 @njit(cache=True, fastmath={"reassoc", "contract", "nsz"})
 def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled, shift_front_m, bay_m, dofs_per_bay,
-        Lrow, Lcol, inv_diag, MC_off, M_dia, C_dia, Ainv_t, reach, resolve, pair_reach, rail_w, rail_t, le, n_elem, ei,
+        Lrow, Lcol, inv_diag, MC_off, Pu_dia, Qv_dia, Ainv_t, reach, resolve, pair_reach, rail_w, rail_t, le, n_elem, ei,
         block_w, Ainv_v, m_v, Cv_ptr, Cv_idx, Cv_val, grav_v, contact_dof, k_h,
         def_x0, def_dx, def_tab, def_after, def_scale, irr_x0, irr_dx, irr_tab,
         u_t, v_t, q_v, p_v, F, out_F, out_every, peak, tol_m, max_sweeps):
@@ -200,7 +228,8 @@ def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled,
     resolve (per rate: add the contact forces by a second band solve rather than by rows
     of Â_t⁻¹, when these reach far), pair_reach (DOF distance beyond which the track
     coupling of two contacts is below 1e-10 of a contact's own flexibility: not computed),
-    Ainv_v (Â_v⁻¹). MC_off, M_dia, C_dia: track mass and damping by diagonals (passage.diagonals);
+    Ainv_v (Â_v⁻¹). MC_off, Pu_dia, Qv_dia: per rate, the track's known right-hand side
+    P u_n + Q v_n by diagonals (passage.diagonals), P = (4/Δt)((2/Δt) M + C), Q = (4/Δt) M;
     m_v, Cv_*: vehicle mass (diagonal) and damping (CSR).
     The track is ``block_w.shape[1]`` uncoupled blocks of equal size and layout (1: one rail;
     2: the symmetric and antisymmetric parts of two rails, track.build_two_rails); rail_w,
@@ -221,8 +250,6 @@ def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled,
     rhs = np.empty(n_t)
     hb = HB_MAX
     xp = np.zeros(n_t + 2 * hb)
-    wv = np.empty(n_t)
-    cu = np.empty(n_t)
     wq = np.empty(n_v)
     rhs_v = np.empty(n_v)
     s_v = np.empty(n_v)
@@ -277,10 +304,7 @@ def run(fine_dt, step_sub, step_rate, speed, x_wheel0, window_x0, shift_enabled,
                     dof_prev[j, a] -= dofs_per_bay
         # --- known right-hand sides ----------------------------------------------------
         a1 = 4.0 / dt
-        for i in range(n_t):
-            wv[i] = a1 * (a2 * u_t[i] + v_t[i])
-            cu[i] = a1 * u_t[i]
-        dia2_matvec(MC_off, M_dia, C_dia, wv, cu, rhs)
+        dia2_matvec(MC_off, Pu_dia[r], Qv_dia[r], u_t, v_t, rhs)
         for j in range(nw):  # f_n on the rail: F_n N(x_n), downwards on the rail
             for b in range(nbk):
                 fb = F[j] * block_w[j, b]

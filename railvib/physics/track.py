@@ -319,11 +319,14 @@ def build(track: Track, n_bays: int) -> TrackModel:
                                 [-12, -6 * le, 12, -6 * le], [6 * le, 2 * le**2, -6 * le, 4 * le**2]])
     me = mr * le / 420 * np.array([[156, 22 * le, 54, -13 * le], [22 * le, 4 * le**2, 13 * le, -3 * le**2],
                                    [54, 13 * le, 156, -22 * le], [-13 * le, -3 * le**2, -22 * le, 4 * le**2]])
-    for e in range(n_nodes - 1):
-        d = [rail_w[e], rail_t[e], rail_w[e + 1], rail_t[e + 1]]
-        for a in range(4):
-            for b in range(4):
-                add(d[a], d[b], ke[a, b], me[a, b])
+    rw, rt = np.array(rail_w), np.array(rail_t)
+    d = np.stack([rw[:-1], rt[:-1], rw[1:], rt[1:]], axis=1)  # [element, a]: its 4 DOFs
+    ne_el = n_nodes - 1  # the element entries in the order a loop over elements, a, b adds them
+    rows.extend(np.repeat(d, 4, axis=1).ravel().tolist())
+    cols.extend(np.tile(d, (1, 4)).ravel().tolist())
+    km.extend(np.tile(ke.ravel(), ne_el).tolist())
+    mm.extend(np.tile(me.ravel(), ne_el).tolist())
+    cm.extend([0.0] * (16 * ne_el))
 
     def spring(i, j, k, c):  # j = -1: ground
         add(i, i, k, 0, c)
