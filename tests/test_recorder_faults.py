@@ -5,17 +5,25 @@ Counts are checked against the mcap library's stream reader and rosbags' CDR dec
 import json
 import math
 import signal
-import time
 
 import numpy as np
 import pytest
 import yaml
 
 from railvib.io.bags import bag_info
-from tests.conftest import start, stop
+from tests.conftest import stop
 from tests.helpers.records import burst, sensors_yaml, write_csv
 from tests.test_bag_integrity import TS, TYPE, fill, tmpfs
+from tests.helpers.waits import echo_to_file, wait_for, watch
 from tests.test_recording import node
+
+REC = "railvib recorder: /railvib/sensors/geo1"     # the recorder's status of the sensor topic
+COMP = "railvib comparator: sensor geo1"             # the comparator's
+
+
+def at_least(key, n):
+    """A status predicate: the value ``key`` is at least ``n``."""
+    return lambda _level, _msg, v: key in v and int(v[key]) >= n
 
 FS, N = 1024.0, 51          # sensors_yaml's 50 ms chunks at 1024 Hz: 51 samples
 
@@ -51,18 +59,22 @@ def record_file(tmp_path, name, duration_s, t_offset=0.0):
 def test_recorder_sigkilled_and_restarted_continues_its_bag(ros_env, tmp_path):
     bags = tmp_path / "bags"
     sens = record_file(tmp_path, "rec", 14.0)
+    published = math.ceil(14.0 * FS / N)
+    diag, seen = echo_to_file(ros_env, tmp_path / "diag.jsonl", "/diagnostics")
     rec1 = node("nodes.recorder", ros_env, campaign="fault", bags_dir=str(bags))
-    time.sleep(2.5)
+    seen.wait_status("railvib recorder", alive=(rec1, diag))           # up, its bag open
     drv = node("nodes.sensor_driver", ros_env, sensors_file=str(sens))
-    time.sleep(5.0)
+    seen.wait_status(REC, at_least("held", 40), alive=(rec1, drv))      # 2 s of chunks recorded
     rec1.send_signal(signal.SIGKILL)
     rec1.wait(10)
-    time.sleep(1.5)                       # `railvib up` restarts a node after 1 s
-    rec2 = node("nodes.recorder", ros_env, campaign="fault", bags_dir=str(bags))
-    drv.wait(40)
-    time.sleep(2.0)
+    after_kill = seen.mark()
+    rec2 = watch(node("nodes.recorder", ros_env, campaign="fault", bags_dir=str(bags))).proc
+    # the new recorder has the driver's last chunk (live, or from the transient-local history)
+    seen.wait_status(REC, at_least("last_sequence", published - 1), after=after_kill, alive=(rec2,))
+    drv.wait(60)
     _, err = stop(rec2)
     stop(rec1)
+    stop(diag)
     assert drv.returncode == 0
     dirs = list((bags / "fault").iterdir())
     assert len(dirs) == 1, dirs                                        # one bag, not two
@@ -73,7 +85,6 @@ def test_recorder_sigkilled_and_restarted_continues_its_bag(ros_env, tmp_path):
     chunks = bag_chunks(bag, "/railvib/sensors/geo1")
     keys = [(r, s) for r, s, _, _ in chunks]
     assert len(keys) == len(set(keys)), "a chunk written twice"
-    published = math.ceil(14.0 * FS / N)
     assert {r for r, _ in keys} and len({r for r, _ in keys}) == 1
     seqs = sorted(s for _, s in keys)
     assert seqs[0] == 0 and seqs[-1] == published - 1
@@ -90,22 +101,35 @@ def test_recorder_sigkilled_and_restarted_continues_its_bag(ros_env, tmp_path):
 
 def test_driver_restart_loss_counted_by_the_bag_and_the_comparator(ros_env, tmp_path):
     bags = tmp_path / "bags"
-    first = record_file(tmp_path, "a", 8.0)
-    second = record_file(tmp_path, "b", 4.0, t_offset=10.0)     # the new run's clock starts at 10 s
+    # the first run is long (the comparator subscribes volatile: on a loaded machine it may match the
+    # driver seconds after its start), and is killed as soon as both have 1 s of it; the new run's
+    # clock starts at 42 s, so the gap is longer than 100 chunks wherever the first run stopped
+    first = record_file(tmp_path, "a", 40.0)
+    second = record_file(tmp_path, "b", 4.0, t_offset=42.0)
+    diag, seen = echo_to_file(ros_env, tmp_path / "diag.jsonl", "/diagnostics")
     rec = node("nodes.recorder", ros_env, campaign="drv", bags_dir=str(bags))
     comp = node("nodes.comparator", ros_env)
-    diag = start(["-m", "nodes.echo", "/diagnostics", "--timeout", "45"], ros_env)
-    time.sleep(2.5)
+    seen.wait_status("railvib recorder", alive=(rec, diag))             # both up and spinning:
+    seen.wait_status("railvib comparator", alive=(comp, diag))          # they subscribe within 1 s
     d1 = node("nodes.sensor_driver", ros_env, sensors_file=str(first))
-    time.sleep(3.5)
+    # the first run reached both (1 s of chunks), then its driver dies
+    seen.wait_status(COMP, at_least("chunks", 20), alive=(comp, d1))
+    seen.wait_status(REC, at_least("held", 20), alive=(rec, d1))
     d1.send_signal(signal.SIGKILL)
     d1.wait(10)
+    # the chunks of the first run the comparator got: its count once nothing came for 1 s
+    quiet = lambda _l, _m, v: float(v["silent_s"]) >= 1.0     # noqa: E731
+    got1 = int(seen.wait_status(COMP, quiet, after=seen.mark(), alive=(comp,))[2]["chunks"])
     d2 = node("nodes.sensor_driver", ros_env, sensors_file=str(second))
-    d2.wait(30)
-    time.sleep(2.5)
+    d2.wait(60)
+    # both saw the restart, the recorder has the second run's last chunk, the comparator is quiet again
+    last = seen.wait_status(COMP, lambda lv, m, v: at_least("restarts", 1)(lv, m, v) and quiet(lv, m, v),
+                            after=seen.mark(), alive=(comp,))[2]
+    seen.wait_status(REC, lambda lv, m, v: at_least("restarts", 1)(lv, m, v) and
+                     at_least("last_sequence", math.ceil(4.0 * FS / N) - 1)(lv, m, v), alive=(rec,))
     stop(comp)
     stop(rec)
-    out, _ = stop(diag)
+    stop(diag)
     bag = next((bags / "drv").iterdir())
     chunks = bag_chunks(bag, "/railvib/sensors/geo1")
     runs = {}
@@ -122,16 +146,13 @@ def test_driver_restart_loss_counted_by_the_bag_and_the_comparator(ros_env, tmp_
     held = len(a) + len(b)
     expected = (max(s for s, _ in a) - min(s for s, _ in a) + 1) + (max(s for s, _ in b) + 1) + lost
     assert (c["held"], c["expected"]) == (held, expected)
-    # the comparator saw the same restart and counted the same loss — or a few chunks more: it
-    # subscribes volatile, so the new run's first chunks published before it matched the new driver
-    # reach the bag (transient local) but not the comparator, which counts them with the gap
-    last = None
-    for line in out.splitlines():
-        for s in json.loads(line)["msg"]["status"]:
-            if s["name"] == "railvib comparator: sensor geo1":
-                last = {kv["key"]: kv["value"] for kv in s["values"]}
-    assert last is not None
-    assert lost <= int(last["lost_across_restarts"]) <= lost + 20 and int(last["restarts"]) == 1   # 20: 1 s
+    # the comparator saw the same restart and counted the same loss — plus the chunks of the new run
+    # it never received: it subscribes volatile, so the new run's first chunks published before it
+    # matched the new driver (about 1 s, longer on a loaded machine) reach the bag (transient local)
+    # but not the comparator, which counts them with the gap
+    missed2 = len(b) - (int(last["chunks"]) - got1)
+    assert int(last["lost_in_transport"]) == 0 and 0 <= missed2 < len(b), (last, got1)
+    assert lost <= int(last["lost_across_restarts"]) <= lost + missed2 and int(last["restarts"]) == 1, (last, missed2)
 
 
 def test_full_disk_at_start_raises_one_alarm_keeps_retrying_and_counts_the_drops(ros_env, tmp_path):
@@ -139,17 +160,19 @@ def test_full_disk_at_start_raises_one_alarm_keeps_retrying_and_counts_the_drops
         fill(disk)
         bags = disk / "bags"
         (disk / "bags").mkdir(exist_ok=True)
-        alarms = start(["-m", "nodes.echo", "/railvib/alarms", "/diagnostics", "--timeout", "30"], ros_env)
+        alarms, seen = echo_to_file(ros_env, tmp_path / "echo.jsonl", "/railvib/alarms", "/diagnostics")
         rec = node("nodes.recorder", ros_env, campaign="full", bags_dir=str(bags), retry_period_s=1.0)
         sens = record_file(tmp_path, "rec", 5.0)
-        time.sleep(2.5)
+        seen.wait_status("railvib recorder", alive=(rec, alarms))            # up (and not recording)
         drv = node("nodes.sensor_driver", ros_env, sensors_file=str(sens))
-        drv.wait(30)
-        time.sleep(3.0)
+        drv.wait(60)
+        # every chunk the driver published reached the recorder, which dropped it
+        seen.wait_status("railvib recorder", at_least("dropped_by_recorder", math.ceil(5.0 * FS / N) - 1),
+                         alive=(rec,))
         assert rec.poll() is None, "the recorder must keep running"
         _, err = stop(rec)
-        out, _ = stop(alarms)
-        recs = [json.loads(x) for x in out.splitlines()]
+        stop(alarms)
+        recs = seen.read()
         mine = [r["msg"] for r in recs if r["topic"] == "/railvib/alarms" and r["msg"]["standard"] == "railvib recorder"]
         assert len(mine) == 1 and "ENOSPC" in mine[0]["text"], err
         st = [s for r in recs if r["topic"] == "/diagnostics" for s in r["msg"]["status"]
@@ -163,21 +186,27 @@ def test_full_disk_at_start_raises_one_alarm_keeps_retrying_and_counts_the_drops
 def test_full_disk_while_recording_drops_are_what_bag_info_reports(ros_env, tmp_path):
     with tmpfs(tmp_path / "disk", size="4m") as disk:
         bags = disk / "bags"
-        rec = node("nodes.recorder", ros_env, campaign="fill", bags_dir=str(bags), retry_period_s=1.0,
-                   topics="[/railvib/sensors/geo1]")
+        published = math.ceil(8.0 * FS / N)
+        diag, seen = echo_to_file(ros_env, tmp_path / "diag.jsonl", "/diagnostics")
+        rec = watch(node("nodes.recorder", ros_env, campaign="fill", bags_dir=str(bags), retry_period_s=1.0,
+                         topics="[/railvib/sensors/geo1]")).proc
         sens = record_file(tmp_path, "rec", 8.0)
-        time.sleep(2.5)
+        rec.output.wait_line("recording to ")                                # its bag is open
         drv = node("nodes.sensor_driver", ros_env, sensors_file=str(sens))
-        time.sleep(3.0)
+        # the disk fills once the files hold chunks (read back independently), well before the end
+        wait_for(lambda: len(bag_chunks(next((bags / "fill").iterdir()), "/railvib/sensors/geo1")) >= 20,
+                 what="20 chunks in the bag's files", alive=(rec, drv))
         fill(disk)
-        drv.wait(30)
-        time.sleep(2.0)
+        drv.wait(60)
+        # every chunk published is accounted for: written before, or dropped since
+        seen.wait_status(REC, lambda _l, _m, v: int(v["held"]) + int(v["dropped_by_recorder"]) >= published,
+                         alive=(rec,))
         _, err = stop(rec)
+        stop(diag)
         bag = next((bags / "fill").iterdir())
         chunks = bag_chunks(bag, "/railvib/sensors/geo1")
         info = bag_info(bag)
         c = info.completeness["/railvib/sensors/geo1"]
-        published = math.ceil(8.0 * FS / N)
         assert c["held"] == len({(r, s) for r, s, _, _ in chunks}) and c["held"] < published
         assert c["dropped_by_recorder"] > 0 and c["lost_in_transport"] == 0, c
         assert c["held"] + c["dropped_by_recorder"] == c["expected"] == published

@@ -17,7 +17,7 @@ import yaml
 from railvib.analyze import analyze_bag
 from railvib.evaluation import EvaluationSettings
 from railvib.io.bags import BagError, bag_info, recover
-from tests.conftest import ROOT, start, stop
+from tests.conftest import ROOT, start, stop, track
 from tests.helpers.records import burst, sensors_yaml, write_csv
 
 
@@ -25,8 +25,8 @@ def node(module, env, *, preexec_fn=None, **params):
     args = [sys.executable, "-m", module, "--ros-args"]
     for k, v in params.items():
         args += ["-p", f"{k}:={v}"]
-    return subprocess.Popen(args, env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=preexec_fn)
+    return track(subprocess.Popen(args, env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                  text=True, preexec_fn=preexec_fn), env)
 
 
 def record_session(env, tmp_path, duration_s=10.0, peak=8e-3, kill_recorder_after=None, recorder_kw=None):

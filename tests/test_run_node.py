@@ -6,12 +6,12 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
 from tests.conftest import ROOT, start, stop
 from tests.helpers.records import burst, sensors_yaml, write_csv
+from tests.helpers.waits import echo_to_file
 
 
 def railvib(*args, env=None):
@@ -50,13 +50,17 @@ def test_a_driver_and_a_recorder_started_with_run_record_every_chunk(ros_env, tm
     sens = sensors_yaml(tmp_path / "s.yaml", write_csv(tmp_path / "rec.csv", t, {"z": v}), sensor_id="geo1",
                         pace="realtime", chunk_s=chunk_s)
     bags = tmp_path / "bags"
+    diag, seen = echo_to_file(ros_env, tmp_path / "diag.jsonl", "/diagnostics")
     rec = start(["-m", "railvib.cli", "run", "recorder", "--param", f"bags_dir={bags}", "--param", "campaign=runtest",
                  "--param", "topics=/railvib/sensors/geo1"], ros_env)
     # the driver stays up after its replay (exit_when_done false), so a recorder that discovers it
     # late (a loaded machine) still gets every chunk from the transient-local history
     drv = start(["-m", "railvib.cli", "run", "sensor_driver", "--param", f"sensors_file={sens}",
                  "--param", "exit_when_done=false", "--name", "daq_run"], ros_env)
-    time.sleep(dur + 6.0)
+    # the recorder says it holds every chunk (its own count; the bag is read independently below)
+    want = int(round(dur / chunk_s))
+    seen.wait_status("railvib recorder: /railvib/sensors/geo1", lambda _l, _m, v: int(v["held"]) >= want,
+                     alive=(rec, drv))
     rec.send_signal(signal.SIGINT)          # Ctrl-C: railvib run passes it on to the node
     rec.wait(30)
     _out, err = stop(rec)
@@ -64,12 +68,13 @@ def test_a_driver_and_a_recorder_started_with_run_record_every_chunk(ros_env, tm
     drv.send_signal(signal.SIGINT)
     drv.wait(30)
     assert stop(drv) and drv.returncode == 0
+    stop(diag)
     assert "ROS domain " + ros_env["ROS_DOMAIN_ID"] in err
     from rosbags.rosbag2 import Reader      # an independent reader of the bag
     bag = next((bags / "runtest").iterdir())
     with Reader(bag) as r:
         n = sum(1 for c, _t, _raw in r.messages() if c.topic == "/railvib/sensors/geo1")
-    assert n == int(round(dur / chunk_s))    # 3 s in 0.05 s chunks: 60, none lost on localhost
+    assert n == want                         # 3 s in 0.05 s chunks: 60, none lost on localhost
 
 
 def test_fuzz_param_texts_are_parsed_or_refused_with_a_value_error():

@@ -185,23 +185,31 @@ def test_end_to_end_over_dds_with_a_drop(ros_env, tmp_path):
     grid, sequences without a hole; the server drops once: a FLAG_GAP chunk, and /diagnostics says
     the device reconnected."""
     from tests.conftest import start, stop
+    from tests.helpers.waits import echo_to_file, wait_for
     srv = SeedLinkServer([CH_Z, CH_N], FS)
     sens = _yaml(tmp_path, srv.port)
-    echo_out = open(tmp_path / "echo.jsonl", "w")   # a file: a pipe would fill and stall the echo
-    echo = start(["-m", "nodes.echo", "/railvib/sensors/geo", "/diagnostics", "--timeout", "40"], ros_env,
-                 stdout=echo_out)
+    # a file: a pipe would fill and stall the echo
+    echo, seen = echo_to_file(ros_env, tmp_path / "echo.jsonl", "/railvib/sensors/geo", "/diagnostics")
     drv = start(["-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"], ros_env)
+    dev = "railvib device digitizer"
     try:
-        t_end = time.monotonic() + 25
-        while time.monotonic() < t_end and not any(srv.sent.values()):
-            time.sleep(0.1)
-        time.sleep(4.0)
+        # chunks flow (1 s of them) and the echo has the device's status: then the server drops
+        seen.wait_messages("/railvib/sensors/geo", 4, alive=(drv, echo))
+        seen.wait_status(dev, alive=(drv, echo))
         srv.drop(2.0)
-        time.sleep(7.0)
+        # the device is down (ERROR), then back, and chunks come again after the gap
+        seen.wait_status(dev, lambda _l, _m, v: v["connected"] == "False", alive=(drv, echo))
+        seen.wait_status(dev, lambda _l, _m, v: v["connected"] == "True" and v["reconnects"] == "1",
+                         after=seen.mark(), alive=(drv, echo))
+
+        def gap_and_after():
+            ms = seen.messages("/railvib/sensors/geo")
+            k = next((i for i, c in enumerate(ms) if c["flags"] & FLAG_GAP), None)
+            return k is not None and len(ms) >= max(10, k + 5)
+        wait_for(gap_and_after, what="the gap chunk and 4 chunks after it", alive=(drv, echo))
     finally:
         stop(drv)
         stop(echo)
-        echo_out.close()
         srv.close()
     out = (tmp_path / "echo.jsonl").read_text()
     lines = [json.loads(x) for x in out.splitlines() if x.strip()]
