@@ -174,6 +174,8 @@ class ComparatorNode(Node):
                         samples.reshape(len(m.axes), n), m.sequence, m.flags, m.gap_samples, m.header.frame_id,
                         m.run_id)
         alarms, metrics, passages = self.core.process(chunk)
+        for a in alarms:  # first: nothing else this chunk brings delays an alarm
+            self.pub_alarm.publish(self.alarm_msg(a))
         previews, onsets = self.core.take_previews(), self.core.take_onsets()
         if self.preview:
             for pv in previews:
@@ -189,7 +191,6 @@ class ComparatorNode(Node):
         if self.snap is not None:
             self._snapshot_chunk(m, t0, n, alarms, onsets)
         for a in alarms:
-            self.pub_alarm.publish(self.alarm_msg(a))
             if a.severity in (VibrationAlarm.SEVERITY_WARNING, VibrationAlarm.SEVERITY_ALARM):
                 self.get_logger().warn(a.text)
             else:
@@ -561,6 +562,9 @@ def _f(x) -> float:
 
 
 def main(argv=None) -> int:
+    # the worker threads (speed estimates, predictions, snapshots) hand the GIL back every
+    # 0.5 ms instead of Python's 5 ms, so a chunk that arrives meanwhile is judged at once
+    sys.setswitchinterval(5e-4)
     return spin_node(ComparatorNode, argv, name="comparator")
 
 
