@@ -158,7 +158,7 @@ class VibrationMeter:
         self._last_cross = self._f[_F_LAST_CROSS]
         self._last_cross[:] = _NAN
         win = int(round(fta.RMS_WINDOW_S * self.fs_hz))
-        self._ring = np.zeros((n, win))                # last second of v² [channel, sample]
+        self._ring = np.zeros((win, n))                # last second of v² [sample, channel]
         self._ring_pos = np.zeros(2, dtype=np.int64)   # write position, samples filled
         self.vms2_max = self._f[_F_VMS2]               # max mean-square over complete 1 s windows
         self.vms2_max[:] = _NAN
@@ -169,8 +169,7 @@ class VibrationMeter:
                 raise ValueError(f"vector group {g}: expected two or more of the channels {self.channels}")
         self._groups = [[idx[c] for c in g] for g in self.vector_groups]
         self._pvs2 = np.zeros(len(self._groups))
-        self._vt = np.zeros((0, n))                    # reused transposed chunk [n, n_channels]
-        self._work = np.zeros((2, _TILE, n))           # the kernel's scratch
+        self._work = np.zeros((3, _TILE + 1, n))       # the kernel's scratch
 
     # ------------------------------------------------------------------------------------------
     def feed(self, v_m_s, check: bool = True, segment: int = 0) -> None:
@@ -182,7 +181,7 @@ class VibrationMeter:
         a block); 0 means one segment, the whole feed.
         """
         v = np.asarray(v_m_s)
-        if v.dtype not in (np.float64, np.float32):  # float32 is widened (exactly) by the copy below
+        if v.dtype not in (np.float64, np.float32):  # float32 is widened (exactly) in the kernel
             v = v.astype(np.float64)
         if v.ndim == 1:
             v = v[None, :]
@@ -197,10 +196,6 @@ class VibrationMeter:
                              f"(t = {self.t0_s + (self.n_seen + k) / self.fs_hz:.6f} s) is {v[ch, k]}")
         for k, g in enumerate(self._groups):  # peak vector sum (unfiltered velocity, as the PPV)
             self._pvs2[k] = max(self._pvs2[k], float(np.max(np.sum(v[g].astype(np.float64) ** 2, axis=0))))
-        if self._vt.shape[0] < n:
-            self._vt = np.empty((n, len(self.channels)))
-        vt = self._vt[:n]
-        vt[...] = v.T  # [n, n_channels]: the kernel walks samples, channels inner
         seg_len = segment or n
         if n % seg_len:
             raise ValueError(f"{n} samples are not a whole number of segments of {seg_len}")
@@ -210,7 +205,7 @@ class VibrationMeter:
         while pos < n:  # split at the 30 s cycle boundaries
             in_cycle = self._cycle_len - (self.n_seen % self._cycle_len)
             seg = min(in_cycle, n - pos)
-            self._run(vt[pos:pos + seg], pos)
+            self._run(v[:, pos:pos + seg], pos)
             pos += seg
             if seg == in_cycle:
                 if self._cycle_valid:
@@ -222,7 +217,7 @@ class VibrationMeter:
         _meter_kernel(v, self.n_seen, self._has_prev, offset, self._seg_len, self._a, self._all_sos,
                       self.sos.shape[0], self._z, self._f, self._ix, self._ring, self._ring_pos, self._seg,
                       self._work)
-        self.n_seen += v.shape[0]
+        self.n_seen += v.shape[1]
         self._has_prev = True
 
     def skip(self, n_samples: int) -> None:
@@ -374,217 +369,284 @@ _TILE = 64
 @njit(cache=True, nogil=True, error_model="numpy")  # IEEE division: x / 0 is ±inf or NaN, no check
 def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, ring, ring_pos,
                   seg, work):  # pragma: no cover - compiled
-    """One pass over a chunk v [n, n_channels] inside one 30 s cycle; updates every state in place.
+    """One pass over a chunk v [n_channels, n] (float32 or float64) inside one 30 s cycle;
+    updates every state in place.
 
     sos: the KB chain's ``nsec`` biquads, then the optional high-pass's; z [section, 2, channel]
     their states; f [_NF, channel] the float states (rows _F_*), ix [3, channel] the KB_Fmax
-    index and the peak indices (record, interval); ring [channel, window] the last second of v²,
+    index and the peak indices (record, interval); ring [window, channel] the last second of v²,
     ring_pos (write position, samples filled); seg [2, segment, channel] the per-segment maxima
-    of KB_F² and |v|; work [2, _TILE, channel] scratch (KB_F² and the high-passed velocity).
+    of KB_F² and |v|; work [3, _TILE + 1, channel] scratch (the tile's velocity, its KB_F², its
+    high-passed velocity; row 0 of the last the sample before the tile).
 
-    Per tile of samples, two passes, each sample by sample (so the result does not depend on
-    how the record is cut into chunks): the recursions (biquads in transposed direct form II,
-    as scipy.signal.sosfilt, and the KB_F² running mean) with the channels as the inner loop,
-    which the compiler vectorises (the channels' recursions are independent); then, channel by
-    channel with the states in registers, the maxima, zero crossings, peaks and the 1 s window.
-    No fast-math: every operation rounds as written.
+    Per tile of samples, every step sample by sample (so the result does not depend on how the
+    record is cut into chunks) with the channels as the inner loop, which the compiler
+    vectorises (the channels are independent): the recursions (biquads in transposed direct
+    form II, as scipy.signal.sosfilt, and the KB_F² running mean); the maxima, the 1 s window
+    and the last zero crossing as branch-free selects; then, only for a channel with a new
+    peak in the tile or a crossing pending after its peak, the peak bookkeeping one sample at a
+    time. No fast-math: every operation rounds as written.
     """
-    n, nch = v.shape
+    nch, n = v.shape
     nall = sos.shape[0]
-    win = ring.shape[1]
+    win = ring.shape[0]
     one_minus_a = 1.0 - a
-    kbw = work[0]
-    xhp = work[1]
+    xin = work[0]   # rows 1..m: the tile's velocity [m/s]
+    kbw = work[1]   # rows 1..m: KB_F²
+    xh = work[2] if nall > nsec else xin  # rows 0..m: the velocity for peaks, crossings, window
     kbf2 = f[_F_KBF2]
-    rpos = ring_pos[0]   # all channels share one sample clock: one write position
-    rfill = ring_pos[1]
-    nseg = seg.shape[1]
+    kbm_ = f[_F_KBMAX2]
+    cy_ = f[_F_CYC2]
+    ikb_ = f[_F_IKBMAX2]
+    rs_ = f[_F_RING_SUM]
+    prev_ = f[_F_PREV]
+    kbi_ = ix[0]
+    bm = np.empty(nch)    # KB_F² maximum of the block
+    tm = np.empty(nch)    # |v| maximum of the tile (the velocity of the peaks)
+    rsm = np.empty(nch)   # largest running sum over the complete windows of the tile
+    s3, z3 = (sos, z) if nsec == 3 else (np.zeros((3, 6)), np.zeros((3, 2, nch)))
+    b00, b01, b02, a01, a02 = s3[0, 0], s3[0, 1], s3[0, 2], s3[0, 4], s3[0, 5]
+    b10, b11, b12, a11, a12 = s3[1, 0], s3[1, 1], s3[1, 2], s3[1, 4], s3[1, 5]
+    b20, b21, b22, a21, a22 = s3[2, 0], s3[2, 1], s3[2, 2], s3[2, 4], s3[2, 5]
+    z00, z01, z10, z11, z20, z21 = z3[0, 0], z3[0, 1], z3[1, 0], z3[1, 1], z3[2, 0], z3[2, 1]
+    rp = ring_pos[0]      # all channels share one sample clock: one write position
+    rf = ring_pos[1]
     for t0 in range(0, n, _TILE):  # tiles of samples: the scratch stays in the L1 cache
         t1 = min(t0 + _TILE, n)
-        # --- pass 1: DIN 45669-1 chain on mm/s and KB_F² (DIN 4150-2); the optional high-pass
-        for i in range(t0, t1):
-            vi = v[i]
-            yi = kbw[i - t0]
-            for c in range(nch):
-                yi[c] = vi[c] * 1e3
-            for k in range(nsec):
-                b0, b1, b2, a1, a2 = sos[k, 0], sos[k, 1], sos[k, 2], sos[k, 4], sos[k, 5]
-                z0 = z[k, 0]
-                z1 = z[k, 1]
+        m = t1 - t0
+        for c in range(nch):  # the tile, channels inner
+            row = v[c]
+            for j in range(m):
+                xin[j + 1, c] = row[t0 + j]
+        # --- DIN 45669-1 chain on mm/s and KB_F² (DIN 4150-2); the optional high-pass
+        if nsec == 3:  # the chain as designed: its three sections in one loop
+            for j in range(1, m + 1):
+                vi = xin[j]
+                yi = kbw[j]
+                for c in range(nch):
+                    y = vi[c] * 1e3
+                    out = b00 * y + z00[c]
+                    z00[c] = b01 * y - a01 * out + z01[c]
+                    z01[c] = b02 * y - a02 * out
+                    y = out
+                    out = b10 * y + z10[c]
+                    z10[c] = b11 * y - a11 * out + z11[c]
+                    z11[c] = b12 * y - a12 * out
+                    y = out
+                    out = b20 * y + z20[c]
+                    z20[c] = b21 * y - a21 * out + z21[c]
+                    z21[c] = b22 * y - a22 * out
+                    s2 = a * kbf2[c] + one_minus_a * out * out
+                    kbf2[c] = s2
+                    yi[c] = s2
+        else:
+            for j in range(1, m + 1):
+                vi = xin[j]
+                yi = kbw[j]
+                for c in range(nch):
+                    yi[c] = vi[c] * 1e3
+            _sections(kbw, m, sos, 0, nsec, z)
+            for j in range(1, m + 1):
+                yi = kbw[j]
                 for c in range(nch):
                     yc = yi[c]
-                    out = b0 * yc + z0[c]
-                    z0[c] = b1 * yc - a1 * out + z1[c]
-                    z1[c] = b2 * yc - a2 * out
-                    yi[c] = out
-            for c in range(nch):
-                yc = yi[c]
-                s2 = a * kbf2[c] + one_minus_a * yc * yc
-                kbf2[c] = s2
-                yi[c] = s2
-            hi = xhp[i - t0]
-            for c in range(nch):
-                hi[c] = vi[c]
-            for k in range(nsec, nall):
-                b0, b1, b2, a1, a2 = sos[k, 0], sos[k, 1], sos[k, 2], sos[k, 4], sos[k, 5]
-                z0 = z[k, 0]
-                z1 = z[k, 1]
+                    s2 = a * kbf2[c] + one_minus_a * yc * yc
+                    kbf2[c] = s2
+                    yi[c] = s2
+        if nall > nsec:
+            for j in range(1, m + 1):
+                vi = xin[j]
+                hi = xh[j]
                 for c in range(nch):
-                    x = hi[c]
-                    out = b0 * x + z0[c]
-                    z0[c] = b1 * x - a1 * out + z1[c]
-                    z1[c] = b2 * x - a2 * out
-                    hi[c] = out
-        # --- pass 2: per channel, the maxima of KB_F², crossings, peaks, the 1 s window
+                    hi[c] = vi[c]
+            _sections(xh, m, sos, nsec, nall, z)
+        # row 0: the sample before the tile; without one (record start, gap) the first sample
+        # itself, so that no crossing is found before it
+        hp = has_prev | (t0 > 0)
+        x0 = xh[0]
+        x1 = xh[1]
         for c in range(nch):
-            kbm = f[_F_KBMAX2, c]
-            kbi = ix[0, c]
-            cy = f[_F_CYC2, c]
-            ikb = f[_F_IKBMAX2, c]
-            prev = f[_F_PREV, c]
-            lc = f[_F_LAST_CROSS, c]
-            pk0 = f[_F_PEAK, c]
+            x0[c] = prev_[c] if hp else x1[c]
+        # --- maxima and the 1 s window, in blocks of samples without events (segment end, ring
+        # wrap, first complete window) but at their last sample. A maximum is taken as
+        # (x if x > m else m) + 0.0: the same value (no operand is ever -0.0), but a select the
+        # compiler keeps as one (a bare select it turns into a conditional, masked, store)
+        for c in range(nch):
+            tm[c] = 0.0
+        have = False
+        i = t0
+        while i < t1:
+            sg = (seg_off + i) // seg_len
+            left = seg_len - (seg_off + i) % seg_len   # samples left in segment sg
+            mb = min(t1 - i, left, win - rp)
+            if rf < win:
+                mb = min(mb, win - rf)
+            full = rf == win
+            # a window ending on the wrap counts with the re-summed value (below)
+            nupd = mb - 1 if rp + mb == win else mb
+            sa_ = seg[1, sg]
+            for c in range(nch):
+                bm[c] = 0.0
+            for k in range(mb):
+                j = i + k - t0 + 1
+                xr = xin[j]
+                sr = kbw[j]
+                for c in range(nch):  # PPV and the block's KB_F² maximum
+                    ax = abs(xr[c])
+                    s = sa_[c]
+                    sa_[c] = (ax if ax > s else s) + 0.0
+                    s2 = sr[c]
+                    s = bm[c]
+                    bm[c] = (s2 if s2 > s else s) + 0.0
+                hr = xh[j]
+                if nall > nsec:
+                    for c in range(nch):  # the tile's maximum of the high-passed |v|
+                        ax = abs(hr[c])
+                        s = tm[c]
+                        tm[c] = (ax if ax > s else s) + 0.0
+                rr = ring[rp + k]
+                for c in range(nch):  # the 1 s window: running sum of v²
+                    x = hr[c]
+                    x2 = x * x
+                    r = rs_[c] + (x2 - rr[c])
+                    rr[c] = x2
+                    rs_[c] = r
+                if full & (k < nupd):  # a complete window ends here
+                    if have:
+                        for c in range(nch):
+                            r = rs_[c]
+                            q = rsm[c]
+                            rsm[c] = (r if r > q else q) + 0.0
+                    else:
+                        for c in range(nch):
+                            rsm[c] = rs_[c]
+                        have = True
+            sk_ = seg[0, sg]
+            for c in range(nch):
+                b = bm[c]
+                s = sk_[c]
+                sk_[c] = (b if b > s else s) + 0.0
+                s = cy_[c]
+                cy_[c] = (b if b > s else s) + 0.0
+                s = ikb_[c]
+                ikb_[c] = (b if b > s else s) + 0.0
+                if nall == nsec:  # no sample of the segment before the tile is above the peak
+                    s = sa_[c]
+                    tm[c] = (s if s > tm[c] else tm[c]) + 0.0
+            for c in range(nch):
+                if bm[c] > kbm_[c]:  # a new KB_Fmax: its first sample
+                    b = bm[c]
+                    for k in range(mb):
+                        if kbw[i + k - t0 + 1, c] == b:
+                            kbm_[c] = b
+                            kbi_[c] = start + i + k
+                            break
+            # --- the events at the block's last sample
+            rp += mb
+            if rp == win:
+                rp = 0
+                for c in range(nch):  # re-sum once per window: no drift of the running sum
+                    rs_[c] = 0.0
+                for k in range(win):
+                    rr = ring[k]
+                    for c in range(nch):
+                        rs_[c] += rr[c]
+                if full:  # this sample's window counts with the re-summed value
+                    for c in range(nch):
+                        r = rs_[c]
+                        rsm[c] = r if (not have) | (r > rsm[c]) else rsm[c]
+                    have = True
+            if rf < win:
+                rf += mb
+                if rf == win:  # the first complete window ends here
+                    for c in range(nch):
+                        r = rs_[c]
+                        rsm[c] = r if (not have) | (r > rsm[c]) else rsm[c]
+                    have = True
+            i += mb
+        if have:
+            vms = f[_F_VMS2]
+            for c in range(nch):
+                # max(rs) / win is max(rs / win) exactly (a correctly rounded division by a
+                # positive number keeps the order)
+                ms = rsm[c] / win
+                vm = vms[c]
+                vms[c] = ms if (vm != vm) | (ms > vm) else vm
+        # --- peaks and the crossings around them
+        for c in range(nch):
             pk1 = f[_F_PEAK1, c]
             i0 = ix[1, c]
             i1 = ix[2, c]
-            bf0 = f[_F_BEFORE, c]
-            bf1 = f[_F_BEFORE1, c]
             af0 = f[_F_AFTER, c]
             af1 = f[_F_AFTER1, c]
-            rs = f[_F_RING_SUM, c]
-            # the largest running sum over complete windows: max(rs) / win is max(rs / win)
-            # exactly (a correctly rounded division by a positive number keeps the order)
-            rsm = 0.0
-            have = False
-            rc = ring[c]
-            hp = has_prev | (t0 > 0)
-            rp = rpos
-            rf = rfill
-            sg = (seg_off + t0) // seg_len
-            left = seg_len - (seg_off + t0) % seg_len   # samples left in segment sg
-            sa = seg[1, sg, c]
-            sk = seg[0, sg, c]
-            # Crossings matter only around a new peak: a tile without one (and with no crossing
-            # pending after an earlier peak) skips them and finds its last crossing at the end.
-            slow = ((i0 >= 0) & (af0 != af0)) | ((i1 >= 0) & (af1 != af1))
-            if not slow:
-                for i in range(t0, t1):
-                    if abs(xhp[i - t0, c]) > pk1:
-                        slow = True
-                        break
-            i = t0
-            while i < t1:
-                # a block of samples without events (segment end, ring wrap, window filled)
-                # but at its last sample
-                m = min(t1 - i, left, win - rp)
-                if rf < win:
-                    m = min(m, win - rf)
-                full = rf == win
-                for i in range(i, i + m):
-                    g = start + i
-                    x = v[i, c]
-                    ax = abs(x)
-                    sa = ax if ax > sa else sa
-                    s2 = kbw[i - t0, c]
-                    if s2 > kbm:
-                        kbm = s2
-                        kbi = g
-                    cy = s2 if s2 > cy else cy
-                    ikb = s2 if s2 > ikb else ikb
-                    sk = s2 if s2 > sk else sk
-                    x = xhp[i - t0, c]
-                    if slow:
-                        # zero crossing between the previous sample and this one (selects:
-                        # noise crosses at random, a branch would be mispredicted half the time)
-                        cross = hp & ((prev >= 0.0) != (x >= 0.0))
+            if ((i0 >= 0) & (af0 != af0)) | ((i1 >= 0) & (af1 != af1)) | (tm[c] > pk1):
+                # a new peak in the tile, or a crossing pending after a peak: sample by sample
+                pk0 = f[_F_PEAK, c]
+                bf0 = f[_F_BEFORE, c]
+                bf1 = f[_F_BEFORE1, c]
+                lc = f[_F_LAST_CROSS, c]
+                prev = xh[0, c]
+                for j in range(1, m + 1):
+                    g = start + t0 + j - 1
+                    x = xh[j, c]
+                    if (prev >= 0.0) != (x >= 0.0):
                         tc = g - 1 + prev / (prev - x)
-                        lc = tc if cross else lc
-                        af0 = tc if cross & (i0 >= 0) & (af0 != af0) else af0  # pending (NaN)
-                        af1 = tc if cross & (i1 >= 0) & (af1 != af1) else af1
-                        ax = abs(x)
-                        if ax > pk1:  # the interval peak is never above the record peak
-                            pk1 = ax
-                            i1 = g
-                            bf1 = lc
-                            af1 = _NAN
-                            if ax > pk0:
-                                pk0 = ax
-                                i0 = g
-                                bf0 = lc
-                                af0 = _NAN
-                        prev = x
-                        hp = True
-                    x2 = x * x
-                    rs += x2 - rc[rp]
-                    rc[rp] = x2
-                    rp += 1
-                    if full & ((not have) | (rs > rsm)) & (rp != win):  # a complete window ends here (wrap: below)
-                        rsm = rs
-                        have = True
-                # --- the events at the block's last sample
-                if rp == win:
-                    rp = 0
-                    rs = 0.0  # re-sum once per window: no drift of the running sum
-                    for k in range(win):
-                        rs += rc[k]
-                    if full:  # this sample's window counts with the re-summed value
-                        rsm = rs if (not have) | (rs > rsm) else rsm
-                        have = True
-                if rf < win:
-                    rf += m
-                    if rf == win:  # the first complete window ends here
-                        rsm = rs if (not have) | (rs > rsm) else rsm
-                        have = True
-                left -= m
-                if left == 0:
-                    seg[1, sg, c] = sa
-                    seg[0, sg, c] = sk
-                    sg += 1
-                    left = seg_len
-                    if sg < nseg:
-                        sa = seg[1, sg, c]
-                        sk = seg[0, sg, c]
-                i += 1
-            if not slow:
-                for i in range(t1 - 1, t0 - 1, -1):  # the last crossing of the tile
-                    x = xhp[i - t0, c]
-                    if i > t0:
-                        pv = xhp[i - t0 - 1, c]
-                    elif hp:
-                        pv = prev
-                    else:
-                        break
+                        lc = tc
+                        if (i0 >= 0) & (af0 != af0):  # pending (NaN)
+                            af0 = tc
+                        if (i1 >= 0) & (af1 != af1):
+                            af1 = tc
+                    ax = abs(x)
+                    if ax > pk1:  # the interval peak is never above the record peak
+                        pk1 = ax
+                        i1 = g
+                        bf1 = lc
+                        af1 = _NAN
+                        if ax > pk0:
+                            pk0 = ax
+                            i0 = g
+                            bf0 = lc
+                            af0 = _NAN
+                    prev = x
+                f[_F_LAST_CROSS, c] = lc
+                f[_F_PEAK, c] = pk0
+                f[_F_PEAK1, c] = pk1
+                ix[1, c] = i0
+                ix[2, c] = i1
+                f[_F_BEFORE, c] = bf0
+                f[_F_BEFORE1, c] = bf1
+                f[_F_AFTER, c] = af0
+                f[_F_AFTER1, c] = af1
+            else:  # only the tile's last crossing
+                x = xh[m, c]
+                for j in range(m, 0, -1):
+                    pv = xh[j - 1, c]
                     if (pv >= 0.0) != (x >= 0.0):
-                        lc = start + i - 1 + pv / (pv - x)
+                        f[_F_LAST_CROSS, c] = start + t0 + j - 2 + pv / (pv - x)
                         break
-                prev = xhp[t1 - 1 - t0, c]
-            if sg < nseg:
-                seg[1, sg, c] = sa
-                seg[0, sg, c] = sk
-            if have:
-                ms = rsm / win
-                vm = f[_F_VMS2, c]
-                f[_F_VMS2, c] = ms if (vm != vm) | (ms > vm) else vm
-            f[_F_KBMAX2, c] = kbm
-            ix[0, c] = kbi
-            f[_F_CYC2, c] = cy
-            f[_F_IKBMAX2, c] = ikb
-            f[_F_PREV, c] = prev
-            f[_F_LAST_CROSS, c] = lc
-            f[_F_PEAK, c] = pk0
-            f[_F_PEAK1, c] = pk1
-            ix[1, c] = i0
-            ix[2, c] = i1
-            f[_F_BEFORE, c] = bf0
-            f[_F_BEFORE1, c] = bf1
-            f[_F_AFTER, c] = af0
-            f[_F_AFTER1, c] = af1
-            f[_F_RING_SUM, c] = rs
-            if c == nch - 1:
-                rpos = rp
-                rfill = rf
-    ring_pos[0] = rpos
-    ring_pos[1] = rfill
+                    x = pv
+            prev_[c] = xh[m, c]
+    ring_pos[0] = rp
+    ring_pos[1] = rf
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _sections(x, m, sos, k0, k1, z):  # pragma: no cover - compiled
+    """Biquads k0..k1-1 of ``sos`` (transposed direct form II, as scipy.signal.sosfilt) in place
+    on rows 1..m of x [row, channel], section by section, with their states z."""
+    nch = x.shape[1]
+    for k in range(k0, k1):
+        b0, b1, b2, a1, a2 = sos[k, 0], sos[k, 1], sos[k, 2], sos[k, 4], sos[k, 5]
+        z0 = z[k, 0]
+        z1 = z[k, 1]
+        for j in range(1, m + 1):
+            xj = x[j]
+            for c in range(nch):
+                y = xj[c]
+                out = b0 * y + z0[c]
+                z0[c] = b1 * y - a1 * out + z1[c]
+                z1[c] = b2 * y - a2 * out
+                xj[c] = out
 
 
 def kb_f_series(v_m_s, fs_hz: float) -> np.ndarray:
