@@ -117,3 +117,26 @@ def test_a_campaign_with_a_bad_time_zone_fails_at_load_naming_the_field(tmp_path
     with pytest.raises(ConfigError) as e:
         load_campaign(p)
     assert "nodes[0].params.time_zone" in str(e.value) and "Europe/Atlantis" in str(e.value)
+
+
+def test_each_comparator_numbers_its_alarm_episodes_from_one_whatever_ran_before_in_the_process():
+    """Two bursts above the DIN 4150-3 limit, 10 s apart, one on each axis: every episode of the
+    comparator (both standards, both axes) in one numbering 1, 2, ..., and a second comparator in
+    the same process numbers its own from 1 again."""
+    def ids(comp):
+        t = np.arange(int(20 * FS)) / FS
+        v = np.zeros((2, t.size))
+        for row, t_b in ((0, 2.0), (1, 12.0)):  # 10 Hz bursts of 20 mm/s (limit 5 mm/s at 10 Hz)
+            on = (t >= t_b) & (t < t_b + 0.5)
+            v[row, on] = 0.02 * np.sin(2 * np.pi * 10 * t[on])
+        n, got = 50, []
+        for k, i in enumerate(range(0, t.size, n)):
+            alarms, _, _ = comp.process(ChunkIn("g", i / FS, FS, ["z", "x"], v[:, i:i + n], k))
+            got += [(a.episode_id, a.axis, a.standard) for a in alarms if a.severity in (WARNING, ALARM)]
+        return got
+
+    first = ids(Comparator(ComparatorSettings()))
+    assert ("DIN 4150-3" in {s for _, _, s in first}) and {a for _, a, _ in first} == {"z", "x"}
+    assert sorted({e for e, _, _ in first}) == list(range(1, len({e for e, _, _ in first}) + 1))
+    assert [e for e, _, _ in first] == sorted(e for e, _, _ in first)  # numbered in the order they begin
+    assert ids(Comparator(ComparatorSettings())) == first

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import itertools
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -325,7 +326,7 @@ def _segment(ss, items) -> axle_speed.SensorSegment:
 
 
 class _SensorState:
-    def __init__(self, sensor_id, axes, fs_hz, t0_s, s: ComparatorSettings, location: str = ""):
+    def __init__(self, sensor_id, axes, fs_hz, t0_s, s: ComparatorSettings, location: str = "", episode_ids=None):
         self.sensor_id, self.axes, self.fs_hz = sensor_id, list(axes), fs_hz
         self.s = s
         opt = s.sensor_options.get(sensor_id, SensorOptions())
@@ -358,9 +359,9 @@ class _SensorState:
             (s.warning_fraction, 1.0) if s.warning_fraction < 1 else (1.0,))
         self.rule = rule
         self.ep3 = {a: Episode(clear_fraction=s.clear_fraction, hold_s=s.hold_s, levels=rule.levels,
-                               min_duration_s=rule.min_duration_s) for a in axes}
+                               min_duration_s=rule.min_duration_s, ids=episode_ids) for a in axes}
         self.ep2 = {a: Episode(clear_fraction=s.clear_fraction, hold_s=s.hold_s,
-                               min_duration_s=rule.min_duration_s) for a in axes}
+                               min_duration_s=rule.min_duration_s, ids=episode_ids) for a in axes}
         self.period, self.period_end_s = None, -math.inf
         self.set_period(ev.period if s.period_mode == "fixed" else self._clock_period(t0_s))
         self.interval_start = t0_s
@@ -443,6 +444,7 @@ class Comparator:
         self.stats: dict[str, SensorStats] = {}
         self.continuity: dict[str, StreamContinuity] = {}
         self.unknown: dict[str, int] = {}
+        self.episode_ids = itertools.count(1)  # the alarm episodes of this comparator, numbered from 1
         self._passage = None          # (id, t_start)
         self._passage_count = 0
         self._active: set[str] = set()  # sensors active in the open passage
@@ -571,7 +573,8 @@ class Comparator:
                             f"{c.fs_hz:g} Hz {list(c.axes)}; metrics restarted")
             ss = None
         if ss is None:
-            ss = self.sensors[c.sensor_id] = _SensorState(c.sensor_id, c.axes, c.fs_hz, c.t0_s, self.s, c.location)
+            ss = self.sensors[c.sensor_id] = _SensorState(c.sensor_id, c.axes, c.fs_hz, c.t0_s, self.s, c.location,
+                                                              self.episode_ids)
             st.fs_hz, st.kb_valid = c.fs_hz, ss.meter.kb_valid
             st.notes += [n for n in ss.notes3 if n not in st.notes]
             if not ss.meter.kb_valid:

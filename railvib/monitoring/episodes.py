@@ -19,7 +19,6 @@ import itertools
 from dataclasses import dataclass
 
 INFO, WARNING, ALARM, CLEAR = 0, 1, 2, 3  # = VibrationAlarm.SEVERITY_*
-_episode_ids = itertools.count(1)
 
 
 def check_levels(levels, where: str = "alarm levels") -> tuple:
@@ -47,7 +46,9 @@ class EpisodeEvent:
 
 class Episode:
     def __init__(self, warning_fraction: float = 0.8, clear_fraction: float = 0.7, hold_s: float = 2.0,
-                 max_severity: int = ALARM, levels=None, min_duration_s: float = 0.0):
+                 max_severity: int = ALARM, levels=None, min_duration_s: float = 0.0, ids=None):
+        """``ids``: the iterator numbering the episodes (shared by the episodes of one comparator,
+        so its alarms have one numbering from 1; default: this episode's own, from 1)."""
         if not (0 < warning_fraction <= 1 and 0 < clear_fraction < 1 and hold_s >= 0 and min_duration_s >= 0):
             raise ValueError("episode: expected 0 < warning_fraction <= 1, 0 < clear_fraction < 1, hold_s >= 0, "
                              "min_duration_s >= 0")
@@ -57,6 +58,7 @@ class Episode:
             (warning_fraction, 1.0) if warning_fraction < 1 else (1.0,))
         self.level = 0                    # 0: no episode; else 1 + index of the highest level fired
         self.episode_id = 0
+        self._ids = ids if ids is not None else itertools.count(1)
         self._quiet_since = None
         self._above_since = [None] * len(self.levels)   # (start of the first step above, its stamp)
         self._max = (0.0, 0.0, 0.0)   # value, limit, frequency of the episode's peak
@@ -90,7 +92,7 @@ class Episode:
                 self._above_since[i] = None
         if fire is not None:
             if self.level == 0:
-                self.episode_id = next(_episode_ids)
+                self.episode_id = next(self._ids)
                 self._max = (value, limit, frequency_hz)
             self.level = fire + 1
             lv = self.levels[fire]
