@@ -79,7 +79,9 @@ def cmd_recover(args) -> int:
 
 def cmd_export(args) -> int:
     topics = [t for t in args.topics.split(",") if t] if args.topics else None
-    for p in export(args.bag, args.out, topics, tuple(args.format.split(","))):
+    def warn(text):
+        print(f"railvib bag export: warning: {text}", file=sys.stderr)
+    for p in export(args.bag, args.out, topics, tuple(args.format.split(",")), warn=warn):
         print(p)
     return 0
 

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import math
 import pathlib
-import sys
 
 import numpy as np
 
@@ -33,9 +33,11 @@ def _flatten(d, prefix=""):
 FORMATS = ("csv", "jsonl")
 
 
-def export(bag, out_dir, topics=None, formats=FORMATS, progress="stderr") -> list[pathlib.Path]:
+def export(bag, out_dir, topics=None, formats=FORMATS, progress="stderr", warn=None) -> list[pathlib.Path]:
     """Topics of ``bag`` as CSV and JSON lines in ``out_dir``; a progress bar (or a line per tenth)
-    on ``progress`` (None: quiet)."""
+    on ``progress`` (None: quiet). What is not exported (a type that does not decode, a damaged
+    message) is said through ``warn(text)`` (default: the ``railvib.bag_export`` logger)."""
+    warn = warn or logging.getLogger("railvib.bag_export").warning
     from railvib.progress import Progress
     info = bag_info(bag, completeness=False)
     bad = [f for f in formats if f not in FORMATS]
@@ -48,7 +50,7 @@ def export(bag, out_dir, topics=None, formats=FORMATS, progress="stderr") -> lis
     wanted = set(topics or info.topics)
     for p in dec.problems:
         if p.split(":", 1)[0] in wanted:
-            print(f"railvib bag export: warning: {p}", file=sys.stderr)
+            warn(p)
     out_dir = pathlib.Path(out_dir)
     jsonl, rows, sensor_csv = {}, {}, {}
     written, skipped = [], {}
@@ -64,8 +66,7 @@ def export(bag, out_dir, topics=None, formats=FORMATS, progress="stderr") -> lis
         try:
             msg = dec.decode(type_name, data)
         except Exception as exc:
-            print(f"railvib bag export: warning: {topic}: message at {t_ns} ns does not decode as {type_name} "
-                  f"({exc}); skipped", file=sys.stderr)
+            warn(f"{topic}: message at {t_ns} ns does not decode as {type_name} ({exc}); skipped")
             skipped[topic] = skipped.get(topic, 0) + 1
             continue
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -107,7 +108,7 @@ def export(bag, out_dir, topics=None, formats=FORMATS, progress="stderr") -> lis
     undecodable = {p.split(":", 1)[0] for p in dec.problems}
     for topic, n in sorted(skipped.items()):
         if topic not in undecodable:  # (those were named above)
-            print(f"railvib bag export: warning: {topic}: {n} messages not exported", file=sys.stderr)
+            warn(f"{topic}: {n} messages not exported")
     if not written:
         raise BagError(f"{bag}: nothing exported: " + ("; ".join(dec.problems) if dec.problems
                                                         else "the topics hold no decodable message"))
