@@ -9,6 +9,7 @@ import pytest
 
 from tests.conftest import start, stop
 from tests.helpers.records import burst, sensors_yaml, write_csv
+from tests.helpers.waits import EchoFile, echo_to_file, wait_for, watch
 
 
 def node(module, env, **params):
@@ -38,12 +39,16 @@ def test_file_replay_through_nodes_gives_one_alarm_and_one_clear(ros_env, tmp_pa
     t, v = burst(1024.0, 14.0, peak_mm_s * 1e-3, f_hz=8.0, at_s=6.0)
     rec = write_csv(tmp_path / "rec.csv", t, {"z": v})
     sens = sensors_yaml(tmp_path / "s.yaml", rec, sensor_id="geo1", pace="realtime")
+    diag, seen = echo_to_file(ros_env, tmp_path / "diag.jsonl", "/diagnostics")
     comp = node("nodes.comparator", ros_env, line=2, location="foundation")
-    early = echo(ros_env, "/railvib/alarms", timeout=40)
-    time.sleep(1.5)
+    early = echo(ros_env, "/railvib/alarms", timeout=90)
+    seen.wait_status("railvib comparator", alive=(comp,))     # up: it subscribes within 1 s of the topic
     drv = node("nodes.sensor_driver", ros_env, sensors_file=str(sens))
-    wait_finished(drv, 40)
-    time.sleep(1.0)
+    wait_finished(drv, 60)
+    # the comparator has judged every chunk it got: nothing came for 1 s
+    seen.wait_status("railvib comparator: sensor geo1", lambda _l, _m, v: float(v["silent_s"]) >= 1.0,
+                     after=seen.mark(), alive=(comp,))
+    stop(diag)
     # a subscriber that joins after everything happened still gets the alarms (transient local)
     late = echo(ros_env, "/railvib/alarms", timeout=6)
     late_out, _ = late.communicate(timeout=30)
@@ -122,7 +127,12 @@ sensors:
         if k > lost + 6 and len(chunks_file.read_text().splitlines()) >= 8:
             break
     t_last = time.time()
-    time.sleep(3.0)
+    # the sensor falls silent after the last datagram: wait for its ERROR (asserted within 2 s below)
+    seen = EchoFile(diag_file)
+    wait_for(lambda: time.time() - t_last > 6.0 or any(
+        s["name"] == "railvib sensor shake1" and s["level"] == 2 and "silent" in s["message"]
+        for r in seen.read() if r["topic"] == "/diagnostics" and r["t_rx"] > t_last for s in r["msg"]["status"]),
+        what="the silent sensor's ERROR")
     stop(sub)
     stop(drv)
     stop(diag)
@@ -270,24 +280,35 @@ def test_comparator_publishes_periods_intervals_preview_din45672_and_writes_a_sn
     w.close()
     v = v.astype(np.float32).astype(float)
     snaps = tmp_path / "snaps"
-    comp = node("nodes.comparator", ros_env, interval_s=5.0, snapshot_pre_s=2.0, snapshot_post_s=3.0,
-                snapshot_on="alarm", snapshots_dir=str(snaps), campaign="t", estimate_speed="false",
-                sensors="['geo1']")
+    comp = watch(node("nodes.comparator", ros_env, interval_s=5.0, snapshot_pre_s=2.0, snapshot_post_s=3.0,
+                      snapshot_on="alarm", snapshots_dir=str(snaps), campaign="t", estimate_speed="false",
+                      sensors="['geo1']")).proc
     # echo ends by itself (count or timeout), so its output is complete
-    sub = echo(ros_env, "/railvib/intervals", "/railvib/passages", timeout=40, count=16)
-    sub_pv = echo(ros_env, "/railvib/preview/geo1", timeout=25, count=300)
-    time.sleep(2.0)
-    play = subprocess.run([sys.executable, "-m", "railvib.cli", "play", str(tmp_path / "in"), "--rate", "10"], env=ros_env,
-                          cwd=ROOT, capture_output=True, text=True, timeout=60)
+    sub = echo(ros_env, "/railvib/intervals", "/railvib/passages", timeout=60, count=16)
+    # the previews are volatile: their echo must subscribe before the play; it does once it has seen
+    # the comparator's preview publisher (offered at its start), and says so
+    pv_proc, pv_file = echo_to_file(ros_env, tmp_path / "pv.jsonl", "/railvib/preview/geo1")
+    watch(pv_proc).wait_line("/railvib/preview/geo1: railvib_msgs/msg/VibrationPreview")
+    comp.output.wait_line("subscribed to /railvib/sensors/geo1")
+    # railvib play waits (up to --wait-subscribers) for the comparator to match before the first chunk
+    play = subprocess.run([sys.executable, "-m", "railvib.cli", "play", str(tmp_path / "in"), "--rate", "10",
+                           "--wait-subscribers", "60"], env=ros_env, cwd=ROOT, capture_output=True, text=True,
+                          timeout=120)
     assert play.returncode == 0, play.stderr
-    time.sleep(3.0)
-    late = echo(ros_env, "/railvib/assessment", timeout=6)
+    out, e_err = sub.communicate(timeout=90)                   # the last interval: every chunk judged
+    late = echo(ros_env, "/railvib/assessment", timeout=8)    # joins after the day period ended
+    # the preview of the last chunk (75 s), or of every chunk; some may be dropped (volatile, depth 10)
+    last_pv = lambda m: m["header"]["stamp"]["sec"] + m["header"]["stamp"]["nanosec"] * 1e-9 - epoch   # noqa: E731
+    try:
+        wait_for(lambda: (lambda ms: len(ms) >= 300 or any(abs(last_pv(m) - 75.0) < 1e-3 for m in ms))(
+            pv_file.messages("/railvib/preview/geo1")), timeout=20, what="the last chunk's preview")
+    except AssertionError:
+        pass   # that one was dropped: the checks below take those that came
+    stop(pv_proc)
     late_out, _ = late.communicate(timeout=30)
-    out, e_err = sub.communicate(timeout=60)
-    out_pv, _ = sub_pv.communicate(timeout=60)
     _, c_err = stop(comp)
     recs = records(out)
-    pv = [r["msg"] for r in records(out_pv)]
+    pv = pv_file.messages("/railvib/preview/geo1")
     assert len(pv) > 100, e_err[-2000:]   # volatile, depth 10: under load some are dropped
     assert pv[0]["axes"] == ["z"] and pv[0]["interval_s"] == pytest.approx(chunk_s, rel=1e-6)
     for m in pv:   # each preview: the peak and last sample of the chunk ending at its stamp
