@@ -238,28 +238,43 @@ def analyze_bag(path, settings: EvaluationSettings, comp_settings=None, site=Non
     passages and metrics are those a live comparator with the same settings produced. A bag of
     ``progress_min_chunks`` chunks or more shows a bar (a line per tenth) on ``progress`` (None: quiet).
     """
-    import numpy as np
-    from railvib.io.bags import Decoder, bag_info, iter_raw
+    from railvib.io.bags import (Decoder, _completeness, feed_continuity, iter_sensor_batches, open_bag,
+                                 sensor_topic_names)
     from railvib.monitoring.comparator import ChunkIn
+    from railvib.monitoring.continuity import StreamContinuity
     from railvib.progress import Progress
-    from railvib.topics import SENSOR_PREFIX, SENSOR_TYPE
-    info = bag_info(path)
-    sensor_topics = [t for t, v in info.topics.items() if t.startswith(SENSOR_PREFIX) and v.type == SENSOR_TYPE]
+    from railvib.topics import SENSOR_PREFIX
+    info, files, records = open_bag(path)
+    sensor_topics = sensor_topic_names(info)
     if not sensor_topics:
         raise RecordError(f"{path}: no sensor topics ({SENSOR_PREFIX}<id>) in the bag; it has {sorted(info.topics)}")
     dec = Decoder(info)
     total = sum(info.topics[t].count for t in sensor_topics)
     bar = Progress(total, progress if total >= progress_min_chunks else None, "analyze", "chunks")
+    mcap = info.storage == "mcap"
+    cont = {n: StreamContinuity() for n in sensor_topics}
+    undecodable = []
 
     def chunks():
-        for k, (_topic, type_name, _t, data) in enumerate(iter_raw(path, sensor_topics, info), 1):
-            bar(k)
-            m = dec.decode(type_name, data)
-            n = int(m.samples_per_axis)
-            yield ChunkIn(m.sensor_id, m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, float(m.sample_rate),
-                          list(m.axes), np.asarray(m.samples, dtype=np.float64).reshape(len(m.axes), n),
-                          int(m.sequence), int(m.flags), int(m.gap_samples), m.header.frame_id,
-                          int(getattr(m, "run_id", 0)))
+        """Every chunk decoded once: for the comparator and for the bag's completeness (bag info's),
+        which is complete when the last chunk has gone (its problems then join info.problems)."""
+        k = 0
+        for batch in iter_sensor_batches(path, info, files, sensor_topics, dec, undecodable, report_damaged=True):
+            if mcap:
+                feed_continuity(cont, batch)
+            samples = batch.samples()
+            stamp, fs, seq, flags, gap, run = (batch.column(c) for c in ("stamp_s", "sample_rate", "sequence", "flags",
+                                                                          "gap_samples", "run_id"))
+            for i in range(len(batch)):
+                k += 1
+                bar(k)
+                yield ChunkIn(batch.sensor_id[i], stamp[i], fs[i], list(batch.axes[i]), samples[i], seq[i], flags[i],
+                              gap[i], batch.frame_id[i], run[i])
+        if mcap:
+            info.completeness = _completeness(files, info, records, cont, undecodable)
+        elif undecodable:
+            info.problems.append(f"{undecodable[0]} (and {len(undecodable) - 1} more)" if len(undecodable) > 1
+                                 else undecodable[0])
     # the campaign names the passages, as the live comparator of that campaign did
     report = analyze_chunks(chunks(), settings, str(path), info.problems, info.custom_data.get("campaign", "railvib"),
                             comp_settings)

@@ -95,3 +95,38 @@ def test_fast_path_is_reported_only_for_the_next_chunk_of_the_latest_run():
     assert c.add(1, 3, 0.15, N, FS) == "new"
     assert c.add(2, 0, 0.3, N, FS) == "new"
     assert c.add(1, 4, 0.2, N, FS) == "new"      # the old run again, interleaved
+
+
+def _state(c):
+    return (c.state(), c.summary(), c.received, c.duplicates, c.device_gaps, c.device_gap_samples,
+            None if c._latest is None else c._latest.run_id)
+
+
+@settings(deadline=None, max_examples=80)
+@given(st.lists(st.lists(st.tuples(st.sampled_from([0, 1, 2**64 - 1]), st.integers(0, 60), st.sampled_from([0, 0, 1]),
+                                   st.sampled_from([N, N, 20])), max_size=40), min_size=1, max_size=6),
+       st.booleans(), st.integers(2**63 - 30, 2**63 + 30))
+def test_add_many_is_add_one_by_one(batches, consecutive, base):
+    """Batches of chunks (runs, sequences with gaps and repeats, device gaps, other sizes) or of
+    runs that continue their sequence (the bulk path; sequences about 2**63 as well), after a
+    stored record: the same state through add_many as through add."""
+    a, b = StreamContinuity(), StreamContinuity()
+    rec = [{"run_id": 1, "first_sequence": 0, "first_stamp_s": 0.0, "last_sequence": 9, "end_stamp_s": 0.5,
+            "chunk_samples": N, "sample_rate_hz": FS, "held": [[0, 4]], "dropped": [[5, 6]]}]
+    if not consecutive:
+        a.merge(rec)
+        b.merge(rec)
+    seq = {}
+    for chunks in batches:
+        if consecutive:   # one run, each batch continuing it
+            rid = chunks[0][0] if chunks else 0
+            chunks = [(rid, seq.get(rid, base) + k, 0, n) for k, (_r, _s, _f, n) in enumerate(chunks)]
+            if chunks:
+                seq[rid] = chunks[-1][1] + 1
+        cols = [[rid for rid, *_ in chunks], [s for _, s, _, _ in chunks], [s * N / FS for _, s, _, _ in chunks],
+                [n for *_, n in chunks], [FS] * len(chunks), [f for _, _, f, _ in chunks],
+                [3 * f for _, _, f, _ in chunks]]
+        for k in range(len(chunks)):
+            a.add(*[col[k] for col in cols])
+        b.add_many(*cols)
+        assert _state(a) == _state(b)

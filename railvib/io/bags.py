@@ -158,6 +158,19 @@ def scan_mcap(path: pathlib.Path, want_messages: bool = True):
 def bag_info(path, completeness: bool = True) -> BagInfo:
     """What a bag holds. ``completeness``: per sensor topic recomputed from the chunks the files
     hold and the recorder's records of what it wrote and dropped (reads every sensor chunk)."""
+    info, files, records = open_bag(path)
+    if info.storage != "mcap":
+        return info
+    if completeness:
+        info.completeness = _completeness(files, info, records)
+    else:  # the last record as it is
+        info.completeness = next((r for r in reversed(records) if r), {})
+    return info
+
+
+def open_bag(path):
+    """(BagInfo without completeness, its MCAP files, the recorder's completeness records) of a
+    bag; sqlite3 bags: (BagInfo with metadata's completeness, [], [])."""
     bag = pathlib.Path(path)
     if not bag.is_dir():
         raise BagError(f"{bag}: not a bag directory")
@@ -166,7 +179,7 @@ def bag_info(path, completeness: bool = True) -> BagInfo:
     storage = (meta or {}).get("storage_identifier") or ("mcap" if list(bag.glob("*.mcap")) else
                                                          "sqlite3" if list(bag.glob("*.db3")) else "")
     if storage == "sqlite3":
-        return _rosbags_info(bag, meta, problems)
+        return _rosbags_info(bag, meta, problems), [], []
     files = _mcap_files(bag, meta)
     if not files:
         raise BagError(f"{bag}: no .mcap or .db3 files")
@@ -229,11 +242,7 @@ def bag_info(path, completeness: bool = True) -> BagInfo:
     size = sum(f.stat().st_size for f in files)
     info = BagInfo(str(bag), "mcap", [f.name for f in files], topics, start or 0, end or 0, size,
                    {}, problems, meta is not None, dict((meta or {}).get("custom_data") or {}))
-    if completeness:
-        info.completeness = _completeness(files, info, records)
-    else:  # the last record as it is
-        info.completeness = next((r for r in reversed(records) if r), {})
-    return info
+    return info, files, records
 
 
 def _loads(text) -> dict:
@@ -266,6 +275,122 @@ def _sensor_chunks(f: pathlib.Path, topics: set, dec, info: BagInfo, problems=No
                 problems.append(f"{f.name}: a chunk on {ch.topic} does not decode ({exc})")
 
 
+def sensor_topic_names(info: BagInfo) -> list:
+    """The bag's sensor chunk topics (railvib.topics.SENSOR_PREFIX, VibrationChunk)."""
+    from railvib.topics import SENSOR_PREFIX, SENSOR_TYPE
+    return [n for n, t in info.topics.items() if n.startswith(SENSOR_PREFIX) and t.type == SENSOR_TYPE]
+
+
+def _mcap_summary(path: pathlib.Path):
+    """The mcap Summary of an intact file (its statistics present), else None."""
+    from mcap.reader import make_reader
+    try:
+        with open(path, "rb") as fh:
+            summary = make_reader(fh).get_summary()
+    except Exception:
+        return None
+    return summary if summary is not None and summary.statistics is not None else None
+
+
+def iter_sensor_batches(path, info: BagInfo, files, topics, dec, problems: list, report_damaged: bool = False,
+                        batch_size: int = 2000):
+    """The sensor chunks (VibrationChunk) of ``topics`` in file order, as railvib.io.cdr_fast
+    Batches (one per MCAP chunk of an intact file, else of ``batch_size`` messages), each
+    message decoded once: read straight from the CDR bytes where they have the layout of the
+    first message of their channel and length, by rosbags (the bag's schema) otherwise. A chunk
+    that does not decode is named in ``problems`` and skipped; one whose zstd data is damaged is
+    skipped (and said on stderr with ``report_damaged``)."""
+    from railvib.io import cdr_fast
+    from railvib.topics import SENSOR_TYPE
+    wanted = set(topics)
+    if not wanted:
+        return
+    fast = dec.can_decode(SENSOR_TYPE) and cdr_fast.signature(dec.ts, SENSOR_TYPE) == cdr_fast.SIGNATURE
+
+    def fallback(fname):
+        def one(topic, data, log_time, batch):
+            data = _message_data(data)
+            if data is None:
+                if report_damaged:
+                    _damaged_message(fname, topic, log_time)
+                return
+            got = cdr_fast.decode_one(data) if fast else None
+            if got is not None:
+                lay, r = got
+                batch.add(topic, lay.frame_id, lay.sensor_id, lay.axes, float(r.stamp_s[0]), float(r.sample_rate[0]),
+                          int(r.sequence[0]), int(r.run_id[0]), lay.samples_per_axis, int(r.flags[0]),
+                          int(r.gap_samples[0]), r.samples[0], lay.kind, lay.quantity, lay.unit)
+                return
+            try:
+                m = dec.decode(info.topics[topic].type, data)
+            except Exception as exc:
+                problems.append(f"{pathlib.Path(fname).name}: a chunk on {topic} does not decode ({exc})")
+                return
+            batch.add_message(topic, m)
+        return one
+
+    if info.storage != "mcap":
+        batch, fb = cdr_fast.Batch(), fallback(path)
+        for topic, _type, t, data in iter_raw(path, sorted(wanted), info):
+            fb(topic, data, t, batch)
+            if len(batch) >= batch_size:
+                yield batch
+                batch = cdr_fast.Batch()
+        if len(batch):
+            yield batch
+        return
+    for f in files:
+        fb = fallback(f)
+        summary = _mcap_summary(f)
+        if summary is not None and summary.chunk_indexes:  # intact: chunk by chunk, many messages at once
+            ids = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in wanted}
+            if not ids:
+                continue
+            for ci in summary.chunk_indexes:
+                if ci.message_index_offsets and not any(c in ci.message_index_offsets for c in ids):
+                    continue
+                with open(f, "rb") as fh:
+                    buf = cdr_fast.chunk_records(fh, ci)
+                offs, lens = cdr_fast.message_records(buf)
+                if not offs.size:
+                    continue
+                ch, lt = cdr_fast.message_fields(buf, offs)
+                batch = cdr_fast.decode_records(buf, offs, lens, ch, ids, fb, lt, fast=fast)
+                if len(batch):
+                    yield batch
+            continue
+        batch = cdr_fast.Batch()
+        for kind, rec in scan_mcap(f):
+            if kind != "message":
+                continue
+            ch, m = rec
+            if ch is None or ch.topic not in wanted:
+                continue
+            fb(ch.topic, bytes(m.data), m.log_time, batch)
+            if len(batch) >= batch_size:
+                yield batch
+                batch = cdr_fast.Batch()
+        if len(batch):
+            yield batch
+
+
+def feed_continuity(cont: dict, batch) -> None:
+    """Every chunk of a Batch into its topic's StreamContinuity (``cont``: topic → it)."""
+    by_topic = {}
+    for i, t in enumerate(batch.topic):
+        by_topic.setdefault(t, []).append(i)
+    cols = [batch.column(k) for k in ("run_id", "sequence", "stamp_s", "samples_per_axis", "sample_rate",
+                                      "flags", "gap_samples")]
+    for t, idx in by_topic.items():
+        c = cont.get(t)
+        if c is None:
+            continue
+        if len(idx) == len(batch.topic):
+            c.add_many(*cols)
+        else:
+            c.add_many(*[[col[i] for i in idx] for col in cols])
+
+
 def chunk_key(c):
     """(run_id, sequence, stamp [s], samples_per_axis, sample_rate [Hz], flags, gap_samples) of a
     decoded VibrationChunk (run_id 0 for bags from before run_id)."""
@@ -273,23 +398,31 @@ def chunk_key(c):
             int(c.samples_per_axis), float(c.sample_rate), int(c.flags), int(c.gap_samples))
 
 
-def _completeness(files, info: BagInfo, records) -> dict:
+def scan_continuity(files, info: BagInfo, dec=None):
+    """({sensor topic: StreamContinuity} of the chunks the files hold, problems of chunks that do
+    not decode)."""
+    from railvib.monitoring.continuity import StreamContinuity
+    sensors = sensor_topic_names(info)
+    cont = {n: StreamContinuity() for n in sensors}
+    undecodable = []
+    if sensors:
+        dec = dec or Decoder(info)
+        for batch in iter_sensor_batches(info.path, info, files, sensors, dec, undecodable):
+            feed_continuity(cont, batch)
+    return cont, undecodable
+
+
+def _completeness(files, info: BagInfo, records, cont=None, undecodable=None) -> dict:
     """Per sensor topic (railvib.monitoring.continuity) from the chunks the files hold, merged with
     the recorder's records (what it wrote, dropped, and the span it saw); ``_recorder``: drops of
-    every topic."""
+    every topic. ``cont``, ``undecodable``: scan_continuity's result when the caller has it."""
     from railvib.monitoring.continuity import StreamContinuity
-    from railvib.topics import SENSOR_PREFIX, SENSOR_TYPE
-    sensors = {n for n, t in info.topics.items() if n.startswith(SENSOR_PREFIX) and t.type == SENSOR_TYPE}
-    cont = {n: StreamContinuity() for n in sensors}
-    if sensors:
-        dec = Decoder(info)
-        undecodable = []
-        for f in files:
-            for topic, c in _sensor_chunks(f, sensors, dec, info, undecodable):
-                cont[topic].add(*chunk_key(c))
-        if undecodable:
-            info.problems.append(f"{undecodable[0]} (and {len(undecodable) - 1} more)" if len(undecodable) > 1
-                                 else undecodable[0])
+    from railvib.topics import SENSOR_PREFIX
+    if cont is None:
+        cont, undecodable = scan_continuity(files, info)
+    if undecodable:
+        info.problems.append(f"{undecodable[0]} (and {len(undecodable) - 1} more)" if len(undecodable) > 1
+                             else undecodable[0])
     dropped = 0
     for rec in records:
         for topic, v in rec.items():

@@ -144,6 +144,42 @@ class StreamContinuity:
             self.device_gap_samples += int(gap_samples)
         return "next" if fast else "new"
 
+    def add_many(self, run_ids, sequences, stamps_s, samples_per_axis, sample_rates_hz, flags, gap_samples) -> None:
+        """:meth:`add` of every chunk of these lists (all stored), in order; the same state as one
+        by one. One run continuing its sequence with no device gap (a bag's usual stream) is taken
+        at once."""
+        n = len(sequences)
+        if not n:
+            return
+        rid, s0, s1 = int(run_ids[0]), int(sequences[0]), int(sequences[-1])
+        run = self.runs.get(rid)
+        simple = (s1 - s0 == n - 1 and (run is None or (not run.dropped.r and not run.claimed.r
+                                                        and (not run.held.r or s0 > run.held.r[-1][1]))))
+        if simple and n > 1:
+            import numpy as np
+            seq = np.asarray(sequences, dtype=object if s1 >= 2 ** 63 else np.int64)
+            simple = len(set(run_ids)) == 1 and bool(np.all(np.diff(seq) == 1)) and \
+                not any(int(f) & FLAG_GAP for f in flags)
+        elif simple:
+            simple = not int(flags[0]) & FLAG_GAP
+        if not simple:
+            for k in range(n):
+                self.add(run_ids[k], sequences[k], stamps_s[k], samples_per_axis[k], sample_rates_hz[k], flags[k],
+                         gap_samples[k])
+            return
+        run = self._run(rid)
+        self.received += n
+        r = run.held.r
+        if r and s0 == r[-1][1] + 1:
+            r[-1][1] = s1
+        else:
+            r.append([s0, s1])
+        for k in (0, n - 1):
+            fs, t, spa = float(sample_rates_hz[k]), stamps_s[k], int(samples_per_axis[k])
+            end = t + spa / fs if fs > 0 else t
+            run.extend(int(sequences[k]), t, spa, fs, int(sequences[k]), end)
+        self._latest = run
+
     def holds(self, run_id: int, sequence: int) -> bool:
         run = self.runs.get(int(run_id))
         return run is not None and int(sequence) in run.held
