@@ -414,7 +414,17 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
     for t0 in range(0, n, _TILE):  # tiles of samples: the scratch stays in the L1 cache
         t1 = min(t0 + _TILE, n)
         m = t1 - t0
-        for c in range(nch):  # the tile, channels inner
+        c = 0
+        while c + 4 <= nch:  # the tile, channels inner, four rows at a time
+            r0, r1, r2, r3 = v[c], v[c + 1], v[c + 2], v[c + 3]
+            for j in range(m):
+                xr = xin[j + 1]
+                xr[c] = r0[t0 + j]
+                xr[c + 1] = r1[t0 + j]
+                xr[c + 2] = r2[t0 + j]
+                xr[c + 3] = r3[t0 + j]
+            c += 4
+        for c in range(c, nch):
             row = v[c]
             for j in range(m):
                 xin[j + 1, c] = row[t0 + j]
