@@ -19,6 +19,7 @@ from railvib.evaluation import EvaluationSettings
 from railvib.io.bags import BagError, bag_info, recover
 from tests.conftest import ROOT, start, stop, track
 from tests.helpers.records import burst, sensors_yaml, write_csv
+from tests.helpers.waits import echo_to_file, wait_for, watch
 
 
 def node(module, env, *, preexec_fn=None, **params):
@@ -35,19 +36,30 @@ def record_session(env, tmp_path, duration_s=10.0, peak=8e-3, kill_recorder_afte
     rec = write_csv(tmp_path / "rec.csv", t, {"z": v})
     sens = sensors_yaml(tmp_path / "s.yaml", rec, sensor_id="geo1", pace="realtime")
     bags = tmp_path / "bags"
+    diag, seen = echo_to_file(env, tmp_path / "diag.jsonl", "/diagnostics")
     recorder = node("nodes.recorder", env, campaign="test", bags_dir=str(bags), **(recorder_kw or {}))
     comp = node("nodes.comparator", env)
-    time.sleep(2.5)
+    seen.wait_status("railvib recorder", alive=(recorder,))    # both up and spinning: they subscribe
+    seen.wait_status("railvib comparator", alive=(comp,))      # within 1 s of the topic appearing
     drv = node("nodes.sensor_driver", env, sensors_file=str(sens))
+    published = int(np.ceil(duration_s * 1024 / 51))
     t_kill = None
     if kill_recorder_after:
-        time.sleep(kill_recorder_after)
+        # killed once it has recorded that long of the record
+        seen.wait_status("railvib recorder: /railvib/sensors/geo1",
+                         lambda _l, _m, v: int(v["held"]) >= kill_recorder_after * 1024 / 51, alive=(recorder, drv))
         t_kill = time.time()
         recorder.send_signal(signal.SIGKILL)
-    drv.wait(duration_s + 30)
-    time.sleep(2.0)
+    drv.wait(duration_s + 60)
+    # the comparator has judged all it got (nothing for 1 s); the recorder has the last chunk
+    seen.wait_status("railvib comparator: sensor geo1", lambda _l, _m, v: float(v["silent_s"]) >= 1.0,
+                     after=seen.mark(), alive=(comp,))
+    if not kill_recorder_after:
+        seen.wait_status("railvib recorder: /railvib/sensors/geo1",
+                         lambda _l, _m, v: int(v.get("last_sequence", -1)) >= published - 1, alive=(recorder,))
     stop(comp)
     out, err = stop(recorder)
+    stop(diag)
     bag = next((bags / "test").iterdir())
     return bag, drv, t_kill, err
 
@@ -129,17 +141,28 @@ def test_sigkilled_recorder_is_recovered_with_at_most_one_second_missing(ros_env
 def test_replay_through_the_live_comparator_matches_offline_analysis(ros_env, tmp_path):
     bag, _, _, _ = record_session(ros_env, tmp_path, duration_s=12.0, peak=7e-3)
     offline = analyze_bag(bag, EvaluationSettings())
+    diag, seen = echo_to_file(ros_env, tmp_path / "diag2.jsonl", "/diagnostics")
     comp = node("nodes.comparator", ros_env)
-    sub = start(["-m", "nodes.echo", "/railvib/passages", "/railvib/alarms", "--timeout", "60"], ros_env)
-    time.sleep(2.5)
-    play = subprocess.run([sys.executable, "-m", "railvib.cli", "play", str(bag), "--fast",
+    sub, got = echo_to_file(ros_env, tmp_path / "live.jsonl", "/railvib/passages", "/railvib/alarms")
+    seen.wait_status("railvib comparator", alive=(comp,))
+    # railvib play waits (up to --wait-subscribers) for the comparator to match
+    play = subprocess.run([sys.executable, "-m", "railvib.cli", "play", str(bag), "--fast", "--wait-subscribers", "60",
                            "--topics", "/railvib/sensors/geo1"], env=ros_env, cwd=ROOT, capture_output=True,
                           text=True, timeout=120)
     assert play.returncode == 0, play.stderr
-    time.sleep(4.0)
+    # every chunk judged: the comparator got nothing for 1 s (its alarms and passage reach the echo)
+    seen.wait_status("railvib comparator: sensor geo1", lambda _l, _m, v: float(v["silent_s"]) >= 1.0,
+                     after=seen.mark(), alive=(comp,))
+    # the echo has as many passages and alarms as the offline analysis (compared one by one below)
+    try:
+        wait_for(lambda: len(got.messages("/railvib/passages")) >= len(offline["passages"]) and
+                 len(got.messages("/railvib/alarms")) >= len(offline["alarms"]), what="the live passages and alarms")
+    except AssertionError:
+        pass
     stop(comp)
-    out, _ = stop(sub)
-    recs = [json.loads(x) for x in out.splitlines()]
+    stop(sub)
+    stop(diag)
+    recs = got.read()
     passages = [r["msg"] for r in recs if r["topic"] == "/railvib/passages"]
     assert len(passages) == len(offline["passages"]) == 1
     live = passages[0]["sensors"][0]
@@ -181,10 +204,11 @@ def _rosbags_bag(path, storage):
 def test_a_bag_written_by_rosbags_plays(ros_env, tmp_path, storage):
     bag = tmp_path / f"ext_{storage}"
     _rosbags_bag(bag, storage)
-    sub = start(["-m", "nodes.echo", "/railvib/sensors/ext1", "--count", "40", "--timeout", "60"], ros_env)
-    time.sleep(2.0)
-    play = subprocess.run([sys.executable, "-m", "railvib.cli", "play", str(bag), "--rate", "4"], env=ros_env,
-                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    sub = start(["-m", "nodes.echo", "/railvib/sensors/ext1", "--count", "40", "--timeout", "90"], ros_env)
+    # railvib play waits (up to --wait-subscribers) for the echo to subscribe
+    play = subprocess.run([sys.executable, "-m", "railvib.cli", "play", str(bag), "--rate", "4",
+                           "--wait-subscribers", "60"], env=ros_env, cwd=ROOT, capture_output=True, text=True,
+                          timeout=120)
     assert play.returncode == 0, play.stderr
     out, _ = sub.communicate(timeout=60)
     msgs = [json.loads(x)["msg"] for x in out.splitlines()]
@@ -197,18 +221,23 @@ def test_disk_full_raises_alarm_and_keeps_what_was_written(ros_env, tmp_path):
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (60_000, 60_000))
     bags = tmp_path / "bags"
-    sub = start(["-m", "nodes.echo", "/railvib/alarms", "--timeout", "40"], ros_env)
-    recorder = node("nodes.recorder", ros_env, preexec_fn=limit, campaign="full", bags_dir=str(bags))
+    sub, seen = echo_to_file(ros_env, tmp_path / "alarms.jsonl", "/railvib/alarms")
+    recorder = watch(node("nodes.recorder", ros_env, preexec_fn=limit, campaign="full", bags_dir=str(bags))).proc
     t, v = burst(2048.0, 8.0, 1e-4)
     rec = write_csv(tmp_path / "rec.csv", t, {"z": v})
     sens = sensors_yaml(tmp_path / "s.yaml", rec, sensor_id="geo1", pace="realtime")
-    time.sleep(2.5)
+    recorder.output.wait_line("recording to ")                    # its bag is open
     drv = node("nodes.sensor_driver", ros_env, sensors_file=str(sens))
-    drv.wait(40)
-    time.sleep(1.5)
+    drv.wait(60)
+    # the recorder's alarm (transient local) reaches the echo
+    try:
+        wait_for(lambda: [m for m in seen.messages("/railvib/alarms") if m["standard"] == "railvib recorder"],
+                 what="the recorder's alarm", alive=(recorder,))
+    except AssertionError:
+        pass   # asserted below, with the recorder's output
     rec_out, rec_err = stop(recorder)
-    out, _ = stop(sub)
-    alarms = [json.loads(x)["msg"] for x in out.splitlines()]
+    stop(sub)
+    alarms = seen.messages("/railvib/alarms")
     assert any(a["standard"] == "railvib recorder" and "EFBIG" in a["text"] for a in alarms), rec_err
     bag = next((bags / "full").iterdir())
     md = yaml.safe_load((bag / "metadata.yaml").read_text())  # the last metadata written before the failure
@@ -291,11 +320,10 @@ def test_bag_writer_splits_by_size_and_by_duration(tmp_path):
 def test_play_start_offset_and_topic_filter(ros_env, tmp_path):
     bag = tmp_path / "ext"
     _rosbags_bag(bag, "mcap")       # 40 chunks, 50 ms apart (log time)
-    sub = start(["-m", "nodes.echo", "/railvib/sensors/ext1", "--count", "20", "--timeout", "40"], ros_env)
-    time.sleep(2.0)
+    sub = start(["-m", "nodes.echo", "/railvib/sensors/ext1", "--count", "20", "--timeout", "90"], ros_env)
     play = subprocess.run([sys.executable, "-m", "railvib.cli", "play", str(bag), "--fast", "--start-offset", "1.0",
-                           "--topics", "/railvib/sensors/ext1"], env=ros_env, cwd=ROOT, capture_output=True,
-                          text=True, timeout=60)
+                           "--topics", "/railvib/sensors/ext1", "--wait-subscribers", "60"], env=ros_env, cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
     assert play.returncode == 0 and "20 messages published" in play.stderr, play.stderr
     out, _ = sub.communicate(timeout=60)
     assert [json.loads(x)["msg"]["sequence"] for x in out.splitlines()] == list(range(20, 40))

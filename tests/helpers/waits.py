@@ -4,8 +4,10 @@ status, a node's output line), with a generous deadline, instead of fixed sleeps
 from __future__ import annotations
 
 import json
+import os
 import pathlib
 import re
+import sys
 import threading
 import time
 
@@ -17,10 +19,13 @@ DEADLINE_S = 60.0
 def wait_for(cond, timeout=DEADLINE_S, what="the condition", alive=(), interval=0.1):
     """Poll ``cond()`` until it returns something true, and return that. AssertionError naming
     ``what`` after ``timeout`` [s], or as soon as a process in ``alive`` has exited."""
-    t_end = time.monotonic() + timeout
+    t0 = time.monotonic()
+    t_end = t0 + timeout
     while True:
         v = cond()
         if v:
+            if os.environ.get("RAILVIB_TEST_WAITS"):   # how long each wait took, on stderr
+                print(f"[wait {time.monotonic() - t0:6.2f} s] {what}", file=sys.stderr)
             return v
         for p in alive:
             if p.poll() is not None:
