@@ -190,7 +190,7 @@ class VibrationMeter:
         n = v.shape[1]
         if n == 0:
             return
-        if check and not np.isfinite(v).all():
+        if check and not (_all_finite(v) if v.size <= _SMALL else np.isfinite(v).all()):
             ch, k = np.argwhere(~np.isfinite(v))[0]
             raise ValueError(f"channel {self.channels[ch]!r}: sample {self.n_seen + k} "
                              f"(t = {self.t0_s + (self.n_seen + k) / self.fs_hz:.6f} s) is {v[ch, k]}")
@@ -231,6 +231,7 @@ class VibrationMeter:
         self._last_cross[:] = _NAN
         self._ring[:] = 0.0
         self._f[_F_RING_SUM] = 0.0
+        self._f[_F_RING_ACC] = 0.0
         self._ring_pos[:] = 0
         end = self.n_seen + n_samples
         if end // self._cycle_len > self.n_seen // self._cycle_len:  # the gap left the cycle
@@ -360,8 +361,8 @@ def spectrum_dominant_frequency(v_m_s, fs_hz: float, f_min_hz: float = 1.0, f_ma
 
 # rows of VibrationMeter._f, the kernel's float state [row, channel]
 (_F_KBF2, _F_KBMAX2, _F_CYC2, _F_IKBMAX2, _F_PREV, _F_LAST_CROSS, _F_PEAK, _F_PEAK1, _F_BEFORE, _F_BEFORE1,
- _F_AFTER, _F_AFTER1, _F_RING_SUM, _F_VMS2) = range(14)
-_NF = 14
+ _F_AFTER, _F_AFTER1, _F_RING_SUM, _F_VMS2, _F_RING_ACC) = range(15)
+_NF = 15
 #: samples per tile of the kernel (its scratch, 2 × tile × channels, stays in the L1 cache)
 _TILE = 64
 
@@ -399,6 +400,7 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
     cy_ = f[_F_CYC2]
     ikb_ = f[_F_IKBMAX2]
     rs_ = f[_F_RING_SUM]
+    ac_ = f[_F_RING_ACC]  # sum of v² since the last wrap, in write order
     prev_ = f[_F_PREV]
     kbi_ = ix[0]
     bm = np.empty(nch)    # KB_F² maximum of the block
@@ -515,19 +517,25 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
                         s = tm[c]
                         tm[c] = (ax if ax > s else s) + 0.0
                 rr = ring[rp + k]
-                for c in range(nch):  # the 1 s window: running sum of v²
-                    x = hr[c]
-                    x2 = x * x
-                    r = rs_[c] + (x2 - rr[c])
-                    rr[c] = x2
-                    rs_[c] = r
-                if full & (k < nupd):  # a complete window ends here
-                    if have:
-                        for c in range(nch):
-                            r = rs_[c]
-                            q = rsm[c]
-                            rsm[c] = (r if r > q else q) + 0.0
-                    else:
+                if full & (k < nupd) & have:  # a complete window ends here
+                    for c in range(nch):  # the 1 s window: running sum of v², its maximum
+                        x = hr[c]
+                        x2 = x * x
+                        r = rs_[c] + (x2 - rr[c])
+                        rr[c] = x2
+                        rs_[c] = r
+                        ac_[c] += x2
+                        q = rsm[c]
+                        rsm[c] = (r if r > q else q) + 0.0
+                else:
+                    for c in range(nch):
+                        x = hr[c]
+                        x2 = x * x
+                        r = rs_[c] + (x2 - rr[c])
+                        rr[c] = x2
+                        rs_[c] = r
+                        ac_[c] += x2
+                    if full & (k < nupd):  # the tile's first complete window ends here
                         for c in range(nch):
                             rsm[c] = rs_[c]
                         have = True
@@ -556,11 +564,8 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
             if rp == win:
                 rp = 0
                 for c in range(nch):  # re-sum once per window: no drift of the running sum
-                    rs_[c] = 0.0
-                for k in range(win):
-                    rr = ring[k]
-                    for c in range(nch):
-                        rs_[c] += rr[c]
+                    rs_[c] = ac_[c]   # (the sum of the window in the order it was written)
+                    ac_[c] = 0.0
                 if full:  # this sample's window counts with the re-summed value
                     for c in range(nch):
                         r = rs_[c]
@@ -657,6 +662,22 @@ def _sections(x, m, sos, k0, k1, z):  # pragma: no cover - compiled
                 z0[c] = b1 * y - a1 * out + z1[c]
                 z1[c] = b2 * y - a2 * out
                 xj[c] = out
+
+
+#: chunks up to this many values are checked for NaN/Inf by :func:`_all_finite` (no temporary
+#: array: a few µs less per chunk), larger ones by numpy (faster per value on strided rows)
+_SMALL = 4096
+
+
+@njit(cache=True, nogil=True)
+def _all_finite(v):  # pragma: no cover - compiled
+    """True when every sample of v [n_channels, n] is finite (no NaN, no ±inf)."""
+    n = 0
+    for c in range(v.shape[0]):
+        row = v[c]
+        for i in range(row.shape[0]):
+            n += abs(row[i]) <= 1.7976931348623157e308  # False for NaN and ±inf
+    return n == v.shape[0] * v.shape[1]
 
 
 def kb_f_series(v_m_s, fs_hz: float) -> np.ndarray:
