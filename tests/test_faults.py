@@ -3,6 +3,7 @@ lost, counted with the independent ``mcap`` reader), and device faults at the dr
 silence, a sample-rate change. Every case runs real nodes over DDS in its own domain."""
 import math
 import os
+import pathlib
 import re
 import signal
 import socket
@@ -14,7 +15,8 @@ import time
 import numpy as np
 import pytest
 
-from tests.conftest import ROOT, start, stop
+from tests.conftest import ROOT, start, stop, track
+from tests.helpers.waits import echo_to_file, wait_for
 
 FS = 1000.0        # Hz, the simulated Shake's sample rate
 BLOCK = 50         # samples per datagram (= one chunk of 0.05 s)
@@ -79,8 +81,8 @@ class Up:
     """``railvib up`` in a subprocess, its output collected by a thread."""
 
     def __init__(self, campaign, env):
-        self.proc = subprocess.Popen([sys.executable, "-m", "railvib.cli", "up", str(campaign)], env=env, cwd=ROOT,
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.proc = track(subprocess.Popen([sys.executable, "-m", "railvib.cli", "up", str(campaign)], env=env,
+                                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True), env)
         self.lines = []
         threading.Thread(target=lambda: self.lines.extend(iter(self.proc.stdout.readline, "")), daemon=True).start()
 
@@ -106,6 +108,19 @@ class Up:
         return "".join(self.lines)
 
 
+def _standby_ready(up_pid):
+    """True once a warm standby (``nodes.standby``) child of ``railvib up`` has imported its node and
+    waits for its ``go``: blocked in read(2) on its standard input (/proc/PID/syscall: 0 = read, fd 0)."""
+    for child in pathlib.Path(f"/proc/{up_pid}/task/{up_pid}/children").read_text().split():
+        try:
+            cmd = pathlib.Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")
+            if b"nodes.standby" in cmd and pathlib.Path(f"/proc/{child}/syscall").read_text().startswith("0 0x0 "):
+                return True
+        except OSError:
+            pass
+    return False
+
+
 def bag_blocks(bag_root):
     """{sensor id: {first sample index of every chunk}} of the bag, read with the mcap library."""
     from mcap.reader import make_reader
@@ -123,25 +138,48 @@ def bag_blocks(bag_root):
 @pytest.mark.parametrize("victim", ["daq1", "comparator", "simulator"])
 def test_sigkill_of_a_node_under_up_is_restarted_and_loses_at_most_one_second(ros_env, tmp_path, victim):
     port = _free_udp_port()
+    diag, seen = echo_to_file(ros_env, tmp_path / "diag.jsonl", "/diagnostics")
     up = Up(_campaign(tmp_path, port), ros_env)
     sender = ShakeSender(port)
+    topics = [f"/railvib/sensors/{sid}" for sid in CHANNELS.values()]
     try:
         pids = {m[0]: int(m[1]) for m in re.findall(r"(\w+) \(pid (\d+)\)",
-                                                     up.wait_for(r"railvib up: started .*", 30).group(0))}
-        up.wait_for(r"\[daq1\].*device shake", 30)
-        time.sleep(2.0)   # the recorder and comparator discover the sensor topics
+                                                     up.wait_for(r"railvib up: started .*", 60).group(0))}
+        t_started = time.monotonic()
+        up.wait_for(r"\[daq1\].*device shake", 60)
+        for t in topics:   # the recorder and the comparator have subscribed to the sensor topics
+            up.wait_for(rf"\[recorder\].*recording {t} ", 60)
+            up.wait_for(rf"\[comparator\].*subscribed to {t}", 60)
         sender.start()
-        time.sleep(6.0)
+        for t in topics:   # the chunks reach the recorder
+            seen.wait_status(f"railvib recorder: {t}", lambda _l, _m, v: int(v["held"]) >= 20)
+        if victim == "daq1":   # the driver's warm standby has imported its node (rclpy loaded)
+            wait_for(lambda: _standby_ready(up.proc.pid), what="the driver's warm standby")
+        # a node that ran 5 s is restarted at once (railvib up: RAN_FINE_S)
+        time.sleep(max(0.0, t_started + 6.0 - time.monotonic()))
         t_kill = time.time()
         os.kill(pids[victim], signal.SIGKILL)
-        up.wait_for(rf"{victim} restarted \(1\)", 20)
-        time.sleep(6.0)
+        up.wait_for(rf"{victim} restarted \(1\)", 30)
+        if victim == "daq1":
+            wait_for(lambda: len([x for x in up.lines if re.search(r"\[daq1\].*device shake", x)]) >= 2,
+                     what="the restarted driver's device")
+        elif victim == "comparator":
+            wait_for(lambda: all(len([x for x in up.lines if re.search(rf"\[comparator\].*subscribed to {t}", x)]) >= 2
+                                 for t in topics), what="the restarted comparator's subscriptions")
+        for t in topics:   # 2 s of chunks after the restart reach the recorder
+            mark = seen.mark()
+            n0 = int(seen.last_status(f"railvib recorder: {t}")[2]["held"])
+            seen.wait_status(f"railvib recorder: {t}", lambda _l, _m, v: int(v["held"]) >= n0 + 40, after=mark)
         sender.halt.set()
         sender.join()
-        time.sleep(1.5)   # the last chunks reach the recorder
+        for t in topics:   # the last chunks reach the recorder: its count stays the same for 1 s
+            mark = seen.mark()
+            wait_for(lambda: (lambda st: len(st) >= 2 and st[-1][2]["held"] == st[-2][2]["held"])(
+                seen.statuses(f"railvib recorder: {t}", mark)), what=f"the recorder's last chunk of {t}")
     finally:
         sender.halt.set()
         out = up.stop()
+        stop(diag)
     assert up.proc.returncode == 0, out
     assert f"{victim} exited with -9; restarting in 0 s" in out, out
     sent = set(sender.sent)
