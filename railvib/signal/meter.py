@@ -406,11 +406,19 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
     bm = np.empty(nch)    # KB_F² maximum of the block
     tm = np.empty(nch)    # |v| maximum of the tile (the velocity of the peaks)
     rsm = np.empty(nch)   # largest running sum over the complete windows of the tile
-    s3, z3 = (sos, z) if nsec == 3 else (np.zeros((3, 6)), np.zeros((3, 2, nch)))
-    b00, b01, b02, a01, a02 = s3[0, 0], s3[0, 1], s3[0, 2], s3[0, 4], s3[0, 5]
-    b10, b11, b12, a11, a12 = s3[1, 0], s3[1, 1], s3[1, 2], s3[1, 4], s3[1, 5]
-    b20, b21, b22, a21, a22 = s3[2, 0], s3[2, 1], s3[2, 2], s3[2, 4], s3[2, 5]
-    z00, z01, z10, z11, z20, z21 = z3[0, 0], z3[0, 1], z3[1, 0], z3[1, 1], z3[2, 0], z3[2, 1]
+    # The chain as designed (din45669_1.weighting_sos): a 2-pole high-pass, b = g·[1, −2, 1], a
+    # 2-pole low-pass, b = g·[1, 2, 1], and a 1-pole high-pass, b = g·[1, −1, 0], a2 = 0. Then
+    # p = b0·y gives b1·y = ∓(p + p) and b2·y = p exactly (a product with 2 is exact, rounding is
+    # symmetric), and the 1-pole's second state is ±0 (adding it changes no value but the sign
+    # of a zero, which no square sees): one loop with 12 products a sample instead of 19.
+    std = (nsec == 3 and sos[0, 1] == -2.0 * sos[0, 0] and sos[0, 2] == sos[0, 0]
+           and sos[1, 1] == 2.0 * sos[1, 0] and sos[1, 2] == sos[1, 0]
+           and sos[2, 1] == -sos[2, 0] and sos[2, 2] == 0.0 and sos[2, 5] == 0.0)
+    s3, z3 = (sos, z) if std else (np.zeros((3, 6)), np.zeros((3, 2, nch)))
+    b00, a01, a02 = s3[0, 0], s3[0, 4], s3[0, 5]
+    b10, a11, a12 = s3[1, 0], s3[1, 4], s3[1, 5]
+    b20, a21 = s3[2, 0], s3[2, 4]
+    z00, z01, z10, z11, z20 = z3[0, 0], z3[0, 1], z3[1, 0], z3[1, 1], z3[2, 0]
     rp = ring_pos[0]      # all channels share one sample clock: one write position
     rf = ring_pos[1]
     for t0 in range(0, n, _TILE):  # tiles of samples: the scratch stays in the L1 cache
@@ -431,23 +439,22 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
             for j in range(m):
                 xin[j + 1, c] = row[t0 + j]
         # --- DIN 45669-1 chain on mm/s and KB_F² (DIN 4150-2); the optional high-pass
-        if nsec == 3:  # the chain as designed: its three sections in one loop
+        if std:  # the chain as designed: its three sections in one loop
             for j in range(1, m + 1):
                 vi = xin[j]
                 yi = kbw[j]
                 for c in range(nch):
-                    y = vi[c] * 1e3
-                    out = b00 * y + z00[c]
-                    z00[c] = b01 * y - a01 * out + z01[c]
-                    z01[c] = b02 * y - a02 * out
-                    y = out
-                    out = b10 * y + z10[c]
-                    z10[c] = b11 * y - a11 * out + z11[c]
-                    z11[c] = b12 * y - a12 * out
-                    y = out
-                    out = b20 * y + z20[c]
-                    z20[c] = b21 * y - a21 * out + z21[c]
-                    z21[c] = b22 * y - a22 * out
+                    p = b00 * (vi[c] * 1e3)
+                    out = p + z00[c]
+                    z00[c] = z01[c] - ((p + p) + a01 * out)   # (b1·y − a1·out) + z1
+                    z01[c] = p - a02 * out                     # b2·y − a2·out
+                    p = b10 * out
+                    out = p + z10[c]
+                    z10[c] = ((p + p) - a11 * out) + z11[c]
+                    z11[c] = p - a12 * out
+                    p = b20 * out
+                    out = p + z20[c]
+                    z20[c] = -(p + a21 * out)
                     s2 = a * kbf2[c] + one_minus_a * out * out
                     kbf2[c] = s2
                     yi[c] = s2
