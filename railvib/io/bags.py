@@ -346,18 +346,18 @@ def iter_sensor_batches(path, info: BagInfo, files, topics, dec, problems: list,
             ids = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in wanted}
             if not ids:
                 continue
-            for ci in summary.chunk_indexes:
-                if ci.message_index_offsets and not any(c in ci.message_index_offsets for c in ids):
-                    continue
-                with open(f, "rb") as fh:
+            with open(f, "rb") as fh:
+                for ci in summary.chunk_indexes:
+                    if ci.message_index_offsets and not any(c in ci.message_index_offsets for c in ids):
+                        continue
                     buf = cdr_fast.chunk_records(fh, ci)
-                offs, lens = cdr_fast.message_records(buf)
-                if not offs.size:
-                    continue
-                ch, lt = cdr_fast.message_fields(buf, offs)
-                batch = cdr_fast.decode_records(buf, offs, lens, ch, ids, fb, lt, fast=fast)
-                if len(batch):
-                    yield batch
+                    offs, lens = cdr_fast.message_records(buf)
+                    if not offs.size:
+                        continue
+                    ch, lt = cdr_fast.message_fields(buf, offs)
+                    batch = cdr_fast.decode_records(buf, offs, lens, ch, ids, fb, lt, fast=fast)
+                    if len(batch):
+                        yield batch
             continue
         batch = cdr_fast.Batch()
         for kind, rec in scan_mcap(f):
