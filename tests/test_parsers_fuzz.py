@@ -323,3 +323,27 @@ def test_fuzz_config_loaders(tmp_path):
             return
         use_fields(got, p)
     assert fuzz_for(YAML_TEXT, check) > 0
+
+
+def _same_as_checked(data):
+    """The fast path of parse_datagram gives what the field-by-field checks give, error or not."""
+    from railvib.acquisition.backends.udp_shake import _parse_checked
+    fast, fast_err = _message_of(DatagramError, parse_datagram, data, 100)
+    ref, ref_err = _message_of(DatagramError, _parse_checked, data, 100)
+    if ref is None:
+        assert fast is None and fast_err == ref_err
+    else:
+        assert fast is not None and fast[:2] == ref[:2] and fast[2].tolist() == ref[2].tolist()
+
+
+PLAIN_DATAGRAMS = st.builds(
+    lambda q, ch, t, counts, sp: f"{{{q}{ch}{q},{sp}{t}{''.join(f',{sp}{c}' for c in counts)}}}".encode(),
+    st.sampled_from("'\""), st.text(alphabet="AEHNZ0129 '_.-", min_size=1, max_size=34),
+    st.sampled_from(["1702461372.120", "0", "-1.5", "1e9", "nan", "+3", "12345678901.1", "1.1234567890"]),
+    st.lists(st.one_of(st.integers(-2 ** 31 - 2, 2 ** 31 + 2), st.sampled_from(["+5", "007", "1_000", " 3 ", "-0"])),
+             min_size=0, max_size=101),
+    st.sampled_from(["", " ", "\t", "  "]))
+
+
+def test_fuzz_udp_fast_path_equals_the_checked_parser():
+    assert fuzz_for(st.one_of(DATAGRAMS, PLAIN_DATAGRAMS), _same_as_checked) > 0

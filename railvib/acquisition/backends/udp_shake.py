@@ -21,6 +21,7 @@ buffer was full are counted in ``counters.os_dropped``.
 from __future__ import annotations
 
 import errno
+import re
 import select
 import socket
 import struct
@@ -47,10 +48,29 @@ def max_datagram_bytes(max_samples: int) -> int:
     return 64 + (max_samples + 1) * (MAX_NUMBER_CHARS + 2)
 
 
+#: a well-formed datagram as a Shake sends it: a quoted channel, a decimal time, then plain
+#: integers of at most 18 digits; only these take the fast path of :func:`parse_datagram`
+_PLAIN = re.compile(rb"\{\s*(['\"])([ -+\--~]{1,32})\1\s*,\s*([+-]?\d{1,10}(?:\.\d{1,9})?)\s*,"
+                    rb"((?:\s*[+-]?\d{1,18}\s*,)*\s*[+-]?\d{1,18}\s*)\}")
+
+
 def parse_datagram(data: bytes, max_samples: int = 1000) -> tuple[str, float, np.ndarray]:
-    """(channel, t0 [s], counts) of one datagram; DatagramError saying what is wrong."""
+    """(channel, t0 [s], counts) of one datagram; DatagramError saying what is wrong.
+
+    A datagram of the plain form (:data:`_PLAIN`) is parsed in one pass in C; every other goes
+    through the field-by-field checks, which give the same result for the plain form (tested)."""
     if len(data) > max_datagram_bytes(max_samples):
         raise DatagramError(f"{len(data)} bytes; at most {max_datagram_bytes(max_samples)} for {max_samples} samples")
+    m = _PLAIN.fullmatch(data.strip())
+    if m is not None:
+        counts = np.array(list(map(int, m[4].split(b","))), dtype=np.float64)  # exact below 2^53
+        if counts.size <= max_samples and not np.any(np.abs(counts) > MAX_COUNT):
+            return m[2].decode("ascii"), float(m[3]), counts
+    return _parse_checked(data, max_samples)
+
+
+def _parse_checked(data: bytes, max_samples: int) -> tuple[str, float, np.ndarray]:
+    """parse_datagram's path for every datagram: each field checked, the error named."""
     try:
         text = data.decode("ascii").strip()
     except UnicodeDecodeError:
