@@ -56,7 +56,7 @@ from railvib.monitoring import axle_speed
 from railvib.evaluation import ppv_limit_m_s
 from railvib.monitoring.comparator import ChunkIn, Comparator
 from railvib.monitoring.comparator_params import settings_from_params
-from railvib.monitoring.passage_compare import (ErrorStats, compare, force_record_of_histories, measured_of_passage,
+from railvib.monitoring.passage_compare import (ErrorStats, compare, force_record_of_msg, measured_of_passage,
                                                 predicted_of_forces)
 from nodes import qos
 from nodes.ros_util import ERROR, OK, WARN, declare, diagnostic_array, from_stamp, spin_node, status, to_stamp
@@ -313,9 +313,7 @@ class ComparatorNode(Node):
                 self.predictions["unknown_passage"] += po is None
                 continue
             try:
-                rec = force_record_of_histories([np.asarray(w.force, dtype=float) for w in m.wheelsets],
-                                                m.sample_rate, from_stamp(m.header.stamp), m.rails,
-                                                [w.name for w in m.wheelsets], [w.rail or "both" for w in m.wheelsets])
+                rec = force_record_of_msg(m)
                 names = [r.name for r in self.site.receivers]
                 predicted = predicted_of_forces(rec, self.site.prediction_mobility, names, self.prediction_rate_hz)
                 comps = compare(measured_of_passage(po), predicted)

@@ -120,15 +120,33 @@ def measured_of_passage(passage) -> dict:
             for s, a, ppv, kb in sensors}
 
 
-def predicted_of_forces(forces, mob, names, fs_out_hz: float = 2048.0) -> dict:
-    """{name: metrics} predicted at the receivers ``names`` of ``mob`` (a Mobility or
-    RailMobilities) from a passage's forces (a PassageResult or a ForceRecord): the one pipeline
-    (railvib.prediction.predict.predict_passage), the same meter as the measured side."""
+#: rate of the predicted velocities [Hz] (or the forces' own rate, if lower)
+PREDICTION_RATE_HZ = 2048.0
+
+
+def predicted_velocity(forces, mob, fs_out_hz: float = PREDICTION_RATE_HZ):
+    """(time [s], velocity [m/s] [n_receivers of ``mob``, n], rate [Hz]) predicted from a passage's
+    forces (a PassageResult or a ForceRecord) through ``mob`` (a Mobility or RailMobilities), at
+    fs_out_hz or the forces' rate if lower: the one pipeline (prediction.predict.predict_passage)."""
     from railvib.prediction.predict import predict_passage
-    rows = [list(mob.receivers).index(n) for n in names]
     fs = min(fs_out_hz, forces.fs_hz if hasattr(forces, "fs_hz") else forces.sample_rate_hz)
-    _, v = predict_passage(forces, mob, fs_out=fs)
+    t, v = predict_passage(forces, mob, fs_out=fs)
+    return t, v, fs
+
+
+def predicted_of_forces(forces, mob, names, fs_out_hz: float = PREDICTION_RATE_HZ) -> dict:
+    """{name: metrics} predicted at the receivers ``names`` of ``mob`` from a passage's forces
+    (:func:`predicted_velocity`), by the same meter as the measured side."""
+    rows = [list(mob.receivers).index(n) for n in names]
+    _, v, fs = predicted_velocity(forces, mob, fs_out_hz)
     return metrics_of(v[rows], fs, names)
+
+
+def force_record_of_msg(m) -> "ForceRecord":
+    """A ForceRecord from a railvib_msgs/WheelRailForce message (as rclpy or a bag decoder gives it)."""
+    t0 = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+    return force_record_of_histories([np.asarray(w.force, dtype=float) for w in m.wheelsets], m.sample_rate, t0,
+                                     m.rails, [w.name for w in m.wheelsets], [w.rail or "both" for w in m.wheelsets])
 
 
 def force_record_of_histories(forces_n, fs_hz: float, t0_s: float, rails: str, names, row_rails) -> "ForceRecord":

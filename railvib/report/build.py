@@ -14,12 +14,10 @@ from __future__ import annotations
 import base64
 import copy
 import datetime
-import inspect
 import io
 import math
 import pathlib
 import subprocess
-import sys
 
 import numpy as np
 
@@ -240,24 +238,18 @@ def predicted_histories(bag, info, dec, site, pids) -> dict:
     """{passage_id: (time [s] (epoch), velocity [m/s] [n_mobility_receivers, n], fs [Hz], mobility
     receiver names)} of the passages ``pids`` that have recorded /railvib/forces: the first message
     of each through ``site``'s mobilities, exactly as ``railvib analyze BAG --site``
-    (railvib.analyze.bag_comparison → passage_compare.predicted_of_forces → predict_passage)."""
+    (railvib.analyze.bag_comparison → passage_compare.predicted_of_forces → predicted_velocity)."""
     from railvib.analyze import iter_forces
-    from railvib.monitoring.passage_compare import force_record_of_histories, predicted_of_forces
-    from railvib.prediction.predict import predict_passage
+    from railvib.monitoring.passage_compare import force_record_of_msg, predicted_velocity
     from railvib.topics import FORCES
     out = {}
     if site is None or FORCES not in info.topics:
         return out
-    fs_out = inspect.signature(predicted_of_forces).parameters["fs_out_hz"].default
     for _topic, type_name, _t, data in iter_forces(bag, info):
         m = dec.decode(type_name, data)
         if m.passage_id not in pids or m.passage_id in out:
             continue
-        rec = force_record_of_histories([np.asarray(w.force, dtype=float) for w in m.wheelsets], m.sample_rate,
-                                        _stamp(m.header.stamp), m.rails, [w.name for w in m.wheelsets],
-                                        [w.rail or "both" for w in m.wheelsets])
-        fs = min(fs_out, rec.fs_hz)
-        t, v = predict_passage(rec, site.prediction_mobility, fs_out=fs)
+        t, v, fs = predicted_velocity(force_record_of_msg(m), site.prediction_mobility)
         out[m.passage_id] = (t, v, fs, list(site.prediction_mobility.receivers))
     return out
 
