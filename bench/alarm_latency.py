@@ -2,9 +2,10 @@
 comparator → a separate alarm subscriber process.
 
 A generator (this script) streams 4 three-axis sensors as Raspberry-Shake-style UDP datagrams
-(50 ms blocks, stamped with the wall clock at the first sample, sent when the block's last sample
-is due). Every 1.5 s one sensor (in turn) gets an 8 Hz burst of 8 mm/s on one axis, above the
-DIN 4150-3 line 2 foundation limit of 5 mm/s, placed so that its first sample above the limit
+(50 ms blocks, stamped with the wall clock at the first sample, formatted beforehand and sent
+together when the block's last sample is due, as a device sends a block it has). Every 1.5 s one
+sensor (in turn) gets an 8 Hz burst of 8 mm/s on one axis, above the DIN 4150-3 line 2
+foundation limit of 5 mm/s, placed so that its first sample above the limit
 falls at a uniformly random sample of its 50 ms chunk (``onset_phase: "uniform"``: the alarm
 waits for the rest of the chunk, up to a whole chunk). The nodes run with their defaults.
 Latency = time the subscriber received the ALARM − time of the first sample above the limit
@@ -81,15 +82,13 @@ def main():
     for b in range(n_blocks):
         t0 = t_start + b * BLOCK / FS
         due = t0 + BLOCK / FS
-        now = time.time()
-        if due > now:
-            time.sleep(due - now)
         if b % burst_every == burst_every - 1 and b + 1 < n_blocks:  # schedule the next block's onset
             k = ((b + 1) // burst_every) % len(SENSORS)
             axis = AXES[((b + 1) // burst_every // len(SENSORS)) % len(AXES)]
             onset = (b + 1) * BLOCK + int(rng.integers(0, BLOCK))  # uniform within the chunk
             active[(SENSORS[k], axis)] = onset - first
             truth.append((SENSORS[k], axis, t_start + onset / FS))
+        grams = []  # the block's datagrams, formatted before it is due: a device sends at once
         for s in SENSORS:
             for a in AXES:
                 v = 2e-5 * rng.standard_normal(BLOCK)
@@ -102,8 +101,12 @@ def main():
                     if i + BLOCK >= burst.size:
                         del active[key]
                 counts = np.round(v * 1e6).astype(int)  # sensitivity 1e6 counts per m/s
-                tx.sendto(("{'%s%s', %.6f, %s}" % (s, a.upper(), t0, ", ".join(map(str, counts)))).encode(),
-                          ("127.0.0.1", port))
+                grams.append(("{'%s%s', %.6f, %s}" % (s, a.upper(), t0, ", ".join(map(str, counts)))).encode())
+        now = time.time()
+        if due > now:
+            time.sleep(due - now)
+        for g in grams:
+            tx.sendto(g, ("127.0.0.1", port))
         if b % int(60 * FS / BLOCK) == 0 and b:
             print(f"  {b * BLOCK / FS / 60:.0f} of {duration / 60:.0f} min", flush=True)
     time.sleep(4.0)
