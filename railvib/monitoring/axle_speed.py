@@ -37,6 +37,7 @@ with a closed interval; an uncertainty above ``max_relative_uncertainty``.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -163,6 +164,18 @@ def _fallback(s: SpeedSettings, note: str, **kw) -> SpeedEstimate:
 
 
 # ---------------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=64)
+def _butter_design(order: int, wn, btype: str, fs: float) -> np.ndarray:
+    from scipy import signal
+    return signal.butter(order, list(wn) if isinstance(wn, tuple) else wn, btype=btype, fs=fs, output="sos")
+
+
+def _butter_sos(order: int, wn, btype: str, fs: float) -> np.ndarray:
+    """signal.butter(order, wn, btype, fs=fs, output="sos"), designed once per process (a copy: scipy's
+    sosfilt wants it writable); ``wn`` a cut-off [Hz] or a (low, high) tuple [Hz]."""
+    return _butter_design(order, wn, btype, fs).copy()
+
+
 def envelope(seg: SensorSegment, s: SpeedSettings) -> tuple[np.ndarray, list, float]:
     """Amplitude envelopes of the segment at exactly ``env_rate_hz`` [Hz]: of all sub-bands together
     and of each sub-band [m/s] (√ of the squared Hilbert magnitude summed over axes, low-passed at
@@ -172,13 +185,13 @@ def envelope(seg: SensorSegment, s: SpeedSettings) -> tuple[np.ndarray, list, fl
     fs = seg.fs_hz
     n = x.shape[1]
     t_out = np.arange(int(math.floor((n - 1) / fs * s.env_rate_hz)) + 1) / s.env_rate_hz
-    smooth = signal.butter(2, min(s.env_smooth_hz, 0.4 * s.env_rate_hz), fs=fs, output="sos")
+    smooth = _butter_sos(2, min(s.env_smooth_hz, 0.4 * s.env_rate_hz), "lowpass", fs)
     bands = []
     for lo, hi in s.bands_hz:
         hi = min(hi, 0.45 * fs)
         if hi <= lo * 1.2:
             continue
-        sos = signal.butter(4, [lo, hi], btype="bandpass", fs=fs, output="sos")
+        sos = _butter_sos(4, (lo, hi), "bandpass", fs)
         y = signal.sosfiltfilt(sos, x, axis=1)
         energy = signal.sosfiltfilt(smooth, (np.abs(signal.hilbert(y, axis=1)) ** 2).sum(axis=0))
         bands.append(np.maximum(np.interp(t_out, np.arange(n) / fs, energy), 0.0))
