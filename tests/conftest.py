@@ -39,8 +39,9 @@ def domain_env(log_dir) -> RosEnv:
 
 def track(proc, env):
     """Remember ``proc`` with the environment it was started with, so that ``reap`` ends it."""
-    if isinstance(env, RosEnv):
-        env.procs.append(proc)
+    procs = getattr(env, "procs", None)    # (not isinstance: pytest may import this file twice)
+    if procs is not None:
+        procs.append(proc)
     return proc
 
 
@@ -89,3 +90,22 @@ def stop(proc, timeout=10.0):
         out.join()
         return out.text()
     return proc.communicate()
+
+
+#: The test files that take longest (seconds on the 2-core CI machine, 4 workers), run first: with
+#: ``--dist loadfile`` a worker takes one file at a time in collection order, so a long file taken
+#: last would keep the run going while the other workers idle (longest first balances the workers).
+SLOW_FILES = ("test_demo.py", "test_axle_speed.py", "test_faults.py", "test_live_nodes.py", "test_recording.py",
+              "test_report.py", "test_recorder_faults.py", "test_up.py", "test_seedlink.py", "test_simulator_node.py",
+              "test_cli_errors.py", "test_acquisition_hardening.py", "test_two_hosts.py", "test_foxglove_layout.py",
+              "test_world_driver.py", "test_run_node.py", "test_view.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """The files of SLOW_FILES first, in that order; the others after, as collected; the tests of
+    a file keep their order."""
+    rank = {name: i for i, name in enumerate(SLOW_FILES)}
+    first = {}
+    for i, item in enumerate(items):
+        first.setdefault(item.path, i)
+    items.sort(key=lambda it: (rank.get(it.path.name, len(rank)), first[it.path]))

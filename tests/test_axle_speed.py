@@ -245,7 +245,9 @@ def world_passages(seed, duration_s, speed_kmh=(20.0, 80.0), vehicles=("t2006", 
     for i, c in enumerate(w.channels):
         sid, axis = c.split("/")
         rows.setdefault(sid, []).append((i, axis))
-    comps = {lib: Comparator(ComparatorSettings(vehicles=tuple(lib)), emit_metrics=False) for lib in libraries}
+    # the speed and vehicle only: no DIN 45672-2 values of the passages (tests/test_din45672_2.py has them)
+    comps = {lib: Comparator(ComparatorSettings(vehicles=tuple(lib), din45672_2=False), emit_metrics=False)
+             for lib in libraries}
     n = int(round(0.05 * w.fs_hz))
     out = {lib: [] for lib in libraries}
     for k in range(int(duration_s / 0.05)):
@@ -300,11 +302,11 @@ def test_comparator_node_publishes_speed_and_vehicle(ros_env, tmp_path):
     method, the vehicle and its score, and validates against msgs_json/."""
     import json
     import pathlib
-    import time
 
     import jsonschema
 
     from tests.conftest import start, stop
+    from tests.helpers.waits import echo_to_file
     from tests.helpers.records import sensors_yaml, write_csv
     fs, v_true = 1024.0, 40 / 3.6
     rng = np.random.default_rng(12)
@@ -312,16 +314,18 @@ def test_comparator_node_publishes_speed_and_vehicle(ros_env, tmp_path):
     z = seg.samples[0] * (1.5e-3 / np.abs(seg.samples[0]).max())       # 1.5 mm/s peak: a passage
     rec = write_csv(tmp_path / "rec.csv", np.arange(z.size) / fs, {"z": z})
     sens = sensors_yaml(tmp_path / "s.yaml", rec, sensor_id="geo1", pace="realtime")
+    diag, seen = echo_to_file(ros_env, tmp_path / "diag.jsonl", "/diagnostics")
     comp = start(["-m", "nodes.comparator", "--ros-args", "-p", "vehicles:=['t2006', 'am96']",
                   "-p", "nominal_speed_kmh:=25.0"], ros_env)
-    echo = start(["-m", "nodes.echo", "/railvib/passages", "--timeout", "40", "--count", "1"], ros_env)
-    time.sleep(3.0)           # the comparator is up and subscribes within 1 s of the topic appearing
+    echo = start(["-m", "nodes.echo", "/railvib/passages", "--timeout", "90", "--count", "1"], ros_env)
+    seen.wait_status("railvib comparator", alive=(comp,))   # up: it subscribes within 1 s of the topic appearing
     drv = start(["-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"], ros_env)
     try:
-        out, _ = echo.communicate(timeout=60)
+        out, _ = echo.communicate(timeout=120)
     finally:
         stop(drv)
         c_out, c_err = stop(comp)
+        stop(diag)
     recs = [json.loads(x) for x in out.splitlines() if x.strip()]
     assert recs, c_err[-2000:]
     m = recs[0]["msg"]
