@@ -5,9 +5,11 @@ default 1 s, and always the live chain's 50 ms), the batch API, and — in the s
 comparison — the obvious plain scipy chain of the KB part alone (sosfilt with state for the band
 limits and the KB weighting, lfilter with state for the running mean square, running maxima of
 KB_F and |v|) streamed in the same chunks, as multiples of real time. Prints its figures; the
-last line is one JSON object.
+last line is one JSON object. Each figure is the best of ``--repeat`` runs, by the wall clock
+and (keys ``*_cpu``) by this process's CPU time, which other processes on a shared machine
+disturb far less.
 
-    ./run python bench/metrics.py [--minutes 60] [--channels 24] [--fs 2048] [--chunk-s 1]
+    ./run python bench/metrics.py [--minutes 60] [--channels 24] [--fs 2048] [--chunk-s 1] [--repeat 1]
 """
 import argparse
 import json
@@ -60,14 +62,22 @@ def plain_scipy(v, fs, step):
     return np.sqrt(kbmax2), ppv
 
 
+def timed(fn, repeat):
+    """fn()'s result and its best wall-clock and CPU seconds over ``repeat`` runs."""
+    wall = cpu = math.inf
+    for _ in range(repeat):
+        t, c = time.perf_counter(), time.process_time()
+        out = fn()
+        wall, cpu = min(wall, time.perf_counter() - t), min(cpu, time.process_time() - c)
+    return out, wall, cpu
+
+
 def stream(v, fs, names, step):
-    """Results of the meter fed in chunks of ``step`` samples and the seconds it took."""
+    """Results of the meter fed in chunks of ``step`` samples."""
     meter = VibrationMeter(fs, names)
-    t = time.perf_counter()
     for i in range(0, v.shape[1], step):
         meter.feed(v[:, i:i + step])
-    res = meter.results()
-    return res, time.perf_counter() - t
+    return meter.results()
 
 
 def main():
@@ -76,9 +86,10 @@ def main():
     ap.add_argument("--channels", type=int, default=24)
     ap.add_argument("--fs", type=float, default=2048.0)
     ap.add_argument("--chunk-s", type=float, default=1.0, help="streaming chunk [s] (default 1; 0.05 is always run too)")
+    ap.add_argument("--repeat", type=int, default=1, help="runs of each measurement, the best counts (default 1)")
     args = ap.parse_args()
-    if not (args.chunk_s > 0 and args.minutes > 0 and args.channels > 0 and args.fs >= 200):
-        ap.error("--chunk-s and --minutes must be > 0, --channels >= 1, --fs >= 200 Hz")
+    if not (args.chunk_s > 0 and args.minutes > 0 and args.channels > 0 and args.fs >= 200 and args.repeat >= 1):
+        ap.error("--chunk-s and --minutes must be > 0, --channels and --repeat >= 1, --fs >= 200 Hz")
     fs, n_ch, seconds = args.fs, args.channels, args.minutes * 60
     names = [f"ch{i:02d}" for i in range(n_ch)]
     print(f"generating {n_ch} channels x {seconds:.0f} s at {fs:g} Hz ...", flush=True)
@@ -87,18 +98,13 @@ def main():
 
     step = max(1, int(round(args.chunk_s * fs)))
     step50 = int(round(0.05 * fs))  # the live chain's chunk (102 samples at 2048 Hz)
-    stream_res, t_stream = stream(v, fs, names, step)
+    rep = args.repeat
+    stream_res, t_stream, c_stream = timed(lambda: stream(v, fs, names, step), rep)
     print(f"  streaming in {step}-sample chunks: {seconds / t_stream:.0f}x real time", flush=True)
-    res50, t_50 = stream(v, fs, names, step50)
+    res50, t_50, c_50 = timed(lambda: stream(v, fs, names, step50), rep)
     print(f"  streaming in {step50}-sample chunks: {seconds / t_50:.0f}x real time", flush=True)
-
-    t = time.perf_counter()
-    batch_res = analyze_record(v, fs, names)
-    t_batch = time.perf_counter() - t
-
-    t = time.perf_counter()
-    kb_sp, ppv_sp = plain_scipy(v, fs, step)
-    t_plain = time.perf_counter() - t
+    batch_res, t_batch, c_batch = timed(lambda: analyze_record(v, fs, names), rep)
+    (kb_sp, ppv_sp), t_plain, c_plain = timed(lambda: plain_scipy(v, fs, step), rep)
     worst = max(abs(r[c].kb_fmax / batch_res[c].kb_fmax - 1) for r in (stream_res, res50) for c in names)
     # the plain chain computes KB_Fmax the same way: it must agree (a check of the bench itself)
     plain_dev = max(max(abs(kb_sp[i] / batch_res[c].kb_fmax - 1), abs(ppv_sp[i] / batch_res[c].ppv_m_s - 1))
@@ -112,6 +118,11 @@ def main():
                       "realtime_factor_batch": round(seconds / t_batch, 1),
                       "plain_scipy_realtime_factor": round(seconds / t_plain, 1),
                       "stream_over_batch_time": round(t_stream / t_batch, 3),
+                      "realtime_factor_stream_cpu": round(seconds / c_stream, 1),
+                      "realtime_factor_stream_50ms_cpu": round(seconds / c_50, 1),
+                      "realtime_factor_batch_cpu": round(seconds / c_batch, 1),
+                      "plain_scipy_realtime_factor_cpu": round(seconds / c_plain, 1),
+                      "repeat": rep,
                       "chunk_s": step / fs, "channels": n_ch, "fs_hz": fs, "seconds": seconds,
                       "max_rel_diff_stream_batch": worst, "max_rel_diff_plain_scipy": plain_dev,
                       "load_1min": round(os.getloadavg()[0], 2)}))
