@@ -199,3 +199,25 @@ def test_recorder_bag_every_field_equals_rosbags(ros_env, tmp_path):
     assert len(ref) > 50 and not problems
     assert_same(got, ref)
     assert fast >= len(ref) - 4
+
+
+def test_a_chunk_that_does_not_read_is_named_and_skipped(tmp_path):
+    """An intact index over a chunk whose compression is unknown: its messages are left out,
+    bag info names it, the other chunks are read."""
+    from railvib.io.bags import _mcap_summary
+    from replay import write_bag
+    write_bag(tmp_path / "b", 1.0, seed=3)   # 4 MB chunks: two
+    f = next((tmp_path / "b").glob("*.mcap"))
+    ref = rosbags_rows(tmp_path / "b")
+    s = _mcap_summary(f)
+    assert len(s.chunk_indexes) >= 2
+    ci = s.chunk_indexes[0]
+    raw = bytearray(f.read_bytes())
+    at = raw.index(b"zstd", ci.chunk_start_offset)
+    raw[at:at + 4] = b"zstx"
+    f.write_bytes(bytes(raw))
+    got, _fast, problems = fast_rows(tmp_path / "b")
+    assert len(problems) == 1 and "does not read" in problems[0] and "zstx" in problems[0]
+    assert 0 < len(got) < len(ref)
+    assert_same(got, ref[len(ref) - len(got):])   # the first chunk's messages are the ones missing
+    assert any("does not read" in p for p in bag_info(tmp_path / "b").problems)

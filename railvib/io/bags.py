@@ -350,7 +350,12 @@ def iter_sensor_batches(path, info: BagInfo, files, topics, dec, problems: list,
                 for ci in summary.chunk_indexes:
                     if ci.message_index_offsets and not any(c in ci.message_index_offsets for c in ids):
                         continue
-                    buf = cdr_fast.chunk_records(fh, ci)
+                    try:
+                        buf = cdr_fast.chunk_records(fh, ci)
+                    except Exception as exc:  # an index that says intact, a chunk that is not
+                        problems.append(f"{f.name}: the chunk at offset {ci.chunk_start_offset} does not read "
+                                        f"({type(exc).__name__}: {exc}); its messages skipped")
+                        continue
                     offs, lens = cdr_fast.message_records(buf)
                     if not offs.size:
                         continue

@@ -222,7 +222,9 @@ def message_records(buf: bytes):
     unpack = _REC.unpack_from
     while pos + 9 <= end:
         op, ln = unpack(buf, pos)
-        if op == _OP_MESSAGE:
+        if pos + 9 + ln > end:   # cut: not a whole record
+            break
+        if op == _OP_MESSAGE and ln >= 22:
             offs.append(pos)
             lens.append(ln - 22)
         pos += 9 + ln
