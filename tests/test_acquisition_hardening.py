@@ -461,30 +461,33 @@ def test_os_drops_and_dropped_datagrams_are_on_diagnostics(ros_env, tmp_path):
     from tests.conftest import start, stop
     port = _free_port()
     sens = _udp_yaml(tmp_path, port)
-    diag = start(["-m", "nodes.echo", "/diagnostics", "--timeout", "40"], ros_env)
+    from tests.helpers.waits import echo_to_file, wait_for
+    diag, seen = echo_to_file(ros_env, tmp_path / "diag.jsonl", "/diagnostics")
     drv = start(["-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"], ros_env)
+    name = "railvib device shake"
     try:
-        t_end = time.monotonic() + 30
-        while time.monotonic() < t_end:   # wait until the driver has bound the port
-            with open("/proc/net/udp") as fh:
-                if any(line.split()[1].endswith(f":{port:04X}") for line in fh.readlines()[1:]):
-                    break
-            time.sleep(0.1)
-        time.sleep(3.0)   # the echo discovers the driver (diagnostics are volatile)
+        # the driver is up and the echo has its status (diagnostics are volatile)
+        seen.wait_status(name, alive=(drv, diag))
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         tx.sendto(_datagram(1e300, np.zeros(25)), ("127.0.0.1", port))
         msg = _datagram(time.time() - 100.0, np.zeros(25))
         for _ in range(60_000):
             tx.sendto(msg, ("127.0.0.1", port))
-        time.sleep(0.5)
+        # the driver has read what the kernel kept: its count of packets stays the same for a status
+        mark = seen.mark()
+        wait_for(lambda: (lambda st: len(st) >= 2 and st[-1][2]["packets"] == st[-2][2]["packets"])(
+            seen.statuses(name, mark)), what="the driver's last packet of the burst", alive=(drv,))
         tx.sendto(msg, ("127.0.0.1", port))   # carries the final drop count
-        time.sleep(2.5)
+        try:
+            seen.wait_status(name, lambda _l, _m, v: int(v["packets"]) + int(v["os_dropped_datagrams"]) >= 60_002,
+                             after=mark, alive=(drv,))
+        except AssertionError:
+            pass   # asserted below
         tx.close()
     finally:
         stop(drv)
-        d_out, _ = stop(diag)
-    dev = [s for line in d_out.splitlines() if line.strip() for s in json.loads(line)["msg"]["status"]
-           if s["name"] == "railvib device shake"]
+        stop(diag)
+    dev = [s for m in seen.messages("/diagnostics") for s in m["status"] if s["name"] == name]
     vals = {kv["key"]: kv["value"] for kv in dev[-1]["values"]}
     assert int(vals["os_dropped_datagrams"]) > 0
     assert int(vals["packets"]) + int(vals["os_dropped_datagrams"]) == 60_002
