@@ -7,17 +7,21 @@ into ``--cache`` (default /tmp/railvib-archive-cache, outside the repository; a 
 its ``.complete`` marker is written) and re-used by later runs. Then every bag is analysed as
 ``railvib analyze DIR --workers N`` does (railvib.archive.analyze_bags: one bag per task, in
 ``--workers`` processes, or on a Dask cluster with ``--scheduler tcp://HOST:PORT``), timed end
-to end (pool start-up included). ``realtime_factor`` = recorded seconds / wall-clock seconds.
+to end (pool start-up included). ``realtime_factor`` = recorded seconds / wall-clock seconds;
+``realtime_factor_cpu`` = recorded seconds / (CPU seconds of this process and its workers / workers):
+what the workers would reach with a core each to themselves (the machine is often shared).
 
     ./run python bench/archive.py [--hours 24] [--bag-minutes 60] [--workers 2] [--scheduler ADDR]
 
-Ends with one JSON line: ``{"realtime_factor", "workers", "hours", "bags", "cache_gb", ...}``.
+Ends with one JSON line: ``{"realtime_factor", "realtime_factor_cpu", "cpu_s", "workers", "hours", "bags",
+"cache_gb", ...}``.
 """
 import argparse
 import concurrent.futures as cf
 import json
 import os
 import pathlib
+import resource
 import sys
 import time
 
@@ -78,18 +82,27 @@ def main(argv=None) -> int:
     from railvib.archive import analyze_bags
     from railvib.evaluation import EvaluationSettings
     load = os.getloadavg()[0]
+
+    def cpu():
+        return sum(r.ru_utime + r.ru_stime for r in (resource.getrusage(resource.RUSAGE_SELF),
+                                                      resource.getrusage(resource.RUSAGE_CHILDREN)))
+    c0 = cpu()
     t = time.perf_counter()
     reps = analyze_bags([p for p, _s in bags], EvaluationSettings(), workers=args.workers, scheduler=args.scheduler,
                         progress=sys.stderr)
     dt = time.perf_counter() - t
+    cpu_s = cpu() - c0   # the pool's workers have ended: their CPU time is in RUSAGE_CHILDREN
     alarms = sum(len(r["alarms"]) for r in reps)
     passages = sum(len(r["passages"]) for r in reps)
     print(f"re-evaluated {seconds / 3600:.1f} h ({len(bags)} bags, {size / 1e9:.2f} GB, 12 channels at 2048 Hz; "
           f"{alarms} alarms, {passages} passages) in {dt:.1f} s with {args.workers} workers: "
           f"{seconds / dt:.0f}x real time")
-    print(json.dumps({"realtime_factor": round(seconds / dt, 1), "workers": args.workers,
+    print(json.dumps({"realtime_factor": round(seconds / dt, 1),
+                      "realtime_factor_cpu": round(seconds / (cpu_s / args.workers), 1) if args.scheduler is None
+                      else None, "cpu_s": round(cpu_s, 1), "workers": args.workers,
                       "scheduler": args.scheduler, "hours": round(seconds / 3600, 3), "bags": len(bags),
-                      "cache_gb": round(size / 1e9, 2), "wall_s": round(dt, 1), "load_1min_before": round(load, 2)}))
+                      "cache_gb": round(size / 1e9, 2), "wall_s": round(dt, 1), "load_1min_before": round(load, 2),
+                      "load_1min_after": round(os.getloadavg()[0], 2)}))
     return 0
 
 

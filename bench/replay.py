@@ -6,12 +6,15 @@ BagWriter), then runs the live comparator's core over it without DDS, as a user'
 in a fresh Python process, timed from before ``import railvib.analyze`` (imports, the numba
 kernels loaded from their cache) to the report (``realtime_factor``); then again in this process,
 warm (``realtime_factor_warm``). The bag was just written, so it is in the page cache.
+``realtime_factor_cpu`` and ``realtime_factor_warm_cpu``: the same over CPU seconds instead of wall-clock
+seconds (what a core to itself would give; the machine is often shared).
 
     ./run python bench/replay.py [--minutes 10]
 """
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -73,17 +76,21 @@ def main():
             "from railvib.evaluation import EvaluationSettings; rep = analyze_bag(sys.argv[1], EvaluationSettings()); "
             "print(json.dumps({'s': time.perf_counter() - t, 'alarms': len(rep['alarms'])}))")
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     out = subprocess.run([sys.executable, "-c", code, bag], cwd=root, capture_output=True, text=True, check=True)
+    c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime   # the whole fresh process, start-up included
     dt = json.loads(out.stdout.strip().splitlines()[-1])["s"]
     analyze_bag(bag, EvaluationSettings())  # warm: this process has run it once
-    t = time.perf_counter()
+    t, tc = time.perf_counter(), time.process_time()
     rep = analyze_bag(bag, EvaluationSettings())
-    dt_warm = time.perf_counter() - t
+    dt_warm, cpu_warm = time.perf_counter() - t, time.process_time() - tc
     shutil.rmtree(tmp)
     print(f"analyzed {seconds:.0f} s of recording ({size / 1e6:.1f} MB, {len(rep['channels'])} channels, "
           f"{len(rep['alarms'])} alarms, {len(rep['passages'])} passages) in {dt:.2f} s cold "
           f"(a fresh process), {dt_warm:.2f} s warm")
     print(json.dumps({"realtime_factor": round(seconds / dt, 1), "realtime_factor_warm": round(seconds / dt_warm, 1),
+                      "realtime_factor_cpu": round(seconds / cpu, 1), "realtime_factor_warm_cpu": round(seconds / cpu_warm, 1),
                       "seconds": seconds, "channels": len(rep["channels"]), "bag_mb": round(size / 1e6, 2),
                       "load_1min": round(os.getloadavg()[0], 2)}))
 
