@@ -10,8 +10,9 @@ import pytest
 
 from railvib.campaign import load_campaign
 from railvib.config import ConfigError
-from tests.conftest import ROOT, start, stop
+from tests.conftest import ROOT, start, stop, track
 from tests.helpers.records import burst, sensors_yaml, write_csv
+from tests.helpers.waits import echo_to_file, wait_for
 
 
 def campaign_yaml(path, sensors_file, extra=""):
@@ -36,13 +37,14 @@ def two_node_campaign(tmp_path):
 
 
 def test_crashed_node_is_restarted_and_reported(ros_env, two_node_campaign):
-    up = subprocess.Popen([sys.executable, "-m", "railvib.cli", "up", str(two_node_campaign), "--duration", "40"],
+    up = subprocess.Popen([sys.executable, "-m", "railvib.cli", "up", str(two_node_campaign), "--duration", "120"],
                           env=ros_env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    diag = start(["-m", "nodes.echo", "/diagnostics", "--timeout", "40"], ros_env)
+    track(up, ros_env)
+    diag, seen = echo_to_file(ros_env, two_node_campaign.parent / "diag.jsonl", "/diagnostics")
     lines = []
     try:
         pid = None
-        t_end = time.monotonic() + 30
+        t_end = time.monotonic() + 60
         while time.monotonic() < t_end and pid is None:  # wait until the comparator runs
             out = subprocess.run(["pgrep", "-f", "nodes.comparator --ros-args -r __node:=comparator"],
                                  capture_output=True, text=True).stdout.split()
@@ -52,18 +54,28 @@ def test_crashed_node_is_restarted_and_reported(ros_env, two_node_campaign):
         assert pid, "comparator never started"
         time.sleep(2.0)
         os.kill(pid, signal.SIGKILL)
-        t_end = time.monotonic() + 20
+        t_end = time.monotonic() + 60
         while time.monotonic() < t_end:
             line = up.stdout.readline()
             lines.append(line)
             if "comparator restarted (1)" in line:
                 break
         assert any("comparator restarted (1)" in x for x in lines), "".join(lines)
-        time.sleep(3.0)
+        # up's status of the restarted comparator (WARN while it runs again) reaches the echo
+        warned = lambda level, msg, v: level == 1 and v.get("restarts") == "1"   # noqa: E731
+        try:
+            seen.wait_status("railvib up: comparator", lambda lv, m, v: warned(lv, m, v) and "restarted 1 times" in m)
+            wait_for(lambda: any(warned(*st) and "restarted after exit code -9" in st[1] for n in
+                                 {s["name"] for m in seen.messages("/diagnostics") for s in m["status"]}
+                                 if n.startswith("railvib up: comparator") for st in seen.statuses(n)),
+                     what="up's status: restarted after exit code -9")
+        except AssertionError:
+            pass   # asserted below
     finally:
         up.send_signal(signal.SIGINT)
         rest, _ = up.communicate(timeout=30)
-        d_out, _ = stop(diag)
+        stop(diag)
+        d_out = "\n".join(json.dumps(x) for x in seen.read())
     assert up.returncode == 0, "".join(lines) + rest
     statuses = [s for line in d_out.splitlines() for s in json.loads(line)["msg"]["status"]]
     restarted = [s for s in statuses if s["name"].startswith("railvib up: comparator") and
