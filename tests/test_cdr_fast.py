@@ -221,3 +221,31 @@ def test_a_chunk_that_does_not_read_is_named_and_skipped(tmp_path):
     assert 0 < len(got) < len(ref)
     assert_same(got, ref[len(ref) - len(got):])   # the first chunk's messages are the ones missing
     assert any("does not read" in p for p in bag_info(tmp_path / "b").problems)
+
+
+def test_a_sqlite3_bag_reads_the_same(tmp_path, monkeypatch):
+    """A bag written by rosbags' sqlite3 writer: every field equals rosbags' own reading, and
+    analyze's report is the same with the numpy decoder as without."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from railvib.analyze import analyze_bag
+    from railvib.evaluation import EvaluationSettings
+    from railvib.io.msg_schema import message_definition_text
+    from replay import write_bag
+    write_bag(tmp_path / "src", 0.2, seed=6)
+    ts = get_typestore(Stores.LATEST)
+    ts.register(get_types_from_msg(message_definition_text(TYPE), TYPE))
+    conns = {}
+    with Writer(tmp_path / "sq", version=9, storage_plugin=StoragePlugin.SQLITE3) as w:
+        for topic, type_name, t, data in iter_raw(tmp_path / "src"):
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, type_name, typestore=ts)
+            w.write(conns[topic], t, data)
+    got, fast, problems = fast_rows(tmp_path / "sq")
+    ref = rosbags_rows(tmp_path / "sq")
+    assert len(ref) == 4 * 240 and not problems and fast == 0   # message by message here
+    assert_same(got, ref)
+    a = analyze_bag(tmp_path / "sq", EvaluationSettings())
+    monkeypatch.setattr(cdr_fast, "SIGNATURE", "no fast layout")
+    b = analyze_bag(tmp_path / "sq", EvaluationSettings())
+    assert json.dumps(a, sort_keys=True, default=str) == json.dumps(b, sort_keys=True, default=str)
