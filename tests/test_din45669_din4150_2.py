@@ -221,3 +221,41 @@ def test_indicative_kb_below_200_hz():
     assert math.isnan(analyze_record(v, fs, ["z"], allow_low_rate=True)["z"].kb_fmax)
     assert not VibrationMeter(40.0, ["z"], allow_low_rate=True, indicative_kb=True).kb_valid
     assert din45669_1.INDICATIVE_NOTE == "indicative (fs < 200 Hz)"
+
+
+@pytest.mark.parametrize("chain", ["as designed", "any biquads"])
+def test_meter_equals_the_plain_scipy_chain(chain):
+    """KB_Fmax and its time, the 30 s cycle maxima, PPV and the 1 s r.m.s. maximum of 24 noisy
+    channels with bursts equal scipy's sosfilt/lfilter and numpy's running sums. "any biquads":
+    a chain without the designed coefficients' identities takes the kernel's general path."""
+    from scipy import signal
+    fs, n_ch = 2048.0, 24
+    rng = np.random.default_rng(7)
+    n = int(65 * fs)
+    v = 2e-5 * rng.standard_normal((n_ch, n))
+    t = np.arange(int(6 * fs)) / fs
+    for start_s in (5.0, 40.0):
+        i = int(start_s * fs)
+        v[:, i:i + t.size] += 1e-3 * np.exp(-((t - 3) / 1.0) ** 2) * np.sin(2 * np.pi * rng.uniform(5, 60, (n_ch, 1)) * t)
+    sos = din45669_1.weighting_sos(fs)
+    m = VibrationMeter(fs, [f"c{i}" for i in range(n_ch)])
+    if chain == "any biquads":
+        sos = sos.copy()
+        sos[0, 1] *= 1.0 + 1e-6
+        m._all_sos = np.ascontiguousarray(sos)
+    for i in range(0, n, 3000):
+        m.feed(v[:, i:i + 3000])
+    res = m.results()
+    a = math.exp(-1.0 / (fs * din4150_2.TAU_S))
+    kb2 = signal.lfilter([1.0 - a], [1.0, -a], signal.sosfilt(sos, v * 1e3, axis=1) ** 2, axis=1)
+    n_c = int(round(din4150_2.CYCLE_S * fs))
+    win = int(fs)
+    c2 = np.concatenate([np.zeros((n_ch, 1)), np.cumsum(v ** 2, axis=1)], axis=1)
+    ms_max = np.max(c2[:, win:] - c2[:, :-win], axis=1) / win
+    for i, r in enumerate(res.values()):
+        assert r.kb_fmax == pytest.approx(math.sqrt(kb2[i].max()), rel=1e-12)
+        assert r.kb_fmax_time_s == np.argmax(kb2[i]) / fs
+        assert r.cycle_maxima == pytest.approx(np.sqrt(kb2[i, :2 * n_c].reshape(2, n_c).max(axis=1)), rel=1e-12)
+        assert r.ppv_m_s == np.abs(v[i]).max()
+        assert r.peak_time_s == np.argmax(np.abs(v[i])) / fs
+        assert 10 ** (r.vdb_max / 10) == pytest.approx(ms_max[i] / 2.54e-8 ** 2, rel=1e-9)

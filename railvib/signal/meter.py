@@ -363,7 +363,7 @@ def spectrum_dominant_frequency(v_m_s, fs_hz: float, f_min_hz: float = 1.0, f_ma
 (_F_KBF2, _F_KBMAX2, _F_CYC2, _F_IKBMAX2, _F_PREV, _F_LAST_CROSS, _F_PEAK, _F_PEAK1, _F_BEFORE, _F_BEFORE1,
  _F_AFTER, _F_AFTER1, _F_RING_SUM, _F_VMS2, _F_RING_ACC) = range(15)
 _NF = 15
-#: samples per tile of the kernel (its scratch, 2 × tile × channels, stays in the L1 cache)
+#: samples per tile of the kernel (its scratch, 2–3 × tile × channels, stays in the L1 cache)
 _TILE = 64
 
 
@@ -383,10 +383,12 @@ def _meter_kernel(v, start, has_prev, seg_off, seg_len, a, sos, nsec, z, f, ix, 
     Per tile of samples, every step sample by sample (so the result does not depend on how the
     record is cut into chunks) with the channels as the inner loop, which the compiler
     vectorises (the channels are independent): the recursions (biquads in transposed direct
-    form II, as scipy.signal.sosfilt, and the KB_F² running mean); the maxima, the 1 s window
-    and the last zero crossing as branch-free selects; then, only for a channel with a new
-    peak in the tile or a crossing pending after its peak, the peak bookkeeping one sample at a
-    time. No fast-math: every operation rounds as written.
+    form II, as scipy.signal.sosfilt, and the KB_F² running mean); the maxima of |v| and KB_F²
+    (the KB_Fmax sample looked up only when the maximum rises) and the 1 s window's running sum
+    and maximum. Then, per channel, the tile's last zero crossing, and only for a channel with
+    a new peak in the tile or a crossing pending after its peak, the peak bookkeeping one sample
+    at a time. No fast-math: every operation rounds as written (the designed chain's shortcuts
+    below are exact identities).
     """
     nch, n = v.shape
     nall = sos.shape[0]
