@@ -17,6 +17,7 @@ import yaml
 from railvib.report.html import SECTIONS
 from tests.conftest import ROOT, stop
 from tests.helpers.chromium import Browser, chromium_path
+from tests.helpers.waits import echo_to_file, wait_for, watch
 
 WORLD_S = 20.0     # world time recorded: the world's first tram passes at about 8 s
 SITE = ROOT / "config" / "sites" / "seed001_like.yaml"   # receivers track_edge/z, foundation/z, ... of the sensors
@@ -44,16 +45,34 @@ def recorded_bag(env, tmp_path_factory):
                              f"pace: realtime, duration_s: {WORLD_S:g}, epoch_s: {time.time():.3f}}}")
     sensors = d / "sensors.yaml"
     sensors.write_text(text)
-    recorder = node("nodes.recorder", env, campaign="rtest", bags_dir=str(d / "bags"))
+    diag, seen = echo_to_file(env, d / "diag.jsonl", "/diagnostics")
+    forces_proc, forces = echo_to_file(env, d / "forces.jsonl", "/railvib/forces")
+    recorder = watch(node("nodes.recorder", env, campaign="rtest", bags_dir=str(d / "bags"))).proc
     comp = node("nodes.comparator", env, campaign="rtest")
     sim = node("nodes.simulator", env)
-    time.sleep(2.5)
+    for name in ("railvib recorder", "railvib comparator"):   # up and spinning: they subscribe to the
+        seen.wait_status(name)                                 # sensor topics within 1 s of their appearing
+    recorder.output.wait_line("recording /railvib/forces ")    # the simulator is up: its topic is recorded
     drv = node("nodes.sensor_driver", env, sensors_file=str(sensors))
-    drv.wait(WORLD_S + 40)
-    time.sleep(2.0)
+    drv.wait(WORLD_S + 60)
+    mark = seen.mark()
+    # the comparator judged every chunk (nothing for 1 s), the simulator answered the passage
+    wait_for(lambda: (lambda st: st and all(float(v["silent_s"]) >= 1.0 for _l, _m, v in st))(
+        [seen.statuses(n, mark)[-1] for n in {s["name"] for m in seen.messages("/diagnostics", mark)
+                                              for s in m["status"]} if n.startswith("railvib comparator: sensor ")]),
+        what="the comparator's last chunk")
+    forces.wait_messages("/railvib/forces", 1)
+    # the recorder has the last chunks: its count of each sensor stays the same for 1 s
+    mark = seen.mark()
+    names = {s["name"] for m in seen.messages("/diagnostics") for s in m["status"]
+             if s["name"].startswith("railvib recorder: /railvib/sensors/")}
+    wait_for(lambda: names and all((lambda st: len(st) >= 2 and st[-1][2]["held"] == st[-2][2]["held"])(
+        seen.statuses(n, mark)) for n in names), what="the recorder's last chunks")
+    stop(recorder)
     stop(sim)
     stop(comp)
-    stop(recorder)
+    stop(forces_proc)
+    stop(diag)
     assert drv.returncode == 0, drv.stderr.read()
     bag = next((d / "bags" / "rtest").iterdir())
     _CACHE["bag"], _CACHE["sensors"] = bag, sensors
