@@ -286,9 +286,8 @@ def analyze_bag(path, settings: EvaluationSettings, comp_settings=None, site=Non
 def bag_comparison(path, info, dec, passages, site) -> dict:
     """Measured vs predicted for the passages of a bag from its recorded /railvib/forces, through
     the site's mobilities: the comparator node's computation (railvib.monitoring.passage_compare)."""
-    import numpy as np
-    from railvib.monitoring.passage_compare import (ErrorStats, compare, force_record_of_histories,
-                                                    measured_of_passage, predicted_of_forces)
+    from railvib.monitoring.passage_compare import (ErrorStats, compare, force_record_of_msg, measured_of_passage,
+                                                    predicted_of_forces)
     from railvib.topics import FORCES
     by_id = {p["passage_id"]: p for p in passages}
     stats, out, unknown = ErrorStats(), [], 0
@@ -301,10 +300,7 @@ def bag_comparison(path, info, dec, passages, site) -> dict:
         if p is None or any(o["passage_id"] == m.passage_id for o in out):
             unknown += p is None
             continue
-        rec = force_record_of_histories([np.asarray(w.force, dtype=float) for w in m.wheelsets], m.sample_rate,
-                                        m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.rails,
-                                        [w.name for w in m.wheelsets], [w.rail or "both" for w in m.wheelsets])
-        comps = compare(measured_of_passage(p), predicted_of_forces(rec, site.prediction_mobility, names))
+        comps = compare(measured_of_passage(p), predicted_of_forces(force_record_of_msg(m), site.prediction_mobility, names))
         stats.add(comps)
         out.append({"passage_id": m.passage_id, "vehicle": m.vehicle, "speed_kmh": m.speed * 3.6,
                     "receivers": [c.as_dict() for c in comps]})

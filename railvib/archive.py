@@ -34,13 +34,9 @@ def find_archive_bags(inputs) -> list[pathlib.Path]:
 
 
 def _one(path: str, settings, comp_settings):
-    """One bag's report, numbered as ``railvib analyze BAG`` alone numbers it: the alarm
-    episodes are counted per process (railvib.monitoring.episodes), so the count restarts
-    for each bag. Not for threads sharing a process (a Dask worker with several threads)."""
-    import itertools
+    """One bag's report, as ``railvib analyze BAG`` alone gives it (its alarm episodes numbered
+    from 1 by its own comparator)."""
     from railvib.analyze import analyze_bag
-    from railvib.monitoring import episodes
-    episodes._episode_ids = itertools.count(1)
     return analyze_bag(path, settings, comp_settings)
 
 

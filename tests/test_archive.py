@@ -63,10 +63,7 @@ def test_cli_folder_json_matches_single_bag_runs(bags_dir, capsys):
     assert analyze_main([str(bags_dir / "east"), "--json", "--workers", "2"]) == 0
     many = json.loads(capsys.readouterr().out)
     assert many["n_bags"] == 2
-    import itertools
-    from railvib.monitoring import episodes
     for rep, stamp in zip(many["bags"], ("2026_01_01-00_00_00", "2026_01_01-01_00_00")):
-        episodes._episode_ids = itertools.count(1)  # as in a fresh `railvib analyze BAG` process
         assert analyze_main([str(bags_dir / "east" / stamp), "--json"]) == 0
         one = json.loads(capsys.readouterr().out)
         assert _canon(rep) == _canon(one)
