@@ -94,7 +94,10 @@ def test_bag_from_live_nodes_reads_identically_in_rosbags_and_mcap(ros_env, tmp_
             for _s, ch, msg in reader.iter_messages(log_time_order=False):
                 by_mcap.setdefault(ch.topic, []).append(bytes(msg.data))
             assert {m.name for m in reader.iter_metadata()} >= {"rosbag2", "railvib_completeness"}
-    assert by_rosbags.keys() == by_mcap.keys() and counts_meta == {k: len(v) for k, v in by_mcap.items()}
+    # (a topic the recorder subscribed to that published nothing yet, e.g. /railvib/passages on a
+    # loaded machine, is a connection with 0 messages: in metadata.yaml, in neither reader's messages)
+    assert by_rosbags.keys() == by_mcap.keys()
+    assert {k: n for k, n in counts_meta.items() if n} == {k: len(v) for k, v in by_mcap.items()}
     for topic in by_mcap:   # the same messages; their order may differ: rosbags yields by log time, the mcap
         # reader above in file order, and history received late is logged at its (earlier) publish time
         assert sorted(by_rosbags[topic]) == sorted(by_mcap[topic]), topic
