@@ -19,7 +19,9 @@ def test_shipped_mobility_files_are_regenerated_exactly(name):
     shipped = load_mobility(CONFIG_DIR / "sites" / name)
     fresh = seed_like_site_mobility(SHIPPED[name])
     assert shipped.receivers == fresh.receivers
-    np.testing.assert_array_equal(shipped.values, fresh.values)
+    # to round-off: numpy's complex exp and products round differently on different CPUs (SIMD
+    # dispatch); measured 4e-16 relative between two x86-64 machines of this workplace
+    np.testing.assert_allclose(shipped.values, fresh.values, rtol=1e-13, atol=0)
     np.testing.assert_array_equal(shipped.coherence, fresh.coherence)
 
 
