@@ -17,7 +17,7 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -104,9 +104,11 @@ def main(argv=None) -> int:
     if node.pending:
         print(f"railvib echo: waiting for a publisher of {', '.join(node.pending)}", file=sys.stderr)
     code = None
+    executor = SingleThreadedExecutor()  # kept with the node (rclpy.spin_once re-adds it every call)
+    executor.add_node(node)
     try:
         while rclpy.ok() and not node.done and (t_end is None or time.monotonic() < t_end):
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
             node.resolve()
     except ValueError as exc:
         print(f"railvib echo: {exc}", file=sys.stderr)

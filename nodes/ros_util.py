@@ -8,7 +8,7 @@ import sys
 from typing import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -110,13 +110,17 @@ def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None, name: str =
         if rclpy.ok():
             rclpy.shutdown()
         return 2
+    # one executor that keeps the node: rclpy.spin_once(node) adds and removes the node on every
+    # call, rebuilding the wait set each time (measurable latency per message)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
         work = getattr(node, "work", None)
         while rclpy.ok() and not stop["flag"] and not getattr(node, "done", False):
             if work is None:
-                rclpy.spin_once(node, timeout_sec=0.1)
+                executor.spin_once(timeout_sec=0.1)
             else:  # nodes with device or compute work: run it between callbacks
-                rclpy.spin_once(node, timeout_sec=0.0)
+                executor.spin_once(timeout_sec=0.0)
                 work()
         code = getattr(node, "exit_code", 0)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -126,6 +130,7 @@ def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None, name: str =
             close = getattr(node, "close", None)
             if close:
                 close()
+            executor.remove_node(node)
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
