@@ -110,8 +110,8 @@ def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None, name: str =
         if rclpy.ok():
             rclpy.shutdown()
         return 2
-    # one executor that keeps the node: rclpy.spin_once(node) adds and removes the node on every
-    # call, rebuilding the wait set each time (measurable latency per message)
+    # one executor that keeps the node (rclpy.spin_once(node) adds and removes the node on every
+    # call; the alarm latency bench measured no difference, p50 37.3 ms either way)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
