@@ -257,22 +257,27 @@ def _record(rec) -> dict:
     return _loads(rec.metadata.get("json", "{}"))
 
 
+def _topic_messages(f: pathlib.Path, topics: set):
+    """(topic, mcap Message) of every message on ``topics`` a file holds, in file order (scan_mcap:
+    a damaged file up to its last whole record)."""
+    for kind, rec in scan_mcap(f):
+        if kind == "message":
+            ch, m = rec
+            if ch is not None and ch.topic in topics:
+                yield ch.topic, m
+
+
 def _sensor_chunks(f: pathlib.Path, topics: set, dec, info: BagInfo, problems=None):
     """(topic, chunk) of every sensor chunk a file holds (decoded with the bag's schemas)."""
-    for kind, rec in scan_mcap(f):
-        if kind != "message":
-            continue
-        ch, m = rec
-        if ch is None or ch.topic not in topics:
-            continue
+    for topic, m in _topic_messages(f, topics):
         data = _message_data(bytes(m.data))
         if data is None:
             continue
         try:
-            yield ch.topic, dec.decode(info.topics[ch.topic].type, data)
+            yield topic, dec.decode(info.topics[topic].type, data)
         except Exception as exc:
             if problems is not None:
-                problems.append(f"{f.name}: a chunk on {ch.topic} does not decode ({exc})")
+                problems.append(f"{f.name}: a chunk on {topic} does not decode ({exc})")
 
 
 def sensor_topic_names(info: BagInfo) -> list:
@@ -365,13 +370,8 @@ def iter_sensor_batches(path, info: BagInfo, files, topics, dec, problems: list,
                         yield batch
             continue
         batch = cdr_fast.Batch()
-        for kind, rec in scan_mcap(f):
-            if kind != "message":
-                continue
-            ch, m = rec
-            if ch is None or ch.topic not in wanted:
-                continue
-            fb(ch.topic, bytes(m.data), m.log_time, batch)
+        for topic, m in _topic_messages(f, wanted):
+            fb(topic, bytes(m.data), m.log_time, batch)
             if len(batch) >= batch_size:
                 yield batch
                 batch = cdr_fast.Batch()

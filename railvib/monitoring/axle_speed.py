@@ -37,13 +37,13 @@ with a closed interval; an uncertainty above ``max_relative_uncertainty``.
 """
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from railvib.config import ConfigError, Fields, available, config_path, load_yaml
+from railvib.signal.designed import designed_once
 
 AXLE_SPACING = "axle_spacing"
 ANNOUNCED = "announced"
@@ -164,16 +164,12 @@ def _fallback(s: SpeedSettings, note: str, **kw) -> SpeedEstimate:
 
 
 # ---------------------------------------------------------------------------------------------
-@functools.lru_cache(maxsize=64)
-def _butter_design(order: int, wn, btype: str, fs: float) -> np.ndarray:
+@designed_once
+def _butter_sos(order: int, wn, btype: str, fs: float) -> np.ndarray:
+    """signal.butter(order, wn, btype, fs=fs, output="sos"), designed once per process; ``wn`` a
+    cut-off [Hz] or a (low, high) tuple [Hz]."""
     from scipy import signal
     return signal.butter(order, list(wn) if isinstance(wn, tuple) else wn, btype=btype, fs=fs, output="sos")
-
-
-def _butter_sos(order: int, wn, btype: str, fs: float) -> np.ndarray:
-    """signal.butter(order, wn, btype, fs=fs, output="sos"), designed once per process (a copy: scipy's
-    sosfilt wants it writable); ``wn`` a cut-off [Hz] or a (low, high) tuple [Hz]."""
-    return _butter_design(order, wn, btype, fs).copy()
 
 
 def envelope(seg: SensorSegment, s: SpeedSettings) -> tuple[np.ndarray, list, float]:

@@ -16,10 +16,10 @@ at 0.45·fs instead, and :func:`max_deviation` reports the resulting error.
 """
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 from scipy import signal
+
+from railvib.signal.designed import designed_once
 
 F_U_HZ = 1.0               #: lower limit of the building working range [Hz]
 F_O_HZ = 80.0              #: upper limit of the building working range [Hz]
@@ -43,18 +43,6 @@ def analogue_response(f_hz, *, band_limit: bool = True, kb: bool = True) -> np.n
     return h
 
 
-def _designed_once(design):
-    """A design function of (rate, options) computed once per arguments in a process (every
-    passage of every axis asks for the same filters); each call gets its own copy of the
-    sections (scipy's sosfilt wants them writable)."""
-    designed = functools.lru_cache(maxsize=256)(design)
-
-    @functools.wraps(design)
-    def cached(*args, **kwargs):
-        return designed(*args, **kwargs).copy()
-    return cached
-
-
 def prewarped_bilinear(b, a, fs_hz: float, f_match_hz: float) -> np.ndarray:
     """Bilinear map of analogue (b, a) [s in rad/s] exact at ``f_match_hz`` [Hz], as second-order
     sections at ``fs_hz`` [Hz]: the one digital design of every analogue section in railvib (this
@@ -66,7 +54,7 @@ def prewarped_bilinear(b, a, fs_hz: float, f_match_hz: float) -> np.ndarray:
     return signal.tf2sos(bz, az)
 
 
-@_designed_once
+@designed_once
 def butterworth_highpass_sos(f_c_hz: float, fs_hz: float) -> np.ndarray:
     """2-pole Butterworth high-pass at ``f_c_hz`` [Hz], pre-warped at its corner (exact -3 dB there)."""
     if not (np.isfinite(f_c_hz) and 0 < f_c_hz < 0.5 * fs_hz):
@@ -80,7 +68,7 @@ def butterworth_highpass_sos(f_c_hz: float, fs_hz: float) -> np.ndarray:
 WORKING_RANGES_HZ = {"building": (F_U_HZ, F_O_HZ), "railway": (4.0, 315.0)}
 
 
-@_designed_once
+@designed_once
 def band_limit_sos(fs_hz: float, working_range: str = "building") -> np.ndarray:
     """Band limitation of a working range: 2-pole Butterworth high-pass at 0.8·f_u and low-pass at
     f_o/0.8, each pre-warped at its corner [sections at ``fs_hz``]. The railway range (4–315 Hz)
@@ -103,7 +91,7 @@ INDICATIVE_LOWPASS_FRACTION = 0.4   #: low-pass corner of the indicative chain, 
 MIN_INDICATIVE_RATE_HZ = 50.0       #: below this not even an indicative KB is given [Hz]
 
 
-@_designed_once
+@designed_once
 def indicative_weighting_sos(fs_hz: float) -> np.ndarray:
     """KB chain for 50 Hz <= fs < 200 Hz: as :func:`weighting_sos` but with the 100 Hz low-pass moved
     to 0.4·fs (40 Hz at 100 Hz), so the band is 1 Hz to 0.4·fs instead of 1–80 Hz. Results from it
@@ -119,7 +107,7 @@ def indicative_weighting_sos(fs_hz: float) -> np.ndarray:
                       prewarped_bilinear([1.0, 0.0], [1.0, w0], fs_hz, KB_CORNER_HZ)])
 
 
-@_designed_once
+@designed_once
 def weighting_sos(fs_hz: float, *, band_limit: bool = True, kb: bool = True) -> np.ndarray:
     """Second-order sections of the digital chain at sample rate ``fs_hz`` [Hz].
 

@@ -19,13 +19,13 @@ Formulas: shared/notes/standards.md.
 """
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import signal
 
+from railvib.signal.designed import designed_once
 from railvib.standards import din4150_2, din45669_1
 
 V0_M_S = 5e-8            #: reference velocity of the levels [m/s] (ISO 1683 before 2015)
@@ -101,14 +101,14 @@ def event_value(rms_t3_m_s: float, t3_s: float) -> float:
     return rms_t3_m_s * math.sqrt(t3_s / HOUR_S)
 
 
-@functools.lru_cache(maxsize=256)  # designed once per band and rate (every passage of every axis uses it)
+@designed_once
 def third_octave_sos(f_centre_hz: float, fs_hz: float) -> np.ndarray:
     """Third-octave band-pass (3-pole-pair Butterworth between the base-10 band edges f·10^(∓1/20))."""
     lo, hi = f_centre_hz * 10 ** (-1 / 20), f_centre_hz * 10 ** (1 / 20)
     if hi >= 0.5 * fs_hz:
         raise ValueError(f"third octave {f_centre_hz:.3g} Hz: upper edge {hi:.4g} Hz is not below half the "
                          f"sample rate ({0.5 * fs_hz:g} Hz)")
-    return signal.butter(3, [lo, hi], "bandpass", fs=fs_hz, output="sos")  # shared: callers must not modify it
+    return signal.butter(3, [lo, hi], "bandpass", fs=fs_hz, output="sos")
 
 
 def third_octave_levels(v_m_s, fs_hz: float, span) -> tuple[dict, dict]:
