@@ -317,3 +317,78 @@ def test_passage_not_seen_from_its_start_or_with_lost_samples_is_not_estimated()
         out += c.process(ChunkIn("geo1", 1000.0 + i / FS, FS, ["z"], v[None, i:i + n], k))[2]
     (q,) = out
     assert q.speed_method == "nominal" and "samples missing" in q.speed_note
+
+
+def _full_record(c: Comparator, passages, alarms):
+    """Everything a comparator produced and holds: alarms, passages (their DIN 45672-2 and VdB),
+    per-sensor stats, meter results and the state left for the next chunks."""
+    from dataclasses import asdict
+    # episodes are numbered in the order they open, which offline is sensor by sensor within a batch:
+    # compared as the same partition of the alarms into episodes
+    ids: dict = {}
+    rows = [dict(asdict(a), episode_id=ids.setdefault(a.episode_id, len(ids))) for a in alarms]
+    out = {"alarms": rows, "passages": [p.speed_dict() for p in passages],
+           "stats": {k: asdict(v) for k, v in c.stats.items()}, "periods": [p.as_dict() for p in c.take_periods()]}
+    for sid, ss in c.sensors.items():
+        res = ss.meter.results()
+        out[sid] = ([(res[a].ppv_m_s, res[a].kb_fmax, res[a].vdb_max) for a in ss.axes],
+                    ss.pre_n, [t for t, _ in ss.pre], ss.recent_n, ss.active, ss.period,
+                    np.concatenate(ss.recent, axis=1).tolist() if ss.recent else [])
+    return out
+
+
+@pytest.mark.parametrize("period_mode", ["fixed", "clock"])
+def test_offline_path_passes_quiet_stretches_and_equals_chunk_by_chunk(period_mode):
+    """Offline, quiet stretches of a sensor at rest are passed over in bulk, clean runs are counted
+    at once: the outputs and the state left (pre-roll, frequency history, stats) equal chunk by
+    chunk's — across a DIN 4150-2 period change (06:00 UTC), a driver restart with a contiguous
+    clock, a sample-rate change, a lost chunk, a NaN chunk, a duplicate, episodes with a minimum
+    duration and passages with their DIN 4150-2/45672-2 values."""
+    from railvib.monitoring.alarm_rules import AlarmRule
+    fs, n = 1024.0, 51
+    t_start = 22 * 3600.0 - 31.0           # 21:59:29 UTC: the night begins in the quiet after the passages
+    rng = np.random.default_rng(45672)
+    bursts = {"a": [(4.0, 9e-3, 8.0), (25.0, 4e-3, 30.0)], "b": [(5.0, 2e-3, 15.0), (26.0, 1.2e-2, 9.0)]}
+    streams = {}
+    for sid, bs in bursts.items():
+        v = 1e-5 * rng.standard_normal((3, int(36 * fs)))
+        for at, amp, f in bs:
+            v += np.array([[1.0], [0.4], [0.7]]) * burst(fs, 36.0, amp, f_hz=f, at_s=at, width_s=0.6, noise_m_s=0)[1]
+        streams[sid] = v
+    chunks = []
+    for k, i in enumerate(range(0, int(36 * fs) - n, n)):
+        for sid, v in streams.items():
+            run_id, seq = (1, k) if sid == "a" or k < 300 else (2, k - 300)   # b's driver restarts, clock contiguous
+            if sid == "a" and k == 150:
+                continue                                                     # lost
+            x = v[:, i:i + n].copy()
+            if sid == "b" and k == 420:
+                x[2, 3] = np.nan                                             # invalid
+            chunks.append(ChunkIn(sid, t_start + i / fs, fs, ["x", "y", "z"], x, seq, run_id=run_id))
+            if sid == "a" and k == 500:
+                chunks.append(chunks[-1])                                    # a duplicate
+    # a third sensor whose rate changes half way
+    v = burst(512.0, 36.0, 6e-3, f_hz=12.0, at_s=12.0, width_s=0.5, seed=3)[1]
+    for k, i in enumerate(range(0, int(18 * 512), 25)):
+        chunks.append(ChunkIn("c", t_start + i / 512.0, 512.0, ["z"], v[None, i:i + 25], k))
+    for k, i in enumerate(range(0, int(18 * 1024) - 51, 51)):
+        chunks.append(ChunkIn("c", t_start + 18.0 + i / 1024.0, 1024.0, ["z"], 0.5 * v[None, k % 200:k % 200 + 51],
+                              10_000 + k))
+    settings = ComparatorSettings(evaluation=EvaluationSettings(period="day"), period_mode=period_mode,
+                                  alarm=AlarmRule((0.5, 0.8, 1.0), min_duration_s=0.1), pre_roll_s=1.5)
+    one = Comparator(settings, emit_metrics=False)
+    res = [one.process(c) for c in chunks]
+    a1, p1 = [a for r in res for a in r[0]], [p for r in res for p in r[2]]
+    a1.sort(key=lambda a: (a.t_s, a.sensor_id, a.axis, a.standard))
+    bulk = Comparator(settings, emit_metrics=False)
+    a2, p2 = [], []
+    for b in range(0, len(chunks), 700):              # batches split runs, as analyze's do
+        a, _m, p = bulk.process_many(chunks[b:b + 700])
+        a2 += a
+        p2 += p
+    a2.sort(key=lambda a: (a.t_s, a.sensor_id, a.axis, a.standard))
+    assert len(p1) >= 3 and {a.standard for a in a1} == {"DIN 4150-3", "DIN 4150-2"}
+    assert one.stats["a"].duplicates == 1 and one.stats["a"].lost_chunks == 1 and one.stats["b"].restarts == 1
+    assert one.stats["c"].rate_changes == 1 and one.stats["b"].invalid_chunks == 1
+    assert period_mode == "fixed" or {s.period for s in one.sensors.values()} == {"night"}
+    assert _full_record(one, p1, a1) == _full_record(bulk, p2, a2)

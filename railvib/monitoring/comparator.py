@@ -433,6 +433,71 @@ class _SensorState:
             self.capture_gap = True
 
 
+class _RunColumns:
+    """The header fields of one sensor's chunks (positions ``idxs``) as arrays, for finding its clean runs."""
+
+    def __init__(self, chunks, idxs):
+        cs = [chunks[i] for i in idxs]
+        self.t0 = np.array([c.t0_s for c in cs], dtype=float)
+        self.fs = np.array([c.fs_hz for c in cs], dtype=float)
+        self.n = np.array([c.samples.shape[1] for c in cs], dtype=np.int64)
+        self.flags = np.array([c.flags for c in cs], dtype=np.int64)
+        self.gap = [c.gap_samples for c in cs]
+        self.run_id = [c.run_id for c in cs]
+        self.sequence = [c.sequence for c in cs]
+
+    def continuing(self, k: int, n: int, fs_hz: float, window: int = 512) -> int:
+        """How many chunks after position k extend its run: ``n`` samples at ``fs_hz`` each, no
+        invalid or gap flag, each starting within half a sample of where the one before ended."""
+        m, total = 0, len(self.t0)
+        while k + 1 + m < total:
+            a, b = k + 1 + m, min(k + 1 + m + window, total)
+            ok = ((self.n[a:b] == n) & (self.fs[a:b] == fs_hz) & ((self.flags[a:b] & (FLAG_INVALID | FLAG_GAP)) == 0)
+                  & (np.abs(self.t0[a:b] - (self.t0[a - 1:b - 1] + n / self.fs[a - 1:b - 1])) * self.fs[a:b] < 0.5))
+            if not ok.all():
+                return m + int(np.argmin(ok))
+            m += b - a
+        return m
+
+    def all_next(self, cont: StreamContinuity, sel: slice) -> bool:
+        """Whether the chunks at ``sel`` are each the next of the stream's latest driver run (then
+        counting them at once changes nothing that counting them one by one would not)."""
+        run = cont._latest
+        if run is None or run.last_seq is None:
+            return False
+        rid, seq = self.run_id[sel], self.sequence[sel]
+        s0 = int(seq[0])
+        return (all(int(r) == run.run_id for r in rid) and s0 == run.last_seq + 1
+                and all(int(x) == s0 + q for q, x in enumerate(seq)))
+
+
+class _QuietMask:
+    """Which chunks of a clean run need judging one by one: those above a gate (DIN 4150-3, DIN 4150-2,
+    passage onset) or at a DIN 4150-2 period change (``period_mode`` clock). The others, while the
+    sensor is at rest (:meth:`Comparator._at_rest`), leave every episode and passage as they were."""
+
+    def __init__(self, comp: "Comparator", ss: _SensorState, chunks, run, peaks, kbs):
+        self.comp, self.ss = comp, ss
+        self.t0 = np.array([chunks[i].t0_s for i in run], dtype=float)
+        self.pk = peaks.max(axis=1)
+        self.kb = kbs.max(axis=1) if kbs is not None else None
+        s = comp.s
+        self.loud = (self.pk > s.onset_ppv_m_s) | (self.kb > s.onset_kb if self.kb is not None else False)
+        n = chunks[run[0]].samples.shape[1]
+        # chunks that refill both the frequency history (1 s) and the pre-roll
+        self.keep = max(1, math.ceil(max(ss.fs_hz, s.pre_roll_s * ss.fs_hz) / n))
+
+    def next_event(self, j: int) -> int:
+        """The first position from j on that needs judging (len(run) if none)."""
+        ss, s = self.ss, self.comp.s
+        hot = self.loud[j:] | (self.pk[j:] > ss.rule.levels[0] * ss.min_ppv_limit)
+        if self.kb is not None:
+            hot |= self.kb[j:] > s.warning_fraction * ss.kb_warn
+        if s.period_mode == "clock":
+            hot |= self.t0[j:] >= ss.period_end_s
+        return j + int(np.argmax(hot)) if hot.any() else len(self.t0)
+
+
 class Comparator:
     def __init__(self, settings: ComparatorSettings | None = None, known_sensors=None, emit_metrics: bool = True):
         """``emit_metrics=False`` (offline analysis) skips the periodic metrics; alarms and passages
@@ -617,13 +682,11 @@ class Comparator:
         st.samples += c.samples.shape[1]
         return True
 
-    def _continues(self, ss: _SensorState, d: ChunkIn, n: int) -> bool:
-        """Whether chunk d extends the current clean run of its sensor (same clock, no gap, valid)."""
-        return (d.samples.shape[1] == n and d.fs_hz == ss.fs_hz and not d.flags & (FLAG_INVALID | FLAG_GAP)
-                and abs(d.t0_s - ss.t_next) * d.fs_hz < 0.5 and list(d.axes) == ss.axes
-                and (self.known is None or d.sensor_id in self.known) and np.isfinite(d.samples).all())
-
     def _sensor_chunks(self, chunks, idxs, per_chunk, metrics):
+        """One sensor's chunks (positions ``idxs`` in ``chunks``): live one by one; offline each
+        clean run fed to the meter at once, and its quiet stretches passed over (:meth:`_pass_quiet`)."""
+        offline = not self.emit_metrics
+        cols = _RunColumns(chunks, idxs) if offline and len(idxs) > 1 else None
         k = 0
         while k < len(idxs):
             c = chunks[idxs[k]]
@@ -632,20 +695,22 @@ class Comparator:
                 k += 1
                 continue
             n = c.samples.shape[1]
-            run = [idxs[k]]
-            if not self.emit_metrics:  # offline: gather the clean run that follows
-                st = self.stats[c.sensor_id]
-                while k + len(run) < len(idxs) and self._continues(ss, chunks[idxs[k + len(run)]], n):
-                    d = chunks[idxs[k + len(run)]]
-                    self._account(st, d)
-                    ss.t_next = d.t0_s + n / d.fs_hz
-                    run.append(idxs[k + len(run)])
+            run = idxs[k:k + 1 + (self._clean_run(ss, chunks, idxs, k, n, cols) if cols is not None else 0)]
             block = c.samples if len(run) == 1 else np.concatenate([chunks[i].samples for i in run], axis=1)
             n_before, k_before = ss.meter.n_seen, len(ss.meter.cycle_maxima)
             ss.meter.feed(block, check=False, segment=n)
             peaks = ss.meter.segment_peak
             kbs = ss.meter.segment_kb_fmax if ss.meter.kb_valid else None
-            for j, i in enumerate(run):
+            quiet = _QuietMask(self, ss, chunks, run, peaks, kbs) if offline and len(run) > 1 else None
+            j = 0
+            while j < len(run):
+                if quiet is not None and self._at_rest(ss):
+                    e = quiet.next_event(j)
+                    if e > j:
+                        self._pass_quiet(ss, [chunks[i] for i in run[max(j, e - quiet.keep):e]])
+                        j = e
+                        continue
+                i = run[j]
                 d = chunks[i]
                 t_end = d.t0_s + n / d.fs_hz
                 pk, kb = peaks[j], (kbs[j] if kbs is not None else None)
@@ -657,8 +722,60 @@ class Comparator:
                     if t_end - ss.interval_start >= self.s.metrics_period_s - 0.5 / d.fs_hz:
                         metrics.append(self._metrics(ss, t_end))
                 ss.remember(d.samples)
+                j += 1
             self._cycles(ss, n_before, k_before)
             k += len(run)
+
+    def _clean_run(self, ss: _SensorState, chunks, idxs, k: int, n: int, cols: "_RunColumns") -> int:
+        """How many chunks after idxs[k] continue its clean run (:meth:`_continues`, taken as
+        arrays); they are counted in the sensor's continuity as chunk by chunk would."""
+        m = cols.continuing(k, n, ss.fs_hz)
+        if m:
+            axes = ss.axes
+            m = next((q for q in range(m) if list(chunks[idxs[k + 1 + q]].axes) != axes), m)
+        if m:
+            block = np.stack([chunks[i].samples for i in idxs[k + 1:k + 1 + m]])
+            bad = ~np.isfinite(block).all(axis=(1, 2))
+            if bad.any():
+                m = int(np.argmax(bad))
+        if not m:
+            return 0
+        st = self.stats[chunks[idxs[k]].sensor_id]
+        cont = self.continuity[chunks[idxs[k]].sensor_id]
+        sel = slice(k + 1, k + 1 + m)
+        if cols.all_next(cont, sel):
+            cont.add_many(cols.run_id[sel], cols.sequence[sel], cols.t0[sel], cols.n[sel], cols.fs[sel],
+                          cols.flags[sel], cols.gap[sel])
+            st.chunks += m
+            st.samples += m * n
+        else:
+            for i in idxs[sel]:
+                self._account(st, chunks[i])
+        d = chunks[idxs[k + m]]
+        ss.t_next = d.t0_s + n / d.fs_hz
+        return m
+
+    def _at_rest(self, ss: _SensorState) -> bool:
+        """No episode running and the sensor not active: a quiet chunk changes nothing but the history."""
+        return not ss.active and not any(e.level for e in ss.ep3.values()) and \
+            not any(e.level for e in ss.ep2.values())
+
+    def _pass_quiet(self, ss: _SensorState, tail) -> None:
+        """A stretch of quiet chunks of a sensor at rest (no alarm, no activity, no period change):
+        only the frequency history and the pre-roll move on; ``tail`` are its last chunks, enough
+        to fill both (the earlier ones would have left them anyway)."""
+        for d in tail:
+            if self._buffering:
+                self._pre_push(ss, (d.t0_s, d.samples))
+            ss.remember(d.samples)
+
+    def _pre_push(self, ss: _SensorState, item) -> None:
+        """One chunk (t0, samples) into the pre-roll: the last ``pre_roll_s`` of samples (and the chunk
+        that crosses it)."""
+        ss.pre.append(item)
+        ss.pre_n += item[1].shape[1]
+        while ss.pre and ss.pre_n - ss.pre[0][1].shape[1] >= self.s.pre_roll_s * ss.fs_hz:
+            ss.pre_n -= ss.pre.popleft()[1].shape[1]
 
     # ------------------------------------------------------------------------------------------
     def _check_limits(self, ss: _SensorState, c: ChunkIn, t_end, pk, kb) -> list[AlarmOut]:
@@ -731,10 +848,7 @@ class Comparator:
                 ss.pre.clear()
                 ss.pre_n = 0
             else:
-                ss.pre.append(item)
-                ss.pre_n += n
-                while ss.pre and ss.pre_n - ss.pre[0][1].shape[1] >= self.s.pre_roll_s * ss.fs_hz:
-                    ss.pre_n -= ss.pre.popleft()[1].shape[1]
+                self._pre_push(ss, item)
             return trans
         if ss.capture_n + n <= self.s.max_passage_s * ss.fs_hz:
             ss.capture.append(item)
