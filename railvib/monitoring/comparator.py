@@ -276,19 +276,25 @@ def passage_din45672_2(v_m_s, fs_hz: float, working_range: str = "railway") -> d
     """DIN 45672-2 values of one axis of a passage (JSON form: durations [s], velocities [m/s],
     levels [dB re 5e-8 m/s], third octaves by nominal centre [Hz]); below the rate the working
     range needs: ``evaluated`` False and the note saying so."""
+    return passage_din45672_2_axes(np.asarray(v_m_s, dtype=float)[None, :], fs_hz, working_range)[0]
+
+
+def passage_din45672_2_axes(v_m_s, fs_hz: float, working_range: str = "railway") -> list[dict]:
+    """:func:`passage_din45672_2` of every axis (row) of one sensor's passage record v [n_axes, n],
+    evaluated together (:func:`railvib.standards.din45672_2.evaluate_passages`)."""
     f_o = din45669_1.WORKING_RANGES_HZ[working_range][1]
     if fs_hz < 2 * f_o:
-        return {"evaluated": False, "working_range": working_range,
-                "note": f"DIN 45672-2 not evaluated: the {working_range} working range (up to {f_o:g} Hz) needs a "
-                        f"sample rate of at least {2 * f_o:g} Hz, the sensor has {fs_hz:g} Hz"}
-    e = din45672_2.evaluate_passage(v_m_s, fs_hz, working_range)
+        return [{"evaluated": False, "working_range": working_range,
+                 "note": f"DIN 45672-2 not evaluated: the {working_range} working range (up to {f_o:g} Hz) needs a "
+                         f"sample rate of at least {2 * f_o:g} Hz, the sensor has {fs_hz:g} Hz"} for _ in v_m_s]
     num = (lambda x: float(x) if math.isfinite(x) else None)  # noqa: E731
-    return {"evaluated": True, "working_range": working_range, "reference": e.reference,
-            "t1_s": e.t1_s, "t2_s": e.t2_s, "t3_s": e.t3_s, "rms_t1_m_s": e.rms_t1_m_s, "rms_t2_m_s": e.rms_t2_m_s,
-            "rms_t3_m_s": e.rms_t3_m_s, "v_e_m_s": e.v_e_m_s, "l_ve_db": num(e.l_ve_db),
-            "v_fmax_m_s": e.v_fmax_m_s, "l_vfmax_db": num(e.l_vfmax_db),
-            "third_octave_interval_db": {str(k): num(v) for k, v in e.third_octave_interval_db.items()},
-            "third_octave_max_db": {str(k): num(v) for k, v in e.third_octave_max_db.items()}, "note": ""}
+    return [{"evaluated": True, "working_range": working_range, "reference": e.reference,
+             "t1_s": e.t1_s, "t2_s": e.t2_s, "t3_s": e.t3_s, "rms_t1_m_s": e.rms_t1_m_s, "rms_t2_m_s": e.rms_t2_m_s,
+             "rms_t3_m_s": e.rms_t3_m_s, "v_e_m_s": e.v_e_m_s, "l_ve_db": num(e.l_ve_db),
+             "v_fmax_m_s": e.v_fmax_m_s, "l_vfmax_db": num(e.l_vfmax_db),
+             "third_octave_interval_db": {str(k): num(v) for k, v in e.third_octave_interval_db.items()},
+             "third_octave_max_db": {str(k): num(v) for k, v in e.third_octave_max_db.items()}, "note": ""}
+            for e in din45672_2.evaluate_passages(v_m_s, fs_hz, working_range)]
 
 
 def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float) -> float:
@@ -893,23 +899,24 @@ class Comparator:
         return p
 
     def _segment_din45672_2(self, segs) -> dict:
-        """DIN 45672-2 of each axis of the passage's buffered segments (passage_din45672_2)."""
+        """DIN 45672-2 of each axis of the passage's buffered segments (passage_din45672_2_axes)."""
         out = {}
         for sg in segs:
             axes = self.sensors[sg.sensor_id].axes if sg.sensor_id in self.sensors else []
-            for i, a in enumerate(axes):
-                if sg.samples.shape[-1] < 2:
-                    continue
-                try:
-                    r = passage_din45672_2(sg.samples[i], sg.fs_hz, self.s.working_range)
-                except ValueError as exc:
-                    r = {"evaluated": False, "working_range": self.s.working_range, "note": f"DIN 45672-2: {exc}"}
-                extra = []
-                if sg.truncated:
-                    extra.append(f"passage longer than the {self.s.max_passage_s:g} s buffered: T3 is its first "
-                                 f"{self.s.max_passage_s:g} s")
-                if sg.gap_samples:
-                    extra.append("samples missing in the passage (filled with 0)")
+            if not axes or sg.samples.shape[-1] < 2:
+                continue
+            try:
+                rows = passage_din45672_2_axes(sg.samples[:len(axes)], sg.fs_hz, self.s.working_range)
+            except ValueError as exc:
+                rows = [{"evaluated": False, "working_range": self.s.working_range, "note": f"DIN 45672-2: {exc}"}
+                        for _ in axes]
+            extra = []
+            if sg.truncated:
+                extra.append(f"passage longer than the {self.s.max_passage_s:g} s buffered: T3 is its first "
+                             f"{self.s.max_passage_s:g} s")
+            if sg.gap_samples:
+                extra.append("samples missing in the passage (filled with 0)")
+            for a, r in zip(axes, rows):
                 if extra:
                     r["note"] = "; ".join([x for x in (r.get("note"), *extra) if x])
                 out[f"{sg.sensor_id}/{a}"] = r

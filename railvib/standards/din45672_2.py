@@ -111,18 +111,29 @@ def third_octave_sos(f_centre_hz: float, fs_hz: float) -> np.ndarray:
     return signal.butter(3, [lo, hi], "bandpass", fs=fs_hz, output="sos")
 
 
+def third_octave_bands(fs_hz: float) -> dict:
+    """The bands of :data:`THIRD_OCTAVES_HZ` evaluated at ``fs_hz``: nominal → exact centre [Hz]
+    (those whose upper edge is below 0.45·fs)."""
+    return {nom: fc for nom, fc in THIRD_OCTAVES_HZ.items() if fc * 10 ** (1 / 20) < 0.45 * fs_hz}
+
+
+def third_octave_levels_many(v_m_s, fs_hz: float, spans) -> list[tuple[dict, dict]]:
+    """:func:`third_octave_levels` of every row of v [n_channels, n] [m/s], each over its own span,
+    in one pass of the filter bank (:func:`railvib.signal.filterbank.band_mean_squares`)."""
+    from railvib.signal.filterbank import band_mean_squares
+    bands = third_octave_bands(fs_hz)
+    sos = np.array([third_octave_sos(fc, fs_hz) for fc in bands.values()]).reshape(len(bands), -1, 6)
+    a = math.exp(-1.0 / (fs_hz * din4150_2.TAU_S))
+    interval, maximum = band_mean_squares(v_m_s, sos, a, spans)
+    li, lm = level_db(np.sqrt(interval)), level_db(np.sqrt(maximum))
+    return [({nom: float(li[b, c]) for b, nom in enumerate(bands)}, {nom: float(lm[b, c]) for b, nom in enumerate(bands)})
+            for c in range(interval.shape[1])]
+
+
 def third_octave_levels(v_m_s, fs_hz: float, span) -> tuple[dict, dict]:
     """Per band (nominal centre [Hz]): level of the interval r.m.s. over ``span`` and of the maximum
     running r.m.s. (τ = 0.125 s) [dB re 5e-8 m/s]. Bands above 0.45·fs are left out."""
-    v = np.asarray(v_m_s, dtype=float)
-    interval, maximum = {}, {}
-    for nom, fc in THIRD_OCTAVES_HZ.items():
-        if fc * 10 ** (1 / 20) >= 0.45 * fs_hz:
-            continue
-        y = signal.sosfilt(third_octave_sos(fc, fs_hz), v)
-        interval[nom] = float(level_db(interval_rms(y, span)))
-        maximum[nom] = float(level_db(np.max(running_rms(y, fs_hz))))
-    return interval, maximum
+    return third_octave_levels_many(np.asarray(v_m_s, dtype=float)[None, :], fs_hz, [span])[0]
 
 
 def narrowband_psd(v_m_s, fs_hz: float, span=None) -> tuple[np.ndarray, np.ndarray]:
@@ -190,15 +201,27 @@ def evaluate_passage(v_m_s, fs_hz: float, working_range: str = "railway") -> Pas
     v = np.asarray(v_m_s, dtype=float)
     if v.ndim != 1 or v.size == 0 or not np.isfinite(v).all():
         raise ValueError("passage record: expected one finite, non-empty axis of velocities [m/s]")
-    y = band_limited(v, fs_hz, working_range)
+    return evaluate_passages(v[None, :], fs_hz, working_range)[0]
+
+
+def evaluate_passages(v_m_s, fs_hz: float, working_range: str = "railway") -> list[PassageEvaluation]:
+    """:func:`evaluate_passage` of every axis (row) of one passage record v [n_axes, n] [m/s], the
+    third octaves of all axes in one pass."""
+    v = np.asarray(v_m_s, dtype=float)
+    if v.ndim != 2 or v.size == 0 or not np.isfinite(v).all():
+        raise ValueError("passage record: expected finite, non-empty axes of velocities [m/s] [n_axes, n]")
+    y = band_limited(v, fs_hz, working_range)       # along each row
     v_f = running_rms(y, fs_hz)
-    st = stretches(v_f, fs_hz)
-    secs = st.seconds(fs_hz)
-    r3 = interval_rms(y, st.t3)
-    v_e = event_value(r3, secs["t3"])
-    interval, maximum = third_octave_levels(y, fs_hz, st.t1)
-    return PassageEvaluation(
-        fs_hz=fs_hz, working_range=working_range, t1_s=secs["t1"], t2_s=secs["t2"], t3_s=secs["t3"],
-        t1_start_s=st.t1[0] / fs_hz, rms_t1_m_s=interval_rms(y, st.t1), rms_t2_m_s=interval_rms(y, st.t2),
-        rms_t3_m_s=r3, v_fmax_m_s=float(v_f.max()), v_e_m_s=v_e, l_vfmax_db=float(level_db(v_f.max())),
-        l_ve_db=float(level_db(v_e)), third_octave_interval_db=interval, third_octave_max_db=maximum)
+    sts = [stretches(row, fs_hz) for row in v_f]
+    bands = third_octave_levels_many(y, fs_hz, [st.t1 for st in sts])
+    out = []
+    for yi, vfi, st, (interval, maximum) in zip(y, v_f, sts, bands):
+        secs = st.seconds(fs_hz)
+        r3 = interval_rms(yi, st.t3)
+        v_e = event_value(r3, secs["t3"])
+        out.append(PassageEvaluation(
+            fs_hz=fs_hz, working_range=working_range, t1_s=secs["t1"], t2_s=secs["t2"], t3_s=secs["t3"],
+            t1_start_s=st.t1[0] / fs_hz, rms_t1_m_s=interval_rms(yi, st.t1), rms_t2_m_s=interval_rms(yi, st.t2),
+            rms_t3_m_s=r3, v_fmax_m_s=float(vfi.max()), v_e_m_s=v_e, l_vfmax_db=float(level_db(vfi.max())),
+            l_ve_db=float(level_db(v_e)), third_octave_interval_db=interval, third_octave_max_db=maximum))
+    return out
