@@ -209,37 +209,63 @@ class _Templates:
 
     def __init__(self, x_m, speeds, g, rate):
         x = np.asarray(x_m, dtype=float)
-        idx = x[None, :] / np.asarray(speeds)[:, None] * rate
+        g = np.asarray(g, dtype=float)
+        idx = x[None, :] / np.asarray(speeds, dtype=float)[:, None] * rate
         i0 = np.floor(idx).astype(int)
         w = idx - i0
         self.lengths = i0[:, -1] + 2 + g.size
         L = int(self.lengths.max())
-        imp = np.zeros((idx.shape[0], L))
-        rows = np.broadcast_to(np.arange(idx.shape[0])[:, None], i0.shape)
-        np.add.at(imp, (rows, i0), 1.0 - w)
-        np.add.at(imp, (rows, i0 + 1), w)
-        nfft = 1 << int(math.ceil(math.log2(L + g.size)))
-        m = np.fft.irfft(np.fft.rfft(imp, nfft, axis=1) * np.fft.rfft(g, nfft)[None, :], nfft, axis=1)[:, :L]
-        m[np.arange(L)[None, :] >= self.lengths[:, None]] = 0.0
+        nv, gs = idx.shape[0], g.size
+        # each impact split between its two neighbouring samples, convolved with g: (1 − w) g from
+        # the first on plus w g from the second, summed into the rows
+        h = (1.0 - w)[:, :, None] * np.append(g, 0.0) + w[:, :, None] * np.insert(g, 0, 0.0)
+        cols = (np.arange(nv) * L)[:, None, None] + i0[:, :, None] + np.arange(gs + 1)
+        m = np.bincount(cols.ravel(), h.ravel(), minlength=nv * L).reshape(nv, L)
         self.m = m
         self.sum = m.sum(axis=1)
         self.sum2 = (m ** 2).sum(axis=1)
         self._spec = {}
 
-    def spectrum(self, nfft: int) -> np.ndarray:
-        """conj(DFT) of every template at size nfft (for the cross-correlation)."""
-        sp = self._spec.get(nfft)
-        if sp is None:
-            sp = self._spec[nfft] = np.conj(np.fft.rfft(self.m, nfft, axis=1))
-        return sp
+    def spectrum(self, nfft: int, first_row: int = 0) -> np.ndarray:
+        """conj(DFT) at size nfft of the templates from row ``first_row`` on (for the
+        cross-correlation); only rows no longer than nfft are exact."""
+        from scipy import fft
+        got = self._spec.get(nfft)
+        if got is None or got[0] > first_row:
+            got = self._spec[nfft] = (first_row, np.conj(fft.rfft(self.m[first_row:], nfft, axis=1)))
+        return got[1][first_row - got[0]:]
 
 
-def _correlate(e: np.ndarray, T: _Templates, lo=None, hi=None, first: int = 0):
+#: coarse-grid templates, the same for every passage: (layout, grid, burst, rate) → _Templates
+_COARSE_TEMPLATES: dict = {}
+
+
+def _coarse_templates(x_m, speeds, g, rate) -> _Templates:
+    """_Templates(x_m, speeds, g, rate) made once per process (a few MB each; the spectra, which
+    depend on the record's length, stay with each caller's copy)."""
+    key = (tuple(x_m), speeds.tobytes(), g.tobytes(), float(rate))
+    T = _COARSE_TEMPLATES.get(key)
+    if T is None:
+        if len(_COARSE_TEMPLATES) >= 32:
+            _COARSE_TEMPLATES.clear()
+        T = _COARSE_TEMPLATES[key] = _Templates(x_m, speeds, g, rate)
+    out = object.__new__(_Templates)
+    out.__dict__.update(T.__dict__, _spec={})
+    return out
+
+
+def _correlate(e: np.ndarray, T: _Templates, lo=None, hi=None, first: int = 0, nfft: int | None = None):
     """Best Pearson correlation over the placement t0 of each template inside the envelope e, with
     t0 interpolated [samples]; −inf / NaN where a template does not fit in e. ``lo``, ``hi`` (per
-    template, samples): t0 only within [lo, hi]; never before ``first`` (a quiet lead)."""
+    template, samples): t0 only within [lo, hi]; never before ``first`` (a quiet lead).
+
+    The cross-correlation by FFT at size ``nfft`` ≥ len(e) (default: the first fast size; several
+    envelopes against the same templates share one, and the templates' spectra with it): a
+    template that fits in e never wraps around at the placements allowed; templates that do not
+    fit are not transformed."""
+    from scipy import fft
     n = e.size
-    nv, L = T.m.shape
+    nv = T.m.shape[0]
     r_best = np.full(nv, -np.inf)
     t_best = np.full(nv, np.nan)
     lengths = T.lengths
@@ -247,35 +273,57 @@ def _correlate(e: np.ndarray, T: _Templates, lo=None, hi=None, first: int = 0):
     se = e.std()
     if not ok.any() or se <= 0:
         return r_best, t_best
-    nfft = 1 << int(math.ceil(math.log2(n + L)))
-    E = np.fft.rfft(e, nfft)
-    M = T.spectrum(nfft)
+    r0 = int(np.flatnonzero(ok)[0])                  # the speeds are ascending: the rest fit too
+    nfft = _nfft([e]) if nfft is None else max(int(nfft), n)
+    E = fft.rfft(e, nfft)
+    M = T.spectrum(nfft, r0)
     mm = T.sum / n
     sm = np.sqrt(np.maximum(T.sum2 / n - mm ** 2, 1e-300))
-    kk = np.arange(n)[None, :]
-    for b in range(0, nv, 64):
+    # t0 allowed in [k_lo, k_hi] per template (inside e, after the lead, within lo..hi)
+    k_lo = np.full(nv, float(first))
+    k_hi = (n - lengths).astype(float)
+    if lo is not None:
+        k_lo = np.maximum(k_lo, np.asarray(lo, dtype=float))
+        k_hi = np.minimum(k_hi, np.asarray(hi, dtype=float))
+    em = e.mean()
+    for b in range(r0, nv, 64):
         sl = slice(b, min(b + 64, nv))
-        xc = np.fft.irfft(E[None, :] * M[sl], nfft, axis=1)[:, :n]
-        r = (xc / n - e.mean() * mm[sl, None]) / (se * sm[sl, None])
-        r[(kk > (n - lengths[sl])[:, None]) | (kk < first)] = -np.inf
-        if lo is not None:
-            r[(kk < np.asarray(lo)[sl, None]) | (kk > np.asarray(hi)[sl, None])] = -np.inf
+        lo_b, hi_b = k_lo[sl], k_hi[sl]
+        live = (lo_b <= hi_b) & ok[sl]
+        if not live.any():
+            continue
+        # only the columns some template may take (and one each side, for the refinement)
+        c0 = max(int(math.ceil(lo_b[live].min())) - 1, 0)
+        c1 = min(int(math.floor(hi_b[live].max())) + 2, n)
+        if c1 <= c0:
+            continue
+        xc = fft.irfft(E[None, :] * M[b - r0:sl.stop - r0], nfft, axis=1)[:, c0:c1]
+        r = (xc / n - em * mm[sl, None]) / (se * sm[sl, None])
+        kk = np.arange(c0, c1)[None, :]
+        r[(kk < lo_b[:, None]) | (kk > hi_b[:, None])] = -np.inf
         k = np.argmax(r, axis=1)
         rows = np.arange(r.shape[0])
         rk = r[rows, k]
-        # parabolic refinement in t0
-        km, kp = np.clip(k - 1, 0, n - 1), np.clip(k + 1, 0, n - 1)
+        # parabolic refinement in t0 (the neighbours outside the band are outside the allowed range)
+        kabs = k + c0
+        km, kp = np.clip(k - 1, 0, c1 - c0 - 1), np.clip(k + 1, 0, c1 - c0 - 1)
         a, c = r[rows, km], r[rows, kp]
-        fin = np.isfinite(a) & np.isfinite(c) & np.isfinite(rk)
+        fin = np.isfinite(a) & np.isfinite(c) & np.isfinite(rk) & (k > 0) & (k < c1 - c0 - 1)
         a, c, b_ = np.where(fin, a, 0.0), np.where(fin, c, 0.0), np.where(fin, rk, 0.0)
         den = a - 2 * b_ + c
-        good = fin & (den < 0) & (k > 0) & (k < n - 1)
+        good = fin & (den < 0) & (kabs > 0) & (kabs < n - 1)
         d = np.where(good, 0.5 * (a - c) / np.where(good, den, -1.0), 0.0)
         r_best[sl] = np.where(np.isfinite(rk), rk - 0.25 * (a - c) * d, -np.inf)
-        t_best[sl] = np.where(np.isfinite(rk), k + d, np.nan)
+        t_best[sl] = np.where(np.isfinite(rk), kabs + d, np.nan)
     r_best[~ok] = -np.inf
     t_best[~ok] = np.nan
     return r_best, t_best
+
+
+def _nfft(envs) -> int:
+    """The FFT size of cross-correlations with the envelopes ``envs``: the first fast size ≥ the longest."""
+    from scipy import fft
+    return fft.next_fast_len(max(e.size for e in envs), real=True)
 
 
 def _lead(s: SpeedSettings, rate: float) -> int:
@@ -331,15 +379,33 @@ _RISES_S, _DECAYS_S, _G_END_S = (0.004, 0.015), (0.02, 0.04, 0.08, 0.16, 0.32), 
 def _basis(t_s: np.ndarray) -> np.ndarray:
     """Unimodal bumps (1 − e^(−u/rise)) e^(−u/decay), u = t − onset ≥ 0, onsets within ± 30 ms of
     the impact, [n_basis, len(t)]: their non-negative combinations are burst envelopes that rise
-    and decay once (they cannot take in a neighbouring axle's burst)."""
+    and decay once (they cannot take in a neighbouring axle's burst). ``t_s`` may have leading
+    dimensions: then [..., n_basis, t]."""
     t = np.asarray(t_s, dtype=float)
-    out = []
-    for o in _ONSETS_S:
-        u = t - o
-        pos = (u >= 0) & (t <= _G_END_S)
-        uu = np.where(pos, u, 0.0)
-        out += [np.where(pos, (1.0 - np.exp(-uu / r)) * np.exp(-uu / d), 0.0) for r in _RISES_S for d in _DECAYS_S]
-    return np.array(out)
+    u = t[None] - np.asarray(_ONSETS_S).reshape((-1,) + (1,) * t.ndim)        # [onset, ..., t]
+    pos = (u >= 0) & (t[None] <= _G_END_S)
+    uu = np.where(pos, u, 0.0)
+    rise = 1.0 - np.exp(-uu[:, None] / np.asarray(_RISES_S).reshape((1, -1) + (1,) * t.ndim))
+    decay = np.exp(-uu[:, None] / np.asarray(_DECAYS_S).reshape((1, -1) + (1,) * t.ndim))
+    out = np.where(pos[:, None, None], rise[:, :, None] * decay[:, None, :], 0.0)  # [onset, rise, decay, ..., t]
+    out = out.reshape((-1,) + t.shape)                                          # [basis, ..., t]
+    return np.moveaxis(out, 0, -2) if t.ndim > 1 else out
+
+
+def _axle_bases(n: int, tau: np.ndarray, rate: float) -> np.ndarray:
+    """_basis(t − τ_j) on t = k / rate, k = 0..n−1, for every impact time τ_j [s],
+    [n_axles, n_basis, n]: each evaluated only where it can be non-zero (t − τ_j from the earliest
+    onset to the burst's end, one sample of margin each side), zero elsewhere."""
+    nb = len(_ONSETS_S) * len(_RISES_S) * len(_DECAYS_S)
+    width = int(math.ceil((_G_END_S - min(_ONSETS_S)) * rate)) + 4
+    B = np.zeros((tau.size, nb, n + width))
+    if not tau.size or n <= 0:
+        return B[:, :, :n]
+    i0 = np.clip(np.floor((tau + min(_ONSETS_S)) * rate) - 1, 0, n).astype(int)
+    cols = i0[:, None] + np.arange(width)[None, :]                          # [axle, width], distinct per axle
+    B[np.arange(tau.size)[:, None, None], np.arange(nb)[None, :, None], cols[:, None, :]] = \
+        _basis(cols / rate - tau[:, None])
+    return B[:, :, :n]
 
 
 def _adaptive_fit(e, rate, x_m, v, t0, s: SpeedSettings):
@@ -349,9 +415,8 @@ def _adaptive_fit(e, rate, x_m, v, t0, s: SpeedSettings):
     units of g), resid (of the per-axle fit), g (sampled from ``g_t0`` samples on)."""
     from scipy.optimize import nnls
     n = e.size
-    t = np.arange(n) / rate
     tau = (t0 + np.asarray(x_m) / v * rate) / rate                   # impact times [s]
-    B = np.stack([_basis(t - tj) for tj in tau])                    # [axle, basis, n]
+    B = _axle_bases(n, tau, rate)                                   # [axle, basis, n]
     X = np.column_stack([B.sum(axis=0).T, np.ones(n)])
     c, _ = nnls(X, e)
     fit = X @ c
@@ -474,9 +539,9 @@ def _coarse(lay: AxleLayout, envs, rate, s: SpeedSettings, kernels):
     coarse = _speed_grid(s.v_min_m_s, s.v_max_m_s, s.coarse_step)
     R = np.full((len(envs), coarse.size), -np.inf)
     for g in kernels:
-        T = _Templates(lay.x_m, coarse, g, rate)
+        T = _coarse_templates(lay.x_m, coarse, g, rate)
         for j, e in enumerate(envs):
-            R[j] = np.maximum(R[j], _correlate(e, T, first=_lead(s, rate))[0])
+            R[j] = np.maximum(R[j], _correlate(e, T, first=_lead(s, rate), nfft=_nfft(envs))[0])
     return coarse, R
 
 
@@ -498,12 +563,12 @@ def _profiles(lay: AxleLayout, speeds, envs, w, starts, rate, s: SpeedSettings, 
             if ik not in temp:
                 temp[ik] = _Templates(lay.x_m, speeds, kernels[ik], rate)
             if j == ref:
-                r, t0 = _correlate(envs[j], temp[ik], first=_lead(s, rate))
+                r, t0 = _correlate(envs[j], temp[ik], first=_lead(s, rate), nfft=_nfft(envs))
             else:
                 c = np.where(np.isfinite(T0[ref]), T0[ref] + (starts[ref] - starts[j]) * rate, -1e9)
                 d = s.max_delay_s * rate
                 r, t0 = _correlate(envs[j], temp[ik], c - d, np.where(np.isfinite(T0[ref]), c + d, -2e9),
-                                   first=_lead(s, rate))
+                                   first=_lead(s, rate), nfft=_nfft(envs))
             if best is None or np.max(r) > np.max(best[0]):
                 best = (r, t0, ik)
         R[j], T0[j], idx[j] = best
