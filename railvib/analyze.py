@@ -265,9 +265,9 @@ def analyze_bag(path, settings: EvaluationSettings, comp_settings=None, site=Non
             samples = batch.samples()
             stamp, fs, seq, flags, gap, run = (batch.column(c) for c in ("stamp_s", "sample_rate", "sequence", "flags",
                                                                           "gap_samples", "run_id"))
+            k += len(batch)
+            bar(k)      # once a batch (an MCAP chunk): the bar moves in steps of at most a few thousand
             for i in range(len(batch)):
-                k += 1
-                bar(k)
                 yield ChunkIn(batch.sensor_id[i], stamp[i], fs[i], list(batch.axes[i]), samples[i], seq[i], flags[i],
                               gap[i], batch.frame_id[i], run[i])
         if mcap:

@@ -701,8 +701,11 @@ class Comparator:
                 k += 1
                 continue
             n = c.samples.shape[1]
-            run = idxs[k:k + 1 + (self._clean_run(ss, chunks, idxs, k, n, cols) if cols is not None else 0)]
-            block = c.samples if len(run) == 1 else np.concatenate([chunks[i].samples for i in run], axis=1)
+            if cols is not None:
+                m, block = self._clean_run(ss, chunks, idxs, k, n, cols)
+                run = idxs[k:k + 1 + m]
+            else:
+                run, block = idxs[k:k + 1], c.samples
             n_before, k_before = ss.meter.n_seen, len(ss.meter.cycle_maxima)
             ss.meter.feed(block, check=False, segment=n)
             peaks = ss.meter.segment_peak
@@ -732,22 +735,25 @@ class Comparator:
             self._cycles(ss, n_before, k_before)
             k += len(run)
 
-    def _clean_run(self, ss: _SensorState, chunks, idxs, k: int, n: int, cols: "_RunColumns") -> int:
-        """How many chunks after idxs[k] continue its clean run (:meth:`_continues`, taken as
-        arrays); they are counted in the sensor's continuity as chunk by chunk would."""
+    def _clean_run(self, ss: _SensorState, chunks, idxs, k: int, n: int, cols: "_RunColumns"):
+        """The chunks after idxs[k] that continue its clean run (:meth:`_RunColumns.continuing`, the
+        same axes, finite samples): their count m, counted in the sensor's continuity as chunk by
+        chunk would, and the samples of the run with idxs[k] [n_axes, (1 + m)·n]."""
+        c = chunks[idxs[k]]
         m = cols.continuing(k, n, ss.fs_hz)
         if m:
             axes = ss.axes
             m = next((q for q in range(m) if list(chunks[idxs[k + 1 + q]].axes) != axes), m)
-        if m:
-            block = np.stack([chunks[i].samples for i in idxs[k + 1:k + 1 + m]])
-            bad = ~np.isfinite(block).all(axis=(1, 2))
-            if bad.any():
-                m = int(np.argmax(bad))
         if not m:
-            return 0
-        st = self.stats[chunks[idxs[k]].sensor_id]
-        cont = self.continuity[chunks[idxs[k]].sensor_id]
+            return 0, c.samples
+        block = np.concatenate([chunks[i].samples for i in idxs[k:k + 1 + m]], axis=1)
+        fin = np.isfinite(block.reshape(len(axes), 1 + m, n)).all(axis=(0, 2))
+        if not fin.all():                 # the first chunk with a NaN or Inf ends the run
+            m = int(np.argmin(fin)) - 1
+            block = block[:, :(1 + m) * n]
+            if not m:
+                return 0, c.samples
+        st, cont = self.stats[c.sensor_id], self.continuity[c.sensor_id]
         sel = slice(k + 1, k + 1 + m)
         if cols.all_next(cont, sel):
             cont.add_many(cols.run_id[sel], cols.sequence[sel], cols.t0[sel], cols.n[sel], cols.fs[sel],
@@ -759,7 +765,7 @@ class Comparator:
                 self._account(st, chunks[i])
         d = chunks[idxs[k + m]]
         ss.t_next = d.t0_s + n / d.fs_hz
-        return m
+        return m, block
 
     def _at_rest(self, ss: _SensorState) -> bool:
         """No episode running and the sensor not active: a quiet chunk changes nothing but the history."""
