@@ -195,7 +195,10 @@ class VibrationMeter:
             raise ValueError(f"channel {self.channels[ch]!r}: sample {self.n_seen + k} "
                              f"(t = {self.t0_s + (self.n_seen + k) / self.fs_hz:.6f} s) is {v[ch, k]}")
         for k, g in enumerate(self._groups):  # peak vector sum (unfiltered velocity, as the PPV)
-            self._pvs2[k] = max(self._pvs2[k], float(np.max(np.sum(v[g].astype(np.float64) ** 2, axis=0))))
+            s2 = np.square(v[g[0]], dtype=np.float64)
+            for ch in g[1:]:          # row after row, as np.sum(..., axis=0) adds them
+                s2 += np.square(v[ch], dtype=np.float64)
+            self._pvs2[k] = max(self._pvs2[k], float(np.max(s2)))
         seg_len = segment or n
         if n % seg_len:
             raise ValueError(f"{n} samples are not a whole number of segments of {seg_len}")
