@@ -133,6 +133,84 @@ def test_physics_forces_through_a_modal_ground(vehicle, v_kmh):
     assert e.first_impact_s == pytest.approx(1.0 + res.impact_time_s[0], abs=0.06)
 
 
+# ------------------------------------------------------------------------------------------------ the search's parts
+def test_templates_are_the_impact_train_convolved_with_the_burst():
+    """Each template row: an impulse per axle at x_j / V (split linearly between its two samples)
+    convolved with the burst g (np.convolve), zero after its stated length."""
+    rng = np.random.default_rng(7)
+    g, rate = rng.random(23), 100.0
+    speeds = np.array([3.1, 7.77, 12.5, 40.0])
+    T = ax._Templates(AM96_X, speeds, g, rate)
+    for row, v in zip(T.m, speeds):
+        imp = np.zeros(T.m.shape[1] + 2)
+        for x in AM96_X:
+            k = x / v * rate
+            imp[int(k)] += 1 - (k - int(k))
+            imp[int(k) + 1] += k - int(k)
+        want = np.convolve(imp, g)[: T.m.shape[1]]
+        assert row == pytest.approx(want, abs=1e-12)
+        assert T.lengths[list(speeds).index(v)] >= np.flatnonzero(want)[-1] + 1
+    assert T.sum == pytest.approx(T.m.sum(axis=1)) and T.sum2 == pytest.approx((T.m ** 2).sum(axis=1))
+
+
+def test_correlation_search_equals_a_direct_pearson_scan():
+    """_correlate against np.corrcoef of the envelope with the template placed at every allowed t0
+    (zero elsewhere): the best discrete placement, refined by the parabola through its neighbours;
+    templates longer than the envelope and empty windows give −inf; with and without windows."""
+    rng = np.random.default_rng(8)
+    rate = 100.0
+    g = ax._kernel(0.07, 0.01, rate)
+    e = np.abs(signal.lfilter([1.0], [1.0, -0.8], rng.standard_normal(537)))
+    speeds = np.geomspace(2.0, 40.0, 40)                     # the slow T2006s do not fit in 5.37 s
+    T = ax._Templates(T2006_X, speeds, g, rate)
+    lo = rng.uniform(0, 300, speeds.size)
+    hi = lo + rng.uniform(-5, 60, speeds.size)               # some windows empty
+    for window in (False, True):
+        r, t0 = ax._correlate(e, T, lo, hi, first=30) if window else ax._correlate(e, T, first=30)
+        for i in range(speeds.size):
+            n_len = T.lengths[i]
+            ks = [k for k in range(e.size) if k >= 30 and k + n_len <= e.size
+                  and (not window or lo[i] <= k <= hi[i])]
+            if not ks:
+                assert r[i] == -np.inf and math.isnan(t0[i])
+                continue
+            def pearson(k):
+                z = np.zeros(e.size)
+                z[k:k + T.m.shape[1]] = T.m[i, : e.size - k]
+                return np.corrcoef(z, e)[0, 1]
+            rs = np.array([pearson(k) for k in ks])
+            j = int(np.argmax(rs))
+            if 0 < j < len(ks) - 1 and rs[j - 1] - 2 * rs[j] + rs[j + 1] < 0:
+                a, b, c = rs[j - 1], rs[j], rs[j + 1]
+                d = 0.5 * (a - c) / (a - 2 * b + c)
+                want_r, want_t = b - 0.25 * (a - c) * d, ks[j] + d
+            else:
+                want_r, want_t = rs[j], ks[j]
+            assert r[i] == pytest.approx(want_r, abs=1e-9) and t0[i] == pytest.approx(want_t, abs=1e-6), (window, i)
+
+
+def test_axle_bases_are_the_closed_form_bumps():
+    """The adaptive fit's basis at each axle: (1 − e^(−u/rise)) e^(−u/decay), u = t − τ_j − onset ≥ 0,
+    up to t − τ_j = 0.8 s, for every onset × rise × decay, zero elsewhere (also for impacts
+    before the record and after its end)."""
+    rate, n = 100.0, 400
+    tau = np.array([-0.5, 0.011, 1.234, 3.8, 4.5])
+    B = ax._axle_bases(n, tau, rate)
+    t = np.arange(n) / rate
+    k = 0
+    for o in ax._ONSETS_S:
+        for rise in ax._RISES_S:
+            for decay in ax._DECAYS_S:
+                for j, tj in enumerate(tau):
+                    u = t - tj - o
+                    on = (u >= 0) & (t - tj <= ax._G_END_S)
+                    want = np.where(on, (1 - np.exp(-np.where(on, u, 0) / rise)) * np.exp(-np.where(on, u, 0) / decay),
+                                    0.0)
+                    assert B[j, k] == pytest.approx(want, abs=1e-15), (o, rise, decay, tj)
+                k += 1
+    assert B.shape == (tau.size, k, n)
+
+
 # ------------------------------------------------------------------------------------------------ bad input
 def test_vehicle_not_in_the_library_is_not_matched():
     """An AM96 against a library of the T2006 only (and the reverse): "no vehicle matched",
