@@ -482,9 +482,10 @@ class _QuietMask:
     passage onset) or at a DIN 4150-2 period change (``period_mode`` clock). The others, while the
     sensor is at rest (:meth:`Comparator._at_rest`), leave every episode and passage as they were."""
 
-    def __init__(self, comp: "Comparator", ss: _SensorState, chunks, run, peaks, kbs):
+    def __init__(self, comp: "Comparator", ss: _SensorState, chunks, run, peaks, kbs, t0_s):
+        """``t0_s``: the chunks' start times [s] (an array, one per chunk of ``run``)."""
         self.comp, self.ss = comp, ss
-        self.t0 = np.array([chunks[i].t0_s for i in run], dtype=float)
+        self.t0 = t0_s
         self.pk = peaks.max(axis=1)
         self.kb = kbs.max(axis=1) if kbs is not None else None
         s = comp.s
@@ -710,7 +711,8 @@ class Comparator:
             ss.meter.feed(block, check=False, segment=n)
             peaks = ss.meter.segment_peak
             kbs = ss.meter.segment_kb_fmax if ss.meter.kb_valid else None
-            quiet = _QuietMask(self, ss, chunks, run, peaks, kbs) if offline and len(run) > 1 else None
+            quiet = (_QuietMask(self, ss, chunks, run, peaks, kbs, cols.t0[k:k + len(run)])
+                     if cols is not None and len(run) > 1 else None)
             j = 0
             while j < len(run):
                 if quiet is not None and self._at_rest(ss):
