@@ -16,7 +16,12 @@ demo does not tell railvib about; its ground, building, loads and noise are not 
 4. **After the campaign**: 330 s of the same world (8 trams) as a record: every passage predicted at
    its measured speed and compared with what was measured (dB errors per receiver), the defect
    inverted from the passages (``railvib invert``) beside the true one, the comparison repeated with
-   the inverted defect, and the record analyzed with its figures.
+   the inverted defect, and the record analyzed with its figures. It needs only the world and the
+   mobilities, so it is computed in a process of its own while the live campaign runs (which mostly
+   waits for the world's real time), and shown after it.
+
+The live campaign ends as soon as the world has ended and every tram's forces, compared passage and
+the defect watch's estimate are in (at the latest after LIVE_S + 25 s).
 
 Everything lands in ``bags/demo/``. No model of the site lives here: the world makes the data.
 """
@@ -25,8 +30,11 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+import signal
 import subprocess
 import sys
+import tempfile
+import threading
 import time
 
 from railvib.cli import Parser
@@ -38,6 +46,8 @@ SEED = 1
 LIVE_S = 50.0          # world time of the live part: two trams (at 8 s and 43 s)
 CAMPAIGN_S = 330.0     # world time of the "recorded campaign" part: eight trams
 ASSUMED_DEFECT = {"type": "step_up", "height_mm": 1.5}
+DRIVER = "daq1"        # the live campaign's sensor driver
+DEFECT_WATCH_PASSAGES = 2
 
 
 def site_survey(out: pathlib.Path, cfg) -> dict:
@@ -94,10 +104,10 @@ def live_campaign(out: pathlib.Path, env) -> tuple[int, list]:
 description: railvib demo - live monitoring and prediction on the simulated world
 nodes:
   - {{name: recorder, node: recorder, params: {{campaign: demo, bags_dir: {out}}}}}
-  - {{name: daq1, node: sensor_driver, params: {{sensors_file: sensors.yaml}}}}
+  - {{name: {DRIVER}, node: sensor_driver, params: {{sensors_file: sensors.yaml}}}}
   - {{name: comparator, node: comparator, params: {{line: 2, location: foundation, area: residential,
      period: day, source: surface_tram, campaign: demo, site_file: site.yaml,
-     defect_watch_passages: 2, defect_state_path: {out / 'defect_estimates.jsonl'}}}}}
+     defect_watch_passages: {DEFECT_WATCH_PASSAGES}, defect_state_path: {out / 'defect_estimates.jsonl'}}}}}
   - {{name: simulator, node: simulator, params: {{vehicle: t2006, track: ballasted, speed_kmh: 30.0,
      defect_type: step_up, defect_height_mm: {ASSUMED_DEFECT['height_mm']}}}}}
 """)
@@ -107,13 +117,63 @@ nodes:
     with open(alarms_path, "w") as fh:
         sub = subprocess.Popen([sys.executable, "-m", "nodes.echo", "/railvib/alarms", "/railvib/passages",
                                 "/railvib/forces"], stdout=fh, cwd=ROOT, env=env)
-        up = subprocess.run([sys.executable, "-m", "railvib.cli", "up", str(out / "campaign.yaml"),
-                             "--duration", f"{LIVE_S + 25:g}"], cwd=ROOT, env=env)
+        up = subprocess.Popen([sys.executable, "-m", "railvib.cli", "up", str(out / "campaign.yaml"),
+                               "--duration", f"{LIVE_S + 25:g}"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                              text=True)
+        driver_done = threading.Event()
+
+        def relay():
+            for line in up.stdout:
+                sys.stdout.write(line)
+                sys.stdout.flush()
+                if line.startswith(f"railvib up: {DRIVER} finished"):
+                    driver_done.set()
+        relay_thread = threading.Thread(target=relay, daemon=True)
+        relay_thread.start()
+        # up stops by itself after LIVE_S + 25 s; once the world has ended and every tram's forces, its
+        # compared passage and the defect watch's estimate are in, it is stopped at once (Ctrl-C)
+        while up.poll() is None:
+            if driver_done.is_set() and live_work_done(alarms_path, out):
+                time.sleep(1.0)      # the recorder writes the last messages it got
+                print("railvib demo: the live part's passages, forces and defect estimate are in; stopping "
+                      "railvib up", flush=True)
+                up.send_signal(signal.SIGINT)
+                break
+            time.sleep(0.2)
+        up.wait()
+        relay_thread.join(10)
         time.sleep(1.0)
         sub.terminate()
         sub.wait(10)
     events = [json.loads(x) for x in alarms_path.read_text().splitlines() if x.strip()]
     return up.returncode, events
+
+
+def live_work_done(alarms_path: pathlib.Path, out: pathlib.Path) -> bool:
+    """Whether every passage of the world's truth (complete once the driver finished) has its
+    /railvib/forces and, after them, its compared /railvib/passages message, and the defect watch
+    (every DEFECT_WATCH_PASSAGES) has written its estimates."""
+    truth_path = out / "live_truth.jsonl"
+    try:
+        truth = [json.loads(x) for x in truth_path.read_text().splitlines() if x.strip()]
+        lines = alarms_path.read_text().splitlines()
+        estimates = (out / "defect_estimates.jsonl").read_text().splitlines() if \
+            (out / "defect_estimates.jsonl").exists() else []
+    except (OSError, ValueError):
+        return False
+    n = sum(t.get("kind") == "passage" for t in truth)
+    forced, compared = set(), set()
+    for x in lines:
+        try:
+            e = json.loads(x)
+        except ValueError:          # the line being written
+            continue
+        pid = e.get("msg", {}).get("passage_id")
+        if e.get("topic") == "/railvib/forces":
+            forced.add(pid)
+        elif e.get("topic") == "/railvib/passages" and pid in forced:
+            compared.add(pid)
+    return n > 0 and len(compared) >= n and len([x for x in estimates if x.strip()]) >= n // DEFECT_WATCH_PASSAGES
 
 
 def _mm(x):
@@ -209,15 +269,25 @@ def main(argv=None) -> int:
     cfg = load_world(resolve_world_path(WORLD))
     print(f"railvib demo: the world {WORLD} (config/worlds/{WORLD}.yaml, seed {SEED}): its defect, ground and "
           "loads are not told to railvib", flush=True)
-    mobs = site_survey(out, cfg)
+    site_survey(out, cfg)
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     # a domain of its own (unless ROS_DOMAIN_ID says otherwise), so a running campaign is not disturbed
     env.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
     print(f"railvib demo: ROS domain {env['ROS_DOMAIN_ID']}, discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE']} "
           "(set ROS_DOMAIN_ID to choose; `ROS_DOMAIN_ID=N railvib echo /railvib/alarms` to listen in)", flush=True)
-    code, events = live_campaign(out, env)
+    # the after-campaign part needs only the world and the mobilities: it runs beside the live
+    # campaign (which mostly waits for the world's real time), its output shown after the live part's
+    after = start_after_part(out)
+    try:
+        code, events = live_campaign(out, env)
+    except BaseException:
+        after.kill()
+        after.wait()
+        raise
     if code != 0:
+        after.kill()
+        after.wait()
         print(f"railvib demo: railvib up failed with exit code {code}", file=sys.stderr)
         return code
     show_live(events, out / "live_truth.jsonl")
@@ -229,6 +299,15 @@ def main(argv=None) -> int:
         print("\nrailvib demo: the bag analyzed offline (the live comparator's core, no DDS)")
         from railvib.cli.analyze import main as analyze
         analyze([str(bags[-1])])
+    return finish_after_part(after)
+
+
+def after_part(out: pathlib.Path) -> int:
+    """After the campaign: the world's record compared, inverted, compared again and analyzed with
+    its figures (prints as it goes); returns analyze's exit code."""
+    from railvib.world import load_world, resolve_world_path
+    cfg = load_world(resolve_world_path(WORLD))
+    mobs = {"left": out / "mobility_near.npz", "right": out / "mobility_far.npz"}
     after = campaign_after(out, cfg, mobs)
     where = {r["id"]: din4150_3_location(r["location"]) for r in cfg_receivers(cfg)}
     print("\nrailvib demo: the campaign record analyzed (DIN 4150-2 with one cycle per passage, 12 trams/h); "
@@ -242,6 +321,27 @@ def main(argv=None) -> int:
     print(f"\nrailvib demo: figures in {out / 'analysis.png'}, {out / 'mobility.png'}")
     return code
 
+
+def start_after_part(out: pathlib.Path) -> subprocess.Popen:
+    """after_part(out) in a process of its own, its stdout and stderr kept in temporary files."""
+    files = (tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+"))
+    proc = subprocess.Popen([sys.executable, "-c", "import sys, pathlib, nodes.demo as d; "
+                             "sys.exit(d.after_part(pathlib.Path(sys.argv[1])))", str(out)],
+                            cwd=ROOT, stdout=files[0], stderr=files[1], text=True)
+    proc.files = files
+    return proc
+
+
+def finish_after_part(proc: subprocess.Popen) -> int:
+    """Wait for the after-campaign process, show what it printed; its exit code."""
+    code = proc.wait()
+    sys.stdout.flush()
+    for f, stream in zip(proc.files, (sys.stdout, sys.stderr)):
+        f.seek(0)
+        stream.write(f.read())
+        stream.flush()
+        f.close()
+    return code
 
 if __name__ == "__main__":
     sys.exit(main())
