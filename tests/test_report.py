@@ -124,17 +124,30 @@ def mcap_counts(bag):
     return counts
 
 
+def railvib_many(**commands):
+    """Several railvib commands at once (independent processes): {name: CompletedProcess}."""
+    procs = {k: subprocess.Popen([sys.executable, "-m", "railvib.cli", *map(str, args)], stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True, cwd=ROOT) for k, args in commands.items()}
+    out = {}
+    for k, p in procs.items():
+        so, se = p.communicate(timeout=300)
+        out[k] = subprocess.CompletedProcess(p.args, p.returncode, so, se)
+    return out
+
+
 def report(ros_env, tmp_path_factory):
-    """The report of the recorded bag (HTML, and the PDF if Chromium is here), made once."""
+    """The report of the recorded bag (HTML, and the PDF if Chromium is here) and the bag's
+    ``analyze --json`` (day, night, with the site), made once."""
     bag, sensors = recorded_bag(ros_env, tmp_path_factory)
     if "html" not in _CACHE:
         out = tmp_path_factory.mktemp("report")
         pdf = ["--pdf", out / "report.pdf"] if chromium_path() else []
-        r = railvib("report", bag, "--out", out / "report.html", "--worst", 2, "--site", SITE, *pdf)
-        assert r.returncode == 0, r.stderr
-        _CACHE.update(html=out / "report.html", pdf=out / "report.pdf" if pdf else None, stderr=r.stderr,
-                      day=json.loads(railvib("analyze", bag, "--json").stdout),
-                      site=json.loads(railvib("analyze", bag, "--site", SITE, "--json").stdout))
+        r = railvib_many(report=["report", bag, "--out", out / "report.html", "--worst", 2, "--site", SITE, *pdf],
+                         day=["analyze", bag, "--json"], night=["analyze", bag, "--period", "night", "--json"],
+                         site=["analyze", bag, "--site", SITE, "--json"])
+        assert all(x.returncode == 0 for x in r.values()), {k: x.stderr[-2000:] for k, x in r.items() if x.returncode}
+        _CACHE.update(html=out / "report.html", pdf=out / "report.pdf" if pdf else None, stderr=r["report"].stderr,
+                      **{k: json.loads(r[k].stdout) for k in ("day", "night", "site")})
     return bag, sensors, _CACHE["html"]
 
 
@@ -150,7 +163,7 @@ def test_report_numbers_equal_analyze_json_and_the_files(ros_env, tmp_path_facto
     assert v.scripts == 0 and not re.search(r"""(src|href)\s*=\s*["']?\s*(https?:|//)""", text, re.I)
     assert v.sections == [a for a, _ in SECTIONS]
     day = _CACHE["day"]
-    night = json.loads(railvib("analyze", bag, "--period", "night", "--json").stdout)
+    night = _CACHE["night"]
     assert len(day["passages"]) >= 1                             # the world's tram at ~8 s
     assert v.get("passages", "passage_count") == [len(day["passages"])]
     ids = sorted({c["data-passage-id"] for c in v.cells if c["section"] == "passages" and "data-passage-id" in c})
