@@ -36,6 +36,7 @@ flowing; the PassageEvent is published when it is done, in passage order.
 """
 from __future__ import annotations
 
+import collections
 import math
 import pathlib
 import queue
@@ -125,8 +126,11 @@ class ComparatorNode(Node):
                                          action_height_m=p["defect_action_height_mm"] * 1e-3 or None,
                                          state_path=p["defect_state_path"] or None)
             threading.Thread(target=self._prediction_worker, daemon=True).start()
-        self.create_timer(1.0, self.discover)
-        self.create_timer(0.5, self.publish_diagnostics)
+        self._later = collections.deque()      # (function, args) to run after the waiting chunks
+        self._later_gc = self.create_guard_condition(self._run_later)
+        self.later_s = []
+        self.create_timer(1.0, lambda: self._defer(self.discover))
+        self.create_timer(0.5, lambda: self._defer(self.publish_diagnostics))
         for sid in p["sensors"]:
             self._subscribe(topics.sensor_topic(sid))
         self.discover()
@@ -176,15 +180,38 @@ class ComparatorNode(Node):
         alarms, metrics, passages = self.core.process(chunk)
         for a in alarms:  # first: nothing else this chunk brings delays an alarm
             self.pub_alarm.publish(self.alarm_msg(a))
-        previews, onsets = self.core.take_previews(), self.core.take_onsets()
+        # everything else once the sensor chunks that are waiting have been judged (_run_later)
+        self._later.append((self._after_chunk, (m, t0, n, alarms, metrics, passages, self.core.take_previews(),
+                                                self.core.take_onsets(), self.core.take_periods(),
+                                                self.core.take_intervals())))
+        self._later_gc.trigger()
+        self.proc_s.append(time.perf_counter() - t)
+
+    def _run_later(self):
+        """The deferred work (guard condition): the executor runs it after the subscriptions that were
+        ready with it, so a chunk waiting behind another is judged (and its alarms published) before
+        the first chunk's previews, metrics, records and log lines go out."""
+        t = time.perf_counter()
+        while self._later:
+            fn, args = self._later.popleft()
+            fn(*args)
+        self.later_s.append(time.perf_counter() - t)
+
+    def _defer(self, fn, *args):
+        self._later.append((fn, args))
+        self._later_gc.trigger()
+
+    def _after_chunk(self, m, t0, n, alarms, metrics, passages, previews, onsets, periods, intervals):
+        """What a chunk brought besides its alarms: previews, DIN 4150-2 periods, interval records,
+        snapshots, log lines, metrics, passages (to the speed estimate)."""
         if self.preview:
             for pv in previews:
                 self._publish_preview(pv, m.header.frame_id)
-        for po in self.core.take_periods():
+        for po in periods:
             self._publish_period(po)
             self.get_logger().info(f"DIN 4150-2 {po.verdict.period} {po.verdict.date} {po.sensor_id}: "
                                    f"{po.verdict.overall} (coverage {po.verdict.coverage:.0%})")
-        for mo in self.core.take_intervals():
+        for mo in intervals:
             if self.pub_interval is None:
                 self.pub_interval = self.create_publisher(VibrationMetrics, topics.INTERVALS, qos.INTERVALS)
             self.pub_interval.publish(self.metrics_msg(mo))
@@ -201,7 +228,6 @@ class ComparatorNode(Node):
             with self.pending_lock:
                 self.pending += 1
             self.estimates.put(po)
-        self.proc_s.append(time.perf_counter() - t)
 
     def _publish_period(self, po):
         if self.pub_period is None:
@@ -383,6 +409,7 @@ class ComparatorNode(Node):
         """Publish the passages still being estimated (up to 10 s) and the running DIN 4150-2 periods
         (complete false), write the open snapshots, then stop the workers."""
         try:
+            self._run_later()           # what the last chunks brought besides their alarms
             for po in self.core.running_periods():
                 self._publish_period(po)
         except Exception:  # noqa: BLE001 - shutting down
@@ -508,12 +535,15 @@ class ComparatorNode(Node):
                 sts.append(status(f"railvib comparator: sensor {sid}", ERROR, "expected sensor never seen",
                                   hardware_id=sid))
         proc = np.array(self.proc_s[-1000:]) if self.proc_s else np.zeros(1)
+        later = np.array(self.later_s[-1000:]) if self.later_s else np.zeros(1)
+        self.later_s = self.later_s[-1000:]
         est = np.array(self.estimate_s[-100:]) if self.estimate_s else np.zeros(1)
         unknown = self.core.unknown
         sts.append(status("railvib comparator", WARN if unknown else OK,
                           f"unknown sensors: {sorted(unknown)}" if unknown else "ok",
                           chunks_received=self.received, sensor_topics=len(self.subs),
                           processing_mean_ms=float(proc.mean() * 1e3), processing_max_ms=float(proc.max() * 1e3),
+                          deferred_mean_ms=float(later.mean() * 1e3), deferred_max_ms=float(later.max() * 1e3),
                           speed_estimates=len(self.estimate_s), speed_estimate_max_ms=float(est.max() * 1e3),
                           speed_vehicles=",".join(lay.vehicle_id for lay in self.core.layouts),
                           unknown_sensor_chunks=sum(unknown.values())))
