@@ -237,7 +237,9 @@ class _Templates:
 
 
 #: coarse-grid templates, the same for every passage: (layout, grid, burst, rate) → _Templates
+#: (the default settings and the T2006 and AM96: 6 entries, 22 MB)
 _COARSE_TEMPLATES: dict = {}
+_COARSE_TEMPLATES_MAX = 12
 
 
 def _coarse_templates(x_m, speeds, g, rate) -> _Templates:
@@ -246,7 +248,7 @@ def _coarse_templates(x_m, speeds, g, rate) -> _Templates:
     key = (tuple(x_m), speeds.tobytes(), g.tobytes(), float(rate))
     T = _COARSE_TEMPLATES.get(key)
     if T is None:
-        if len(_COARSE_TEMPLATES) >= 32:
+        if len(_COARSE_TEMPLATES) >= _COARSE_TEMPLATES_MAX:
             _COARSE_TEMPLATES.clear()
         T = _COARSE_TEMPLATES[key] = _Templates(x_m, speeds, g, rate)
     out = object.__new__(_Templates)
