@@ -90,25 +90,31 @@ def parse_vehicles(text):
 
 def analyze_chunks(chunks, settings: EvaluationSettings, source: str, problems=(), campaign: str = "railvib",
                    comp_settings=None) -> dict:
-    """The live comparator's core over sensor chunks (ChunkIn, in arrival order), without DDS."""
+    """The live comparator's core over sensor chunks (ChunkIn, or ChunkColumns of many, in arrival
+    order), without DDS."""
     from dataclasses import asdict, replace
-    from railvib.monitoring.comparator import Comparator, ComparatorSettings
+    from railvib.monitoring.comparator import ChunkColumns, Comparator, ComparatorSettings
     cs = replace(comp_settings, evaluation=settings, campaign=campaign) if comp_settings is not None else \
         ComparatorSettings(evaluation=settings, campaign=campaign)
     comp = Comparator(cs, emit_metrics=False)
     alarms, passages = [], []
     batch = []
 
-    def flush():
-        a, _m, p = comp.process_many(batch)  # the same as chunk by chunk; batches bound the memory
+    def flush(chunks_):
+        a, _m, p = comp.process_many(chunks_)  # the same as chunk by chunk; batches bound the memory
         alarms.extend(a)
         passages.extend(p)
-        batch.clear()
     for c in chunks:
+        if isinstance(c, ChunkColumns):   # a batch of a bag, in order after the chunks before it
+            flush(batch)
+            batch = []
+            flush(c)
+            continue
         batch.append(c)
         if len(batch) >= 4000:
-            flush()
-    flush()
+            flush(batch)
+            batch = []
+    flush(batch)
     if not comp.sensors:
         raise RecordError(f"{source}: no sensor chunks to analyze")
     channels, pvs, fs, dur = {}, {}, None, 0.0
@@ -126,6 +132,11 @@ def analyze_chunks(chunks, settings: EvaluationSettings, source: str, problems=(
     judged = {k: v for k, v in channels.items() if v["din4150_3"]["utilisation"] is not None}
     periods = [po.as_dict() for po in comp.take_periods()] + [po.as_dict() for po in comp.running_periods()]
     alarms.sort(key=lambda a: a.t_s)
+    # episodes numbered from 1 in the order they open on the sample clock (the offline comparator
+    # opens them sensor by sensor within a batch; this numbering does not depend on the batches)
+    ids: dict = {}
+    for a in alarms:
+        a.episode_id = ids.setdefault(a.episode_id, len(ids) + 1)
     return {"input": source, "sample_rate_hz": fs, "duration_s": dur,
             "settings": settings_dict(settings), "channels": channels,
             "worst": worst(judged) if judged else {}, "periods": periods,
@@ -240,7 +251,7 @@ def analyze_bag(path, settings: EvaluationSettings, comp_settings=None, site=Non
     """
     from railvib.io.bags import (Decoder, _completeness, feed_continuity, iter_sensor_batches, open_bag,
                                  sensor_topic_names)
-    from railvib.monitoring.comparator import ChunkIn
+    from railvib.monitoring.comparator import ChunkColumns
     from railvib.monitoring.continuity import StreamContinuity
     from railvib.progress import Progress
     from railvib.topics import SENSOR_PREFIX
@@ -262,14 +273,12 @@ def analyze_bag(path, settings: EvaluationSettings, comp_settings=None, site=Non
         for batch in iter_sensor_batches(path, info, files, sensor_topics, dec, undecodable, report_damaged=True):
             if mcap:
                 feed_continuity(cont, batch)
-            samples = batch.samples()
-            stamp, fs, seq, flags, gap, run = (batch.column(c) for c in ("stamp_s", "sample_rate", "sequence", "flags",
-                                                                          "gap_samples", "run_id"))
             k += len(batch)
             bar(k)      # once a batch (an MCAP chunk): the bar moves in steps of at most a few thousand
-            for i in range(len(batch)):
-                yield ChunkIn(batch.sensor_id[i], stamp[i], fs[i], list(batch.axes[i]), samples[i], seq[i], flags[i],
-                              gap[i], batch.frame_id[i], run[i])
+            yield ChunkColumns(sensor_id=batch.sensor_id, t0_s=batch.column("stamp_s"), fs_hz=batch.column("sample_rate"),
+                               axes=batch.axes, samples=batch.samples(), sequence=batch.column("sequence"),
+                               flags=batch.column("flags"), gap_samples=batch.column("gap_samples"),
+                               location=batch.frame_id, run_id=batch.column("run_id"))
         if mcap:
             info.completeness = _completeness(files, info, records, cont, undecodable)
         elif undecodable:

@@ -392,3 +392,27 @@ def test_offline_path_passes_quiet_stretches_and_equals_chunk_by_chunk(period_mo
     assert one.stats["c"].rate_changes == 1 and one.stats["b"].invalid_chunks == 1
     assert period_mode == "fixed" or {s.period for s in one.sensors.values()} == {"night"}
     assert _full_record(one, p1, a1) == _full_record(bulk, p2, a2)
+
+
+def test_chunk_columns_give_what_a_list_of_chunks_gives():
+    """process_many over ChunkColumns (a bag's batch as columns, ChunkIn made only when needed)
+    equals process_many over the same chunks as a list."""
+    from railvib.monitoring.comparator import ChunkColumns
+    fs, n = 1024.0, 51
+    rng = np.random.default_rng(7)
+    chunks = []
+    v = {s: 1e-5 * rng.standard_normal((3, int(20 * fs))) + burst(fs, 20.0, 9e-3, f_hz=8.0, at_s=at, seed=k)[1]
+         for k, (s, at) in enumerate((("a", 6.0), ("b", 6.5)))}
+    for k, i in enumerate(range(0, int(20 * fs) - n, n)):
+        for s, x in v.items():
+            if not (s == "b" and k == 77):
+                chunks.append(ChunkIn(s, 100.0 + i / fs, fs, ["x", "y", "z"], x[:, i:i + n].copy(), k, run_id=3))
+    cols = ChunkColumns(**{f: [getattr(c, f) if f != "axes" else tuple(c.axes) for c in chunks]
+                           for f in ChunkColumns.FIELDS})
+    r1 = Comparator(emit_metrics=False).process_many(chunks)
+    r2 = Comparator(emit_metrics=False).process_many(cols)
+    assert len(r1[0]) > 2 and len(r1[2]) == 1
+    assert _full_record(Comparator(), r1[2], r1[0])["alarms"] == _full_record(Comparator(), r2[2], r2[0])["alarms"]
+    assert [p.speed_dict() for p in r1[2]] == [p.speed_dict() for p in r2[2]]
+    with pytest.raises(ValueError, match="missing columns"):
+        ChunkColumns(sensor_id=["a"])

@@ -84,6 +84,37 @@ class ChunkIn:
     run_id: int = 0          # driver run (VibrationChunk.run_id; 0 = unknown)
 
 
+class ChunkColumns:
+    """Chunks as columns (e.g. one batch of a bag), the sequence :meth:`Comparator.process_many`
+    takes like a list of :class:`ChunkIn`: ``columns[i]`` makes chunk i's ChunkIn when asked for,
+    so offline the quiet chunks of a clean run are never made one by one. Every column is a list,
+    one entry per chunk, with ChunkIn's field names (``axes`` entries: tuples; ``samples``
+    entries: [n_axes, n] arrays [m/s])."""
+
+    FIELDS = ("sensor_id", "t0_s", "fs_hz", "axes", "samples", "sequence", "flags", "gap_samples", "location",
+              "run_id")
+
+    def __init__(self, **columns):
+        missing = [f for f in self.FIELDS if f not in columns]
+        if missing:
+            raise ValueError(f"ChunkColumns: missing columns {missing}")
+        n = {len(v) for v in columns.values()}
+        if len(n) > 1:
+            raise ValueError(f"ChunkColumns: columns of different lengths {sorted(n)}")
+        for f in self.FIELDS:
+            setattr(self, f, columns[f])
+
+    def __len__(self) -> int:
+        return len(self.sensor_id)
+
+    def __getitem__(self, i: int) -> ChunkIn:
+        return ChunkIn(self.sensor_id[i], self.t0_s[i], self.fs_hz[i], list(self.axes[i]), self.samples[i],
+                       self.sequence[i], self.flags[i], self.gap_samples[i], self.location[i], self.run_id[i])
+
+    def __iter__(self):
+        return (self[i] for i in range(len(self)))
+
+
 @dataclass
 class AlarmOut:
     severity: int
@@ -443,14 +474,23 @@ class _RunColumns:
     """The header fields of one sensor's chunks (positions ``idxs``) as arrays, for finding its clean runs."""
 
     def __init__(self, chunks, idxs):
-        cs = [chunks[i] for i in idxs]
-        self.t0 = np.array([c.t0_s for c in cs], dtype=float)
-        self.fs = np.array([c.fs_hz for c in cs], dtype=float)
-        self.n = np.array([c.samples.shape[1] for c in cs], dtype=np.int64)
-        self.flags = np.array([c.flags for c in cs], dtype=np.int64)
-        self.gap = [c.gap_samples for c in cs]
-        self.run_id = [c.run_id for c in cs]
-        self.sequence = [c.sequence for c in cs]
+        if isinstance(chunks, ChunkColumns):
+            def col(name):
+                c = getattr(chunks, name)
+                return [c[i] for i in idxs]
+            self.samples, self.axes = col("samples"), [list(a) for a in col("axes")]
+            t0, fs, flags = col("t0_s"), col("fs_hz"), col("flags")
+            self.gap, self.run_id, self.sequence = col("gap_samples"), col("run_id"), col("sequence")
+        else:
+            cs = [chunks[i] for i in idxs]
+            self.samples, self.axes = [c.samples for c in cs], [list(c.axes) for c in cs]
+            t0, fs, flags = [c.t0_s for c in cs], [c.fs_hz for c in cs], [c.flags for c in cs]
+            self.gap, self.run_id, self.sequence = [c.gap_samples for c in cs], [c.run_id for c in cs], \
+                [c.sequence for c in cs]
+        self.t0 = np.array(t0, dtype=float)
+        self.fs = np.array(fs, dtype=float)
+        self.flags = np.array(flags, dtype=np.int64)
+        self.n = np.array([x.shape[1] for x in self.samples], dtype=np.int64)
 
     def continuing(self, k: int, n: int, fs_hz: float, window: int = 512) -> int:
         """How many chunks after position k extend its run: ``n`` samples at ``fs_hz`` each, no
@@ -612,8 +652,9 @@ class Comparator:
         per_chunk = [None] * len(chunks)      # (alarms, passage transition) of each chunk
         metrics = []
         by_sensor: dict[str, list[int]] = {}
-        for i, c in enumerate(chunks):
-            by_sensor.setdefault(c.sensor_id, []).append(i)
+        sids = chunks.sensor_id if isinstance(chunks, ChunkColumns) else [c.sensor_id for c in chunks]
+        for i, sid in enumerate(sids):
+            by_sensor.setdefault(sid, []).append(i)
         for idxs in by_sensor.values():
             self._sensor_chunks(chunks, idxs, per_chunk, metrics)
         alarms, passages = [], []
@@ -703,7 +744,7 @@ class Comparator:
                 continue
             n = c.samples.shape[1]
             if cols is not None:
-                m, block = self._clean_run(ss, chunks, idxs, k, n, cols)
+                m, block = self._clean_run(ss, c, chunks, idxs, k, n, cols)
                 run = idxs[k:k + 1 + m]
             else:
                 run, block = idxs[k:k + 1], c.samples
@@ -737,18 +778,17 @@ class Comparator:
             self._cycles(ss, n_before, k_before)
             k += len(run)
 
-    def _clean_run(self, ss: _SensorState, chunks, idxs, k: int, n: int, cols: "_RunColumns"):
-        """The chunks after idxs[k] that continue its clean run (:meth:`_RunColumns.continuing`, the
-        same axes, finite samples): their count m, counted in the sensor's continuity as chunk by
-        chunk would, and the samples of the run with idxs[k] [n_axes, (1 + m)·n]."""
-        c = chunks[idxs[k]]
+    def _clean_run(self, ss: _SensorState, c: ChunkIn, chunks, idxs, k: int, n: int, cols: "_RunColumns"):
+        """The chunks after c = chunks[idxs[k]] that continue its clean run (:meth:`_RunColumns.continuing`,
+        the same axes, finite samples): their count m, counted in the sensor's continuity as chunk by
+        chunk would, and the samples of the run with c [n_axes, (1 + m)·n]."""
         m = cols.continuing(k, n, ss.fs_hz)
         if m:
             axes = ss.axes
-            m = next((q for q in range(m) if list(chunks[idxs[k + 1 + q]].axes) != axes), m)
+            m = next((q for q in range(m) if cols.axes[k + 1 + q] != axes), m)
         if not m:
             return 0, c.samples
-        block = np.concatenate([chunks[i].samples for i in idxs[k:k + 1 + m]], axis=1)
+        block = np.concatenate(cols.samples[k:k + 1 + m], axis=1)
         fin = np.isfinite(block.reshape(len(axes), 1 + m, n)).all(axis=(0, 2))
         if not fin.all():                 # the first chunk with a NaN or Inf ends the run
             m = int(np.argmin(fin)) - 1
@@ -765,8 +805,7 @@ class Comparator:
         else:
             for i in idxs[sel]:
                 self._account(st, chunks[i])
-        d = chunks[idxs[k + m]]
-        ss.t_next = d.t0_s + n / d.fs_hz
+        ss.t_next = float(cols.t0[k + m]) + n / float(cols.fs[k + m])
         return m, block
 
     def _at_rest(self, ss: _SensorState) -> bool:
