@@ -176,7 +176,7 @@ def envelope(seg: SensorSegment, s: SpeedSettings) -> tuple[np.ndarray, list, fl
     """Amplitude envelopes of the segment at exactly ``env_rate_hz`` [Hz]: of all sub-bands together
     and of each sub-band [m/s] (√ of the squared Hilbert magnitude summed over axes, low-passed at
     ``env_smooth_hz``), and that rate. Sub-bands above 0.45 fs are left out."""
-    from scipy import signal
+    from railvib.signal.envelope import analytic_power, sosfiltfilt
     x = np.atleast_2d(np.asarray(seg.samples, dtype=float))
     fs = seg.fs_hz
     n = x.shape[1]
@@ -188,8 +188,8 @@ def envelope(seg: SensorSegment, s: SpeedSettings) -> tuple[np.ndarray, list, fl
         if hi <= lo * 1.2:
             continue
         sos = _butter_sos(4, (lo, hi), "bandpass", fs)
-        y = signal.sosfiltfilt(sos, x, axis=1)
-        energy = signal.sosfiltfilt(smooth, (np.abs(signal.hilbert(y, axis=1)) ** 2).sum(axis=0))
+        y = sosfiltfilt(sos, x, axis=1)
+        energy = sosfiltfilt(smooth, analytic_power(y, axis=1).sum(axis=0))
         bands.append(np.maximum(np.interp(t_out, np.arange(n) / fs, energy), 0.0))
     if not bands:
         return np.zeros(t_out.size), [], s.env_rate_hz
