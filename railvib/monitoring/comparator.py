@@ -107,6 +107,21 @@ class ChunkColumns:
     def __len__(self) -> int:
         return len(self.sensor_id)
 
+    def array(self, name: str, dtype) -> np.ndarray:
+        """A numeric column as an array (made once)."""
+        key = ("_array", name)
+        got = self.__dict__.get(key)
+        if got is None:
+            got = self.__dict__[key] = np.asarray(getattr(self, name), dtype=dtype)
+        return got
+
+    def lengths(self) -> np.ndarray:
+        """Samples per axis of every chunk (made once)."""
+        got = self.__dict__.get("_lengths")
+        if got is None:
+            got = self.__dict__["_lengths"] = np.array([x.shape[1] for x in self.samples], dtype=np.int64)
+        return got
+
     def __getitem__(self, i: int) -> ChunkIn:
         return ChunkIn(self.sensor_id[i], self.t0_s[i], self.fs_hz[i], list(self.axes[i]), self.samples[i],
                        self.sequence[i], self.flags[i], self.gap_samples[i], self.location[i], self.run_id[i])
@@ -475,22 +490,22 @@ class _RunColumns:
 
     def __init__(self, chunks, idxs):
         if isinstance(chunks, ChunkColumns):
-            def col(name):
-                c = getattr(chunks, name)
-                return [c[i] for i in idxs]
-            self.samples, self.axes = col("samples"), [list(a) for a in col("axes")]
-            t0, fs, flags = col("t0_s"), col("fs_hz"), col("flags")
-            self.gap, self.run_id, self.sequence = col("gap_samples"), col("run_id"), col("sequence")
-        else:
-            cs = [chunks[i] for i in idxs]
-            self.samples, self.axes = [c.samples for c in cs], [list(c.axes) for c in cs]
-            t0, fs, flags = [c.t0_s for c in cs], [c.fs_hz for c in cs], [c.flags for c in cs]
-            self.gap, self.run_id, self.sequence = [c.gap_samples for c in cs], [c.run_id for c in cs], \
-                [c.sequence for c in cs]
-        self.t0 = np.array(t0, dtype=float)
-        self.fs = np.array(fs, dtype=float)
-        self.flags = np.array(flags, dtype=np.int64)
+            ix = np.asarray(idxs, dtype=np.intp)
+            self.t0, self.fs = chunks.array("t0_s", float)[ix], chunks.array("fs_hz", float)[ix]
+            self.flags, self.n = chunks.array("flags", np.int64)[ix], chunks.lengths()[ix]
+            self.gap = chunks.array("gap_samples", np.int64)[ix]
+            run_id, seq, samples, axes = chunks.run_id, chunks.sequence, chunks.samples, chunks.axes
+            self.run_id, self.sequence = [run_id[i] for i in idxs], [seq[i] for i in idxs]
+            self.samples, self.axes = [samples[i] for i in idxs], [tuple(axes[i]) for i in idxs]
+            return
+        cs = [chunks[i] for i in idxs]
+        self.samples, self.axes = [c.samples for c in cs], [tuple(c.axes) for c in cs]
+        self.t0 = np.array([c.t0_s for c in cs], dtype=float)
+        self.fs = np.array([c.fs_hz for c in cs], dtype=float)
+        self.flags = np.array([c.flags for c in cs], dtype=np.int64)
         self.n = np.array([x.shape[1] for x in self.samples], dtype=np.int64)
+        self.gap, self.run_id, self.sequence = [c.gap_samples for c in cs], [c.run_id for c in cs], \
+            [c.sequence for c in cs]
 
     def continuing(self, k: int, n: int, fs_hz: float, window: int = 512) -> int:
         """How many chunks after position k extend its run: ``n`` samples at ``fs_hz`` each, no
@@ -784,7 +799,7 @@ class Comparator:
         chunk would, and the samples of the run with c [n_axes, (1 + m)·n]."""
         m = cols.continuing(k, n, ss.fs_hz)
         if m:
-            axes = ss.axes
+            axes = tuple(ss.axes)
             m = next((q for q in range(m) if cols.axes[k + 1 + q] != axes), m)
         if not m:
             return 0, c.samples
