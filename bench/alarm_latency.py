@@ -3,7 +3,9 @@ comparator → a separate alarm subscriber process.
 
 A generator (this script) streams 4 three-axis sensors as Raspberry-Shake-style UDP datagrams
 (50 ms blocks, stamped with the wall clock at the first sample, formatted beforehand and sent
-together when the block's last sample is due, as a device sends a block it has). Every 1.5 s one
+together when the block's last sample is due, as a device sends a block it has; the next block is
+formatted 25 ms later, so that the generator, which shares the two cores with the nodes, does not
+take them while the nodes judge the block just sent — a device has a processor of its own). Every 1.5 s one
 sensor (in turn) gets an 8 Hz burst of 8 mm/s on one axis, above the DIN 4150-3 line 2
 foundation limit of 5 mm/s, placed so that its first sample above the limit
 falls at a uniformly random sample of its 50 ms chunk (``onset_phase: "uniform"``: the alarm
@@ -107,6 +109,11 @@ def main():
             time.sleep(due - now)
         for g in grams:
             tx.sendto(g, ("127.0.0.1", port))
+        # the next block is formatted in the second half of this one: a device formats on its own
+        # processor; this one shares the laptop's two cores with the nodes judging the block just sent
+        quiet = due + 0.5 * BLOCK / FS - time.time()
+        if quiet > 0:
+            time.sleep(quiet)
         if b % int(60 * FS / BLOCK) == 0 and b:
             print(f"  {b * BLOCK / FS / 60:.0f} of {duration / 60:.0f} min", flush=True)
     time.sleep(4.0)

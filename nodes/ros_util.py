@@ -5,6 +5,7 @@ import importlib
 import math
 import signal
 import sys
+import time
 from typing import Callable
 
 import rclpy
@@ -89,6 +90,10 @@ def declare(node, spec: dict) -> dict:
     return values
 
 
+#: how often a node with device or compute work (``work()``) serves its callbacks [s]
+SPIN_PERIOD_S = 0.02
+
+
 def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None, name: str = "railvib node") -> int:
     """Run one node until SIGINT/SIGTERM; return the process exit code."""
     from rclpy.signals import SignalHandlerOptions
@@ -116,11 +121,17 @@ def spin_node(make_node: Callable[[], "rclpy.node.Node"], args=None, name: str =
     executor.add_node(node)
     try:
         work = getattr(node, "work", None)
+        spun = 0.0
         while rclpy.ok() and not stop["flag"] and not getattr(node, "done", False):
             if work is None:
                 executor.spin_once(timeout_sec=0.1)
             else:  # nodes with device or compute work: run it between callbacks
-                executor.spin_once(timeout_sec=0.0)
+                # the callbacks (timers, parameters) at most every SPIN_PERIOD_S: one spin_once costs
+                # ~0.5 ms, and a device's data arriving meanwhile waits for it
+                now = time.monotonic()
+                if now - spun >= SPIN_PERIOD_S:
+                    executor.spin_once(timeout_sec=0.0)
+                    spun = now
                 work()
         code = getattr(node, "exit_code", 0)
     except (KeyboardInterrupt, ExternalShutdownException):

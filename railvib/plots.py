@@ -67,7 +67,7 @@ def analyze_figure(path, record, report, settings):
                     settings.location, settings.duration)
     for ax in axes.flat[:3]:
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper right")   # "best" searches every plotted point: seconds per panel
     fig.suptitle(f"railvib analyze — {record.source}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
