@@ -11,10 +11,12 @@ foundation limit of 5 mm/s, placed so that its first sample above the limit
 falls at a uniformly random sample of its 50 ms chunk (``onset_phase: "uniform"``: the alarm
 waits for the rest of the chunk, up to a whole chunk). The nodes run with their defaults.
 Latency = time the subscriber received the ALARM − time of the first sample above the limit
-(known to the generator). Lost chunks: the comparator's count of sequence gaps on /diagnostics
+(known to the generator). ``pipeline_*``: from the end of the chunk whose samples raised the alarm
+(its stamp's chunk) to the ALARM received; ``judged_a_chunk_later``: onsets whose alarm came from the
+next chunk (the DIN 4150-3 frequency needs the burst's peak). Lost chunks: the comparator's count of sequence gaps on /diagnostics
 and the driver's gap count, each summed over the sensors.
 
-    ./run python bench/alarm_latency.py [--minutes 10]
+    ./run python bench/alarm_latency.py [--minutes 10] [--comparator-param NAME:=VALUE ...]
 """
 import argparse
 import json
@@ -44,6 +46,9 @@ def start(args, env, stdout=subprocess.DEVNULL, log=None):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--comparator-param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="a comparator parameter away from its default, for finding where time goes "
+                         "(the figure of record uses none)")
     args = ap.parse_args()
     env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     tmp = tempfile.mkdtemp(prefix="railvib-bench-")
@@ -63,7 +68,9 @@ def main():
     alarms_path = os.path.join(tmp, "alarms.jsonl")
     diag_path = os.path.join(tmp, "diag.jsonl")
     logs = {n: open(os.path.join(tmp, f"{n}.log"), "w") for n in ("comparator", "driver")}
-    procs = [start(["-m", "nodes.comparator"], env, log=logs["comparator"]),
+    cparams = [x for p in args.comparator_param for x in ("-p", p)]
+    procs = [start(["-m", "nodes.comparator", *(["--ros-args", *cparams] if cparams else [])], env,
+                   log=logs["comparator"]),
              start(["-m", "nodes.echo", "/railvib/alarms"], env, open(alarms_path, "w")),
              start(["-m", "nodes.echo", "/diagnostics"], env, open(diag_path, "w")),
              start(["-m", "nodes.sensor_driver", "--ros-args", "-p", f"sensors_file:={sens}"], env, log=logs["driver"])]
@@ -134,6 +141,7 @@ def main():
             stamp = m["header"]["stamp"]["sec"] + m["header"]["stamp"]["nanosec"] * 1e-9
             got.setdefault((m["sensor_id"], m["axis"]), []).append((stamp, a["t_rx"]))
     lat, stamp_err, missed = [], [], 0
+    pipeline, later = [], 0          # end of the judged chunk → ALARM received [s]; onsets judged a chunk later
     for s, a, t_first in truth:
         cand = [(st, rx) for st, rx in got.get((s, a), []) if abs(st - t_first) < 0.2]
         if not cand:
@@ -142,6 +150,9 @@ def main():
         st, rx = cand[0]
         lat.append(rx - t_first)
         stamp_err.append(st - t_first)
+        judged = int((st - t_start) * FS + 0.5) // BLOCK      # the chunk whose samples raised the alarm
+        pipeline.append(rx - (t_start + (judged + 1) * BLOCK / FS))
+        later += judged > int((t_first - t_start) * FS + 0.5) // BLOCK
     lost_by, gaps_by = {}, {}         # cumulative counts: the largest per sensor, summed over sensors
     for x in open(diag_path):
         for st in json.loads(x)["msg"]["status"]:
@@ -156,9 +167,12 @@ def main():
            "latency_p99_ms": round(float(np.percentile(lat_ms, 99)), 2) if lat else None,
            "latency_max_ms": round(float(lat_ms.max()), 2) if lat else None,
            "chunk_ms": round(BLOCK / FS * 1e3, 2), "exceedances": len(truth), "alarms_matched": len(lat),
+           "pipeline_p50_ms": round(float(np.percentile(pipeline, 50)) * 1e3, 2) if pipeline else None,
+           "pipeline_p99_ms": round(float(np.percentile(pipeline, 99)) * 1e3, 2) if pipeline else None,
+           "judged_a_chunk_later": later,
            "alarms_missed": missed, "max_stamp_error_ms": round(float(np.max(np.abs(stamp_err))) * 1e3, 3) if lat else None,
            "chunks_lost": lost, "driver_gaps": gaps, "processes_died": died, "channels": len(SENSORS) * len(AXES), "fs_hz": FS,
-           "minutes": args.minutes, "onset_phase": "uniform",
+           "minutes": args.minutes, "onset_phase": "uniform", "comparator_params": args.comparator_param,
            "p99_within_chunk_plus_10ms": bool(lat) and float(np.percentile(lat_ms, 99)) <= BLOCK / FS * 1e3 + 10.0}
     print(f"{len(truth)} exceedances, {len(lat)} alarms matched; latency p50 {res['latency_p50_ms']} ms, "
           f"p99 {res['latency_p99_ms']} ms (chunk {res['chunk_ms']} ms); chunks lost {lost}, driver gaps {gaps}")

@@ -274,7 +274,7 @@ def analyze_bag(path, settings: EvaluationSettings, comp_settings=None, site=Non
             if mcap:
                 feed_continuity(cont, batch)
             k += len(batch)
-            bar(k)      # once a batch (an MCAP chunk): the bar moves in steps of at most a few thousand
+            bar.advance(k)      # once a batch (an MCAP chunk), with the lines every count would give
             yield ChunkColumns(sensor_id=batch.sensor_id, t0_s=batch.column("stamp_s"), fs_hz=batch.column("sample_rate"),
                                axes=batch.axes, samples=batch.samples(), sequence=batch.column("sequence"),
                                flags=batch.column("flags"), gap_samples=batch.column("gap_samples"),

@@ -44,3 +44,17 @@ class Progress:
         if done % self.step == 0 or done == self.total or (done * 10) // t > (self.last * 10) // t:
             progress_line(done, self.total, self.stream, self.label, self.what, self.last)
             self.last = done
+
+    def advance(self, done: int) -> None:
+        """The lines calling this with every count from the last drawn one up to ``done`` would
+        draw, in at most ``steps`` + 11 calls (for work that moves in batches)."""
+        t = max(self.total, 1)
+        done = min(done, self.total)
+        if self.stream is None or done <= self.last:
+            return
+        first = (self.last // self.step + 1) * self.step
+        marks = set(range(first, done + 1, self.step))
+        marks |= {c for c in (-(-j * t // 10) for j in range(1, 11)) if self.last < c <= done}
+        marks.add(done)
+        for c in sorted(marks):
+            self(c)

@@ -47,3 +47,16 @@ def test_analyze_of_a_large_bag_shows_a_line_per_tenth_of_its_chunks(tmp_path):
     quiet = io.StringIO()
     analyze_bag(bag, EvaluationSettings(), progress=quiet, progress_min_chunks=n + 1)
     assert quiet.getvalue() == ""
+
+
+def test_advance_in_batches_draws_the_lines_of_every_count():
+    """Progress.advance over batches gives the lines that calling it with every count gives."""
+    from railvib.progress import Progress
+    for total, batches in ((480, [480]), (1000, [7, 300, 301, 999, 1000]), (37, [5, 36, 37]), (5000, [2500, 5000])):
+        one, many = io.StringIO(), io.StringIO()
+        a, b = Progress(total, one, "job", "items"), Progress(total, many, "job", "items")
+        for c in range(1, total + 1):
+            a(c)
+        for c in batches:
+            b.advance(c)
+        assert many.getvalue() == one.getvalue() and one.getvalue()
