@@ -662,7 +662,11 @@ class Comparator:
         Offline (``emit_metrics=False``) consecutive clean chunks of a sensor are fed to its meter
         as one block; the per-chunk judgement (episodes, activity) uses each chunk's own maxima, and
         the passages, which join all sensors, are decided afterwards in the original chunk order —
-        so the result is the same as chunk by chunk, only faster.
+        so the result is the same as chunk by chunk, only faster. While a sensor is at rest (no
+        episode, not active) its chunks below every gate are passed over in bulk: they would change
+        only the frequency history and the pre-roll. ``chunks``: a list of ChunkIn or a
+        :class:`ChunkColumns` (a ChunkIn made only for the chunks judged one by one). Offline the
+        episodes are numbered sensor by sensor within a call (``analyze`` renumbers them by time).
         """
         per_chunk = [None] * len(chunks)      # (alarms, passage transition) of each chunk
         metrics = []
