@@ -37,6 +37,7 @@ with a closed interval; an uncertainty above ``max_relative_uncertainty``.
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -251,8 +252,8 @@ def _coarse_templates(x_m, speeds, g, rate) -> _Templates:
         if len(_COARSE_TEMPLATES) >= _COARSE_TEMPLATES_MAX:
             _COARSE_TEMPLATES.clear()
         T = _COARSE_TEMPLATES[key] = _Templates(x_m, speeds, g, rate)
-    out = object.__new__(_Templates)
-    out.__dict__.update(T.__dict__, _spec={})
+    out = copy.copy(T)           # the templates shared, the spectra the caller's own
+    out._spec = {}
     return out
 
 

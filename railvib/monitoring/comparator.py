@@ -198,7 +198,7 @@ class PassageOut:
     speed_method: str = axle_speed.UNKNOWN
     speed_note: str = ""
     vdb: dict = field(default_factory=dict)   # "<sensor>/<axis>" → VdB of the passage's buffered samples [dB]
-    din45672_2: dict = field(default_factory=dict)  # "<sensor>/<axis>" → passage_din45672_2() of its samples
+    din45672_2: dict = field(default_factory=dict)  # "<sensor>/<axis>" → passage_din45672_2_axes() of its samples
     kb_note: str = ""                         # "" or din45669_1.INDICATIVE_NOTE (a sensor below 200 Hz)
 
     def speed_dict(self) -> dict:
@@ -318,16 +318,11 @@ def din4150_3_axes(location: str, axes, vertical_axis=None) -> dict:
     return out
 
 
-def passage_din45672_2(v_m_s, fs_hz: float, working_range: str = "railway") -> dict:
-    """DIN 45672-2 values of one axis of a passage (JSON form: durations [s], velocities [m/s],
-    levels [dB re 5e-8 m/s], third octaves by nominal centre [Hz]); below the rate the working
-    range needs: ``evaluated`` False and the note saying so."""
-    return passage_din45672_2_axes(np.asarray(v_m_s, dtype=float)[None, :], fs_hz, working_range)[0]
-
-
 def passage_din45672_2_axes(v_m_s, fs_hz: float, working_range: str = "railway") -> list[dict]:
-    """:func:`passage_din45672_2` of every axis (row) of one sensor's passage record v [n_axes, n],
-    evaluated together (:func:`railvib.standards.din45672_2.evaluate_passages`)."""
+    """DIN 45672-2 values of every axis (row) of one sensor's passage record v [n_axes, n] [m/s],
+    evaluated together (:func:`railvib.standards.din45672_2.evaluate_passages`), in JSON form:
+    durations [s], velocities [m/s], levels [dB re 5e-8 m/s], third octaves by nominal centre [Hz];
+    below the rate the working range needs: ``evaluated`` False and the note saying so."""
     f_o = din45669_1.WORKING_RANGES_HZ[working_range][1]
     if fs_hz < 2 * f_o:
         return [{"evaluated": False, "working_range": working_range,
@@ -537,15 +532,15 @@ class _QuietMask:
     passage onset) or at a DIN 4150-2 period change (``period_mode`` clock). The others, while the
     sensor is at rest (:meth:`Comparator._at_rest`), leave every episode and passage as they were."""
 
-    def __init__(self, comp: "Comparator", ss: _SensorState, chunks, run, peaks, kbs, t0_s):
-        """``t0_s``: the chunks' start times [s] (an array, one per chunk of ``run``)."""
+    def __init__(self, comp: "Comparator", ss: _SensorState, peaks, kbs, t0_s, n: int):
+        """``peaks``, ``kbs``: the run's per-chunk maxima [chunk, axis]; ``t0_s``: its chunks' start
+        times [s]; ``n``: samples per chunk."""
         self.comp, self.ss = comp, ss
         self.t0 = t0_s
         self.pk = peaks.max(axis=1)
         self.kb = kbs.max(axis=1) if kbs is not None else None
         s = comp.s
         self.loud = (self.pk > s.onset_ppv_m_s) | (self.kb > s.onset_kb if self.kb is not None else False)
-        n = chunks[run[0]].samples.shape[1]
         # chunks that refill both the frequency history (1 s) and the pre-roll
         self.keep = max(1, math.ceil(max(ss.fs_hz, s.pre_roll_s * ss.fs_hz) / n))
 
@@ -771,14 +766,15 @@ class Comparator:
             ss.meter.feed(block, check=False, segment=n)
             peaks = ss.meter.segment_peak
             kbs = ss.meter.segment_kb_fmax if ss.meter.kb_valid else None
-            quiet = (_QuietMask(self, ss, chunks, run, peaks, kbs, cols.t0[k:k + len(run)])
+            quiet = (_QuietMask(self, ss, peaks, kbs, cols.t0[k:k + len(run)], n)
                      if cols is not None and len(run) > 1 else None)
             j = 0
             while j < len(run):
                 if quiet is not None and self._at_rest(ss):
                     e = quiet.next_event(j)
                     if e > j:
-                        self._pass_quiet(ss, [chunks[i] for i in run[max(j, e - quiet.keep):e]])
+                        tail = range(k + max(j, e - quiet.keep), k + e)   # positions in cols
+                        self._pass_quiet(ss, [(float(cols.t0[q]), cols.samples[q]) for q in tail])
                         j = e
                         continue
                 i = run[j]
@@ -834,12 +830,12 @@ class Comparator:
 
     def _pass_quiet(self, ss: _SensorState, tail) -> None:
         """A stretch of quiet chunks of a sensor at rest (no alarm, no activity, no period change):
-        only the frequency history and the pre-roll move on; ``tail`` are its last chunks, enough
-        to fill both (the earlier ones would have left them anyway)."""
-        for d in tail:
+        only the frequency history and the pre-roll move on; ``tail`` are its last chunks as
+        (t0 [s], samples), enough to fill both (the earlier ones would have left them anyway)."""
+        for item in tail:
             if self._buffering:
-                self._pre_push(ss, (d.t0_s, d.samples))
-            ss.remember(d.samples)
+                self._pre_push(ss, item)
+            ss.remember(item[1])
 
     def _pre_push(self, ss: _SensorState, item) -> None:
         """One chunk (t0, samples) into the pre-roll: the last ``pre_roll_s`` of samples (and the chunk

@@ -9,15 +9,16 @@
 """
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 from scipy import fft as sp_fft
 from scipy import signal
 
+from railvib.signal.designed import designed_once
 
-@functools.lru_cache(maxsize=256)
+
+@designed_once
 def _zi(sos_bytes: bytes, n_sections: int) -> np.ndarray:
+    """scipy.signal.sosfilt_zi of the sections given by their bytes (a hashable key)."""
     return signal.sosfilt_zi(np.frombuffer(sos_bytes).reshape(n_sections, 6))
 
 
