@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from railvib.evaluation import EvaluationSettings
-from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSettings, local_frequency_hz
+from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSettings
+from railvib.signal.frequency import local_frequency_hz
 from railvib.monitoring.episodes import ALARM, CLEAR, WARNING, Episode
 from tests.helpers.records import burst
 
@@ -168,6 +169,66 @@ def test_local_frequency_of_a_sine():
     x = np.sin(2 * np.pi * 13.0 * np.arange(400) / fs + 0.3)
     k = int(np.argmax(np.abs(x[100:300]))) + 100
     assert local_frequency_hz(x, k, fs) == pytest.approx(13.0, rel=0.01)
+
+
+def line2_foundation_m_s(f_hz):
+    """DIN 4150-3 Table 1, line 2 (dwellings), foundation, short-term: 5 mm/s to 10 Hz, 15 at 50, 20 at 100."""
+    return 1e-3 * float(np.interp(f_hz, [1.0, 10.0, 50.0, 100.0], [5.0, 5.0, 15.0, 20.0]))
+
+
+def sine_onset_run(f_hz, amp, onset_at, fs=2048.0, n=102, seed=0):
+    """Two cycles of a sine from phase 0 (noise 10 µm/s), placed so that its first sample above
+    ``onset_at`` [m/s] is the sample ``d`` before the end of chunk 10, fed chunk by chunk at the live
+    chunk length. → (index of the first sample above onset_at, [(chunk index, its DIN 4150-3 alarms)])."""
+    def run_for(d):
+        i = np.arange(int(2 * fs / f_hz))
+        b = amp * np.sin(2 * np.pi * f_hz * i / fs)
+        start = 10 * n + n - 1 - d - int(np.argmax(b > onset_at))
+        v = 1e-5 * np.random.default_rng(seed).standard_normal(30 * n)
+        v[start:start + b.size] += b
+        c = Comparator()
+        out = []
+        for k in range(30):
+            a, _, _ = c.process(ChunkIn("geo1", 100.0 + k * n / fs, fs, ["z"], v[None, k * n:(k + 1) * n], k))
+            out.append((k, din3(a)))
+        return int(np.argmax(np.abs(v) > onset_at)), out
+    return run_for
+
+
+@pytest.mark.parametrize("f_hz", [4.0, 8.0])
+def test_an_exceedance_late_in_a_chunk_alarms_from_that_chunk(f_hz):
+    """Below 10 Hz the line 2 foundation value is 5 mm/s. An 8 mm/s sine whose first sample above
+    it is one of a chunk's last 12 (the peak, and the zero crossing after it, only in the next
+    chunk) alarms from that chunk: the rising flank's sine gives the frequency (the quarter period
+    from the crossing to the chunk's end would give 12–19 Hz, a limit above the samples)."""
+    run_for = sine_onset_run(f_hz, 8e-3, 5e-3)
+    for d in range(12):
+        first, out = run_for(d)
+        alarms = [(k, a) for k, al in out for a in al if a.severity == ALARM]
+        assert len(alarms) == 1, d
+        k, a = alarms[0]
+        assert k == first // 102, (d, k, first)
+        assert a.t_s == pytest.approx(100.0 + first / 2048.0, abs=1e-9)
+        assert a.limit == pytest.approx(5e-3) and a.frequency_hz == pytest.approx(f_hz, rel=0.1)
+
+
+@pytest.mark.parametrize("f_hz", [12.0, 20.0, 30.0, 45.0])
+def test_no_early_alarm_below_the_frequency_dependent_value(f_hz):
+    """Above 10 Hz the value rises with the frequency. Whatever sample of the rising flank a chunk
+    ends on, a sine at 0.94 of its own frequency's value never alarms, and one at 1.06 alarms once,
+    judged at the sine's frequency (the DIN 4150-3 table, not the estimate, is the yardstick)."""
+    lim = line2_foundation_m_s(f_hz)
+    quarter = int(2048.0 / f_hz / 4)
+    for ratio in (0.94, 1.06):
+        run_for = sine_onset_run(f_hz, ratio * lim, 0.8 * 5e-3)       # chunk ends from the warning level on
+        for d in range(0, quarter, 2):
+            _, out = run_for(d)
+            alarms = [a for _, al in out for a in al if a.severity == ALARM]
+            if ratio < 1:
+                assert alarms == [], (ratio, d, [(a.value, a.limit, a.frequency_hz) for a in alarms])
+            else:
+                assert len(alarms) == 1, d
+                assert alarms[0].frequency_hz == pytest.approx(f_hz, rel=0.05)
 
 
 def test_episode_hysteresis_literal():

@@ -5,7 +5,9 @@ possible give the same events. Per sensor a :class:`~railvib.signal.meter.Vibrat
 carries the metrics; per sensor axis two :class:`~railvib.monitoring.episodes.Episode`:
 
 - DIN 4150-3: the chunk's peak |v| against the guideline value at the local dominant frequency
-  (zero crossings around the peak, with up to 1 s of history; unknown → the lowest value);
+  (the half cycle that holds the peak, with up to 1 s of history; a half cycle still rising at the
+  chunk's end: the sine its flank follows, so an exceedance is judged in its own chunk
+  (:mod:`railvib.signal.frequency`); unknown → the lowest value);
 - DIN 4150-2: the chunk's KB_Fmax against A_u (WARNING: "KB_FTr decides") and, for the general
   rules, A_o (ALARM); for rail traffic at night a KB_F above 0.6 (ALARM: investigate the cause).
 
@@ -64,6 +66,7 @@ from railvib.monitoring import periods
 from railvib.monitoring.alarm_rules import AlarmRule
 from railvib.monitoring.episodes import ALARM, WARNING, Episode, set_levels
 from railvib.signal.meter import VibrationMeter
+from railvib.signal.frequency import local_frequency_hz
 from railvib.standards import din4150_2, din4150_3, din45669_1, din45672_2
 
 LOCATIONS = ("foundation", "top_floor", "floor_slab")
@@ -336,25 +339,6 @@ def passage_din45672_2_axes(v_m_s, fs_hz: float, working_range: str = "railway")
              "third_octave_interval_db": {str(k): num(v) for k, v in e.third_octave_interval_db.items()},
              "third_octave_max_db": {str(k): num(v) for k, v in e.third_octave_max_db.items()}, "note": ""}
             for e in din45672_2.evaluate_passages(v_m_s, fs_hz, working_range)]
-
-
-def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float) -> float:
-    """Dominant frequency at sample k of x from the zero crossings around it [Hz] (NaN: none)."""
-    pos = x >= 0
-    cross = np.flatnonzero(pos[1:] != pos[:-1])  # crossing between i and i+1
-    if cross.size == 0:
-        return math.nan
-    before = cross[cross < k]
-    after = cross[cross >= k]
-
-    def t(i):
-        a, b = x[i], x[i + 1]
-        return i + (a / (a - b) if a != b else 0.0)
-    if before.size and after.size:
-        return fs_hz / (2.0 * (t(after[0]) - t(before[-1])))
-    if before.size:
-        return fs_hz / (4.0 * max(k - t(before[-1]), 1e-9))
-    return fs_hz / (4.0 * max(t(after[0]) - k, 1e-9))
 
 
 def _segment(ss, items) -> axle_speed.SensorSegment:
