@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 CROSSING_LEVEL = 0.1      # a half cycle is where |x| stays above this fraction of its peak
 MIN_FLANK_SAMPLES = 8
@@ -73,6 +74,72 @@ def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float, level: float = CROSS
     return fs_hz * rise / (2 * math.pi * max(t_b - k, 1e-9))
 
 
+@njit(cache=True, nogil=True)
+def _sine_fit(x, fs_hz, lag, steps):  # pragma: no cover - compiled
+    """Least-squares sine a·sin(ωt) + b·cos(ωt) of x (t = i / fs_hz) → (ω [rad/s], a, b, RMS misfit);
+    ω NaN where x does not oscillate. Start: cos(ω·lag/fs) from x[i-lag] + x[i+lag] = 2 cos(·) x[i];
+    then ``steps`` Gauss-Newton steps in (a, b, ω)."""
+    n = x.size
+    num = 0.0
+    den = 0.0
+    for i in range(lag, n - lag):
+        num += x[i] * (x[i - lag] + x[i + lag])
+        den += 2.0 * x[i] * x[i]
+    if not den > 0.0:
+        return np.nan, 0.0, 0.0, np.inf
+    c = num / den
+    if not (-1.0 < c < 1.0):                   # no oscillation (a ramp gives 1, growth above)
+        return np.nan, 0.0, 0.0, np.inf
+    w = np.arccos(c) * fs_hz / lag
+    a = 0.0
+    b = 0.0
+    m = np.zeros((3, 3))
+    r = np.zeros(3)
+    for it in range(steps + 2):
+        # the normal equations: of (a, b) at the first and last pass, of the Gauss-Newton step between
+        full = 0 < it < steps + 1
+        k = 3 if full else 2
+        m[:, :] = 0.0
+        r[:] = 0.0
+        for i in range(n):
+            t = i / fs_hz
+            sn, co = np.sin(w * t), np.cos(w * t)
+            res = x[i] - a * sn - b * co if full else x[i]
+            j0, j1, j2 = sn, co, t * (a * co - b * sn)
+            m[0, 0] += j0 * j0
+            m[0, 1] += j0 * j1
+            m[1, 1] += j1 * j1
+            r[0] += j0 * res
+            r[1] += j1 * res
+            if full:
+                m[0, 2] += j0 * j2
+                m[1, 2] += j1 * j2
+                m[2, 2] += j2 * j2
+                r[2] += j2 * res
+        m[1, 0], m[2, 0], m[2, 1] = m[0, 1], m[0, 2], m[1, 2]
+        if full:
+            det = (m[0, 0] * (m[1, 1] * m[2, 2] - m[1, 2] * m[2, 1]) - m[0, 1] * (m[1, 0] * m[2, 2] - m[1, 2] * m[2, 0])
+                   + m[0, 2] * (m[1, 0] * m[2, 1] - m[1, 1] * m[2, 0]))
+            if not abs(det) > 0.0:
+                return np.nan, 0.0, 0.0, np.inf
+            d = np.linalg.solve(m, r)
+            if not (np.isfinite(d[0]) and np.isfinite(d[1]) and np.isfinite(d[2])) or w + d[2] <= 0.0:
+                return np.nan, 0.0, 0.0, np.inf
+            a, b, w = a + d[0], b + d[1], w + d[2]
+        else:
+            det = m[0, 0] * m[1, 1] - m[0, 1] * m[0, 1]
+            if not det > 0.0:
+                return np.nan, 0.0, 0.0, np.inf
+            a = (r[0] * m[1, 1] - r[1] * m[0, 1]) / det
+            b = (r[1] * m[0, 0] - r[0] * m[0, 1]) / det
+    ss = 0.0
+    for i in range(n):
+        t = i / fs_hz
+        e = a * np.sin(w * t) + b * np.cos(w * t) - x[i]
+        ss += e * e
+    return w, a, b, np.sqrt(ss / n)
+
+
 def flank_frequency_hz(flank: np.ndarray, fs_hz: float, start_s: float = 0.0) -> float:
     """Frequency [Hz] of the sine that a rising flank follows; NaN where it does not follow one.
 
@@ -80,9 +147,10 @@ def flank_frequency_hz(flank: np.ndarray, fs_hz: float, start_s: float = 0.0) ->
     ``start_s`` (≤ 0): the start's time relative to the first sample [s].
     The sine is fitted to the flank's upper part (from where |x| stays above :data:`UPPER_FLANK`
     of the last |x|): near its crossing a half cycle carries more of the other components (noise,
-    the onset of a burst) than of its own. The estimate stands when the fitted sine ``a·sin(ωt) + b·cos(ωt)`` misfits by at most
-    :data:`MAX_RESIDUAL` of the largest |x| (RMS), is still rising at the last sample, and has
-    turned by at least :data:`MIN_ARC_RAD` since the start (so the curvature was seen).
+    the onset of a burst) than of its own. The estimate stands when the fitted sine
+    ``a·sin(ωt) + b·cos(ωt)`` (:func:`_sine_fit`) misfits by at most :data:`MAX_RESIDUAL` of the
+    largest |x| (RMS), is still rising at the last sample, and has turned by at least
+    :data:`MIN_ARC_RAD` since the start (so the curvature was seen).
     """
     x = np.asarray(flank, dtype=float)
     if x.size == 0 or not np.all(np.isfinite(x)):
@@ -94,31 +162,10 @@ def flank_frequency_hz(flank: np.ndarray, fs_hz: float, start_s: float = 0.0) ->
     n = x.size
     if n < MIN_FLANK_SAMPLES:
         return math.nan
-    lag = n // 3
-    mid = x[lag:n - lag]
-    pair = x[:n - 2 * lag] + x[2 * lag:]
-    den = 2.0 * float(mid @ mid)
-    if den <= 0.0:
+    w, a, b, rms = _sine_fit(x, fs_hz, n // 3, GAUSS_NEWTON_STEPS)
+    if not (math.isfinite(w) and rms <= MAX_RESIDUAL * float(np.max(np.abs(x)))):
         return math.nan
-    c = float(mid @ pair) / den
-    if not -1.0 < c < 1.0:                     # no oscillation (a ramp gives 1, growth above)
-        return math.nan
-    w = math.acos(c) * fs_hz / lag             # rad/s, the first estimate
-    t = np.arange(n) / fs_hz
-    for _ in range(GAUSS_NEWTON_STEPS):        # least squares in (a, b, ω) from there
-        s, co = np.sin(w * t), np.cos(w * t)
-        (a, b), *_ = np.linalg.lstsq(np.stack([s, co], axis=1), x, rcond=None)
-        jac = np.stack([s, co, t * (a * co - b * s)], axis=1)
-        step, *_ = np.linalg.lstsq(jac, x - a * s - b * co, rcond=None)
-        if not np.all(np.isfinite(step)) or w + step[2] <= 0.0:
-            return math.nan
-        w += float(step[2])
-    basis = np.stack([np.sin(w * t), np.cos(w * t)], axis=1)
-    (a, b), *_ = np.linalg.lstsq(basis, x, rcond=None)
-    peak = float(np.max(np.abs(x)))
-    if math.sqrt(float(np.mean((basis @ np.array([a, b]) - x) ** 2))) > MAX_RESIDUAL * peak:
-        return math.nan
-    t_end = t[-1]
+    t_end = (n - 1) / fs_hz
     slope = w * (a * math.cos(w * t_end) - b * math.sin(w * t_end))
     value = a * math.sin(w * t_end) + b * math.cos(w * t_end)
     if slope * value <= 0.0 or w * (t_end - start_s) < MIN_ARC_RAD:
