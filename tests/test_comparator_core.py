@@ -231,6 +231,25 @@ def test_no_early_alarm_below_the_frequency_dependent_value(f_hz):
                 assert alarms[0].frequency_hz == pytest.approx(f_hz, rel=0.05)
 
 
+def test_no_early_alarm_for_a_triangle_whose_flank_is_straight():
+    """A 20 Hz triangle wave (zero-crossing frequency 20 Hz: 7.5 mm/s) at 0.7 of that value, 5.25
+    mm/s, chunk ends at every sample of its rising flanks: never an ALARM (a straight flank fits a
+    sine of any low frequency, whose value, 5 mm/s, is below the samples)."""
+    from scipy import signal as sps
+    fs, n = 2048.0, 102
+    t = np.arange(int(5 / 20.0 * fs)) / fs
+    tri = 0.7 * 7.5e-3 * sps.sawtooth(2 * np.pi * 20.0 * t + np.pi / 2, 0.5)
+    for d in range(0, 26, 2):
+        v = 1e-5 * np.random.default_rng(d).standard_normal(30 * n)
+        v[10 * n + d:10 * n + d + tri.size] += tri
+        c = Comparator()
+        alarms = []
+        for k in range(30):
+            a, _, _ = c.process(ChunkIn("geo1", 100.0 + k * n / fs, fs, ["z"], v[None, k * n:(k + 1) * n], k))
+            alarms += [x for x in din3(a) if x.severity == ALARM]
+        assert alarms == [], (d, [(x.value, x.limit, x.frequency_hz) for x in alarms])
+
+
 def test_episode_hysteresis_literal():
     e = Episode(warning_fraction=0.8, clear_fraction=0.7, hold_s=2.0)
     ev = []

@@ -62,3 +62,27 @@ def test_local_frequency_at_a_rising_last_sample_is_the_flanks_sine():
     # the peak inside the record: crossings around it, the half period
     y = np.concatenate([quiet, np.sin(2 * math.pi * 8.0 * np.arange(400) / FS) * 8e-3])
     assert local_frequency_hz(y, 200 + 64, FS) == pytest.approx(8.0, rel=0.01)
+
+
+def test_noise_flips_before_a_burst_from_rest_do_not_lengthen_its_first_half_cycle():
+    """A 20 Hz half cycle from rest after 15 samples of noise that happen to be positive: the zero
+    crossings say the half cycle began 7 ms early (15.6 Hz); sign flips below 1 % of the peak do not count."""
+    quiet = np.r_[-1e-5, np.full(15, 1e-5)]
+    half = 7e-3 * np.sin(2 * math.pi * 20.0 * np.arange(1, 103) / FS)       # one cycle, its zero on quiet[-1]
+    x = np.concatenate([quiet, half, 1e-5 * np.ones(5)])
+    k = quiet.size + int(np.argmax(half))
+    assert local_frequency_hz(x, k, FS) == pytest.approx(20.0, rel=0.01)
+
+
+def test_a_flank_slower_than_the_signals_recent_half_cycles_is_not_taken():
+    """After half cycles of 30 Hz, a flank that bends like a 12 Hz sine is no evidence of a 12 Hz half
+    cycle (a broadband signal turns when it will): the quarter period from the start decides."""
+    t30 = np.arange(int(0.3 * FS)) / FS
+    hist = 6e-3 * np.sin(2 * math.pi * 30.0 * t30)
+    hist = hist[:np.flatnonzero((hist[:-1] < 0) & (hist[1:] >= 0))[-1] + 1]    # ends just below 0
+    flank = sine_flank(12.0, 0.0, 1.0, amp=8e-3)[1:]
+    x = np.concatenate([hist, flank])
+    assert flank_frequency_hz(flank, FS) == pytest.approx(12.0, rel=1e-3)       # alone it is a 12 Hz sine
+    a, b = hist[-1], flank[0]
+    start = hist.size - 1 + a / (a - b)
+    assert local_frequency_hz(x, x.size - 1, FS) == pytest.approx(FS / (4 * (x.size - 1 - start)), rel=1e-9)

@@ -2,9 +2,8 @@
 
 Pure functions over arrays of velocity samples (any unit, the result in Hz):
 
-- :func:`local_frequency_hz`: from the half cycle that holds a peak (its crossings of a small
-  fraction of the peak, which noise does not move as it moves the zero crossings of a burst
-  starting from rest).
+- :func:`local_frequency_hz`: from the half cycle that holds a peak (its zero crossings; sign
+  flips of noise around a burst's start from rest do not count).
 - :func:`flank_frequency_hz`: from the rising flank of a half cycle whose peak has not come yet,
   the frequency of the sine that the flank follows; NaN where the flank does not bend as a sine.
 
@@ -25,53 +24,87 @@ import math
 import numpy as np
 from numba import njit
 
-CROSSING_LEVEL = 0.1      # a half cycle is where |x| stays above this fraction of its peak
+NOISE_FRACTION = 0.01     # sign flips below this fraction of the peak do not end its half cycle
 MIN_FLANK_SAMPLES = 8
-MIN_ARC_RAD = 0.35        # the flank must bend: a ramp (a sine of ~0 Hz seen for a short arc) is no estimate
+MIN_ARC_RAD = 0.35        # the fitted sine's phase at the flank's end at least this [rad]
 MAX_RESIDUAL = 0.03       # RMS misfit of the fitted sine, as a fraction of the flank's largest |x|
 GAUSS_NEWTON_STEPS = 3    # refinements of the linear-prediction estimate (the least-squares sine)
+MIN_F_RATIO = 20.0        # (RSS_line − RSS_sine) / (RSS_sine / (n − 3)): the bend is no noise
+START_TOLERANCE = 0.15    # the fitted sine's zero vs the half cycle's start, in its quarter periods
+RECENT_FRACTION = 0.25    # recent half cycles that count: |x| up to this fraction of the peak
+RECENT_AGREEMENT = 0.7    # the flank's frequency at least this × their median frequency
 UPPER_FLANK = 0.25        # the fit takes the flank from where |x| stays above this fraction of its last |x|
 
 
-def _level_crossing(y: np.ndarray, i: int, level: float) -> float:
-    """Fractional sample position where y passes ``level`` between samples i and i+1."""
-    a, b = y[i], y[i + 1]
-    return i + ((level - a) / (b - a) if a != b else 0.0)
+def _bound(y: np.ndarray, i: int, j: int, eps: float) -> float:
+    """Fractional position where the half cycle of y (> 0 at j) begins or ends between samples i
+    and j = i ± 1, y[i] < eps: its zero crossing, or, where y has been inside the noise band
+    (0, eps) since, the level eps's crossing extrapolated to 0 along its slope."""
+    a, b = y[i], y[j]
+    t_eps = i + (j - i) * (eps - a) / (b - a)
+    t_lin = t_eps - (j - i) * eps / (b - a)       # the straight line through (i, a), (j, b) at 0
+    step = -1 if j > i else 1                     # away from the half cycle
+    m = i
+    while 0 <= m < y.size and y[m] > 0.0:
+        m += step
+    if not 0 <= m < y.size:
+        return t_lin
+    n = m - step                                  # y[m] <= 0 < y[n]: the zero crossing between them
+    t_zero = m + (n - m) * (-y[m]) / (y[n] - y[m])
+    return max(t_zero, t_lin) if j > i else min(t_zero, t_lin)
 
 
-def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float, level: float = CROSSING_LEVEL) -> float:
-    """Dominant frequency at the peak x[k] [Hz], from the half cycle that holds it (NaN: none).
+def recent_half_cycle_hz(x: np.ndarray, fs_hz: float, min_peak: float) -> np.ndarray:
+    """1 / (2 × half period) [Hz] of x's complete half cycles (between zero crossings) whose |x| reaches ``min_peak``."""
+    pos = x >= 0
+    cross = np.flatnonzero(pos[1:] != pos[:-1])
+    if cross.size < 2:
+        return np.zeros(0)
+    a, b = x[cross], x[cross + 1]
+    t = cross + a / (a - b)
+    peaks = np.maximum.reduceat(np.abs(x), cross + 1)[:-1]
+    keep = peaks >= min_peak
+    return fs_hz / (2.0 * np.diff(t)[keep])
 
-    The half cycle is where x keeps the peak's sign above ``level`` × |x[k]|, so that noise
-    flipping the sign around a burst's start from rest does not lengthen it; for a sine the time
-    above the level is (π − 2·asin(level))/ω, which turns its duration into the frequency (the zero
-    crossings' half period as the level goes to 0). Both ends in x: that duration. Only its start:
-    if k is x's last sample (the half cycle still rising), the flank's sine
-    (:func:`flank_frequency_hz`) where the flank bends as one, else the rise from the start to k
-    taken as the sine's (π/2 − asin(level))/ω. Only its end: the fall from k likewise.
+
+def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float, noise: float = NOISE_FRACTION) -> float:
+    """Dominant frequency at the peak x[k] [Hz]: 1 / (2 × the half period that holds it) (NaN: none).
+
+    The half period runs between the zero crossings around the peak, except that sign flips
+    smaller than ``noise`` × |x[k]| do not end a half cycle: where the signal stayed within that
+    band before (after) the half cycle, its bound is where its flank, extended along its slope at
+    the band's edge, meets 0 (noise before a burst from rest would lengthen its first half cycle).
+    Only the start in x: if k is x's last sample (the half cycle still rising), the flank's sine
+    (:func:`flank_frequency_hz`) where the flank follows one and the signal's recent half cycles
+    of at least :data:`RECENT_FRACTION` of the peak, if any, are not much shorter (their median
+    frequency at most 1 / :data:`RECENT_AGREEMENT` of it: a broadband signal's flank bends like a
+    slower sine than its half cycles are), else 1 / (4 × the rise to k). Only
+    the end: 1 / (4 × the fall from k).
     """
+    if not 0 <= k < x.size:
+        return math.nan
     peak = abs(float(x[k]))
     if not peak > 0.0:
         return math.nan
     y = x * (1.0 if x[k] > 0 else -1.0)
-    h = level * peak
-    outside = y < h
+    eps = noise * peak
+    outside = y < eps
     before = np.flatnonzero(outside[:k])
     after = np.flatnonzero(outside[k:])
-    if before.size == 0 and after.size == 0:
-        return math.nan
-    rise = math.pi / 2 - math.asin(level)     # phase from the level to the peak [rad]
-    t_a = _level_crossing(y, before[-1], h) if before.size else None
-    t_b = _level_crossing(y, k + after[0] - 1, h) if after.size else None
+    t_a = _bound(y, before[-1], before[-1] + 1, eps) if before.size else None
+    t_b = _bound(y, k + after[0], k + after[0] - 1, eps) if after.size else None
     if t_a is not None and t_b is not None:
-        return fs_hz * 2 * rise / (2 * math.pi * max(t_b - t_a, 1e-9))
+        return fs_hz / (2.0 * max(t_b - t_a, 1e-9))
     if t_a is not None:
         if k == x.size - 1:
             f = flank_frequency_hz(x[before[-1] + 1:], fs_hz, start_s=(t_a - before[-1] - 1) / fs_hz)
-            if math.isfinite(f):
+            seen = recent_half_cycle_hz(x[:before[-1] + 1], fs_hz, RECENT_FRACTION * peak)
+            if math.isfinite(f) and not (seen.size and f < RECENT_AGREEMENT * float(np.median(seen))):
                 return f
-        return fs_hz * rise / (2 * math.pi * max(k - t_a, 1e-9))
-    return fs_hz * rise / (2 * math.pi * max(t_b - k, 1e-9))
+        return fs_hz / (4.0 * max(k - t_a, 1e-9))
+    if t_b is not None:
+        return fs_hz / (4.0 * max(t_b - k, 1e-9))
+    return math.nan
 
 
 @njit(cache=True, nogil=True)
@@ -144,18 +177,25 @@ def flank_frequency_hz(flank: np.ndarray, fs_hz: float, start_s: float = 0.0) ->
     """Frequency [Hz] of the sine that a rising flank follows; NaN where it does not follow one.
 
     ``flank``: the samples of one half cycle from its start (one sign), the largest |x| last;
-    ``start_s`` (≤ 0): the start's time relative to the first sample [s].
+    ``start_s`` (≤ 0): the half cycle's start relative to the first sample [s] (its zero crossing).
     The sine is fitted to the flank's upper part (from where |x| stays above :data:`UPPER_FLANK`
     of the last |x|): near its crossing a half cycle carries more of the other components (noise,
-    the onset of a burst) than of its own. The estimate stands when the fitted sine
-    ``a·sin(ωt) + b·cos(ωt)`` (:func:`_sine_fit`) misfits by at most :data:`MAX_RESIDUAL` of the
-    largest |x| (RMS), is still rising at the last sample, and has turned by at least
-    :data:`MIN_ARC_RAD` since the start (so the curvature was seen).
+    the onset of a burst) than of its own. The estimate stands only where the fitted sine
+    ``a·sin(ωt) + b·cos(ωt)`` (:func:`_sine_fit`)
+
+    - misfits by at most :data:`MAX_RESIDUAL` of the largest |x| (RMS);
+    - bends: it explains the flank better than a straight line by the F ratio :data:`MIN_F_RATIO`
+      (a triangle's straight flank fits a sine of any low frequency);
+    - is at a phase in (:data:`MIN_ARC_RAD`, π/2) at the last sample: positive, rising, curvature seen;
+    - began where the half cycle began: its zero before the flank is within :data:`START_TOLERANCE`
+      of its quarter period from ``start_s`` (a flank of noise or of a forced response bends
+      like a slower sine than the one its half cycle is).
     """
     x = np.asarray(flank, dtype=float)
-    if x.size == 0 or not np.all(np.isfinite(x)):
+    if x.size == 0 or not np.all(np.isfinite(x)) or x[-1] == 0.0:
         return math.nan
-    low = np.flatnonzero(np.abs(x) < UPPER_FLANK * abs(x[-1]))
+    x = x * (1.0 if x[-1] > 0 else -1.0)
+    low = np.flatnonzero(x < UPPER_FLANK * x[-1])
     if low.size:
         start_s -= (low[-1] + 1) / fs_hz
         x = x[low[-1] + 1:]
@@ -163,11 +203,18 @@ def flank_frequency_hz(flank: np.ndarray, fs_hz: float, start_s: float = 0.0) ->
     if n < MIN_FLANK_SAMPLES:
         return math.nan
     w, a, b, rms = _sine_fit(x, fs_hz, n // 3, GAUSS_NEWTON_STEPS)
-    if not (math.isfinite(w) and rms <= MAX_RESIDUAL * float(np.max(np.abs(x)))):
+    if not (math.isfinite(w) and rms <= MAX_RESIDUAL * float(np.max(x))):
+        return math.nan
+    t = np.arange(n) / fs_hz
+    line = np.polyval(np.polyfit(t, x, 1), t) - x
+    rss_line, rss_sine = float(line @ line), rms * rms * n
+    if rss_line - rss_sine < MIN_F_RATIO * rss_sine / max(n - 3, 1) or rss_line <= 0.0:
         return math.nan
     t_end = (n - 1) / fs_hz
-    slope = w * (a * math.cos(w * t_end) - b * math.sin(w * t_end))
-    value = a * math.sin(w * t_end) + b * math.cos(w * t_end)
-    if slope * value <= 0.0 or w * (t_end - start_s) < MIN_ARC_RAD:
+    phase = (w * t_end + math.atan2(b, a)) % (2.0 * math.pi)     # of R·sin(ωt + φ), R > 0
+    if not MIN_ARC_RAD <= phase < math.pi / 2:
+        return math.nan
+    t_zero = t_end - phase / w
+    if abs(t_zero - start_s) > START_TOLERANCE * (math.pi / 2) / w:
         return math.nan
     return w / (2.0 * math.pi)
