@@ -250,6 +250,40 @@ def test_no_early_alarm_for_a_triangle_whose_flank_is_straight():
         assert alarms == [], (d, [(x.value, x.limit, x.frequency_hz) for x in alarms])
 
 
+@pytest.mark.parametrize("ratio", [0.97, 1.03])
+def test_a_peak_whose_half_cycle_ends_in_the_next_chunk_is_judged_with_all_of_it(ratio):
+    """A damped 25 Hz oscillation from rest, v = A·exp(-ζωt)·sin(ω_d t), ζ = 0.1: its half cycles
+    last π/ω_d exactly (f_d = 24.87 Hz, line 2 foundation value 8.72 mm/s) and its first peak comes
+    at atan(ω_d/(ζω))/ω_d = 9.4 ms, before the quarter period (10.1 ms), so the quarter period
+    from the start says 26.6 Hz (9.15 mm/s). With the peak in a chunk's last 22 samples, its half
+    cycle ends in the next chunk: judged there with all of it, 1.03 of the value alarms once
+    (stamped at the first sample above it, at f_d) and 0.97 never."""
+    fs, n = 2048.0, 102
+    w, zeta = 2 * np.pi * 25.0, 0.1
+    wd = w * math.sqrt(1 - zeta ** 2)
+    t_p = math.atan(wd / (zeta * w)) / wd
+    lim = line2_foundation_m_s(wd / (2 * np.pi))
+    amp = ratio * lim / (math.exp(-zeta * w * t_p) * math.sin(wd * t_p))
+    for d in range(0, 22, 3):
+        t0 = round((10 * n + n - 1 - d) / fs * fs - t_p * fs) / fs   # the peak at ≈ sample n-1-d of chunk 10,
+        # the start on a sample (a start from rest between two samples is a kink, which sampling blurs by up to one)
+        t = np.arange(30 * n) / fs - t0
+        v = np.where(t >= 0, amp * np.exp(-zeta * w * t) * np.sin(wd * t), 0.0)
+        v += 1e-6 * np.random.default_rng(d).standard_normal(v.size)
+        c = Comparator()
+        alarms = []
+        for k in range(30):
+            a, _, _ = c.process(ChunkIn("geo1", 100.0 + k * n / fs, fs, ["z"], v[None, k * n:(k + 1) * n], k))
+            alarms += [x for x in din3(a) if x.severity == ALARM]
+        if ratio < 1:
+            assert alarms == [], (d, [(x.value, x.limit, x.frequency_hz) for x in alarms])
+            continue
+        assert len(alarms) == 1, d
+        a = alarms[0]
+        assert a.frequency_hz == pytest.approx(wd / (2 * np.pi), rel=0.01) and a.limit == pytest.approx(lim, rel=0.01)
+        assert a.t_s == pytest.approx(100.0 + int(np.argmax(np.abs(v) > a.limit)) / fs, abs=1e-9)
+
+
 def test_episode_hysteresis_literal():
     e = Episode(warning_fraction=0.8, clear_fraction=0.7, hold_s=2.0)
     ev = []

@@ -66,7 +66,7 @@ from railvib.monitoring import periods
 from railvib.monitoring.alarm_rules import AlarmRule
 from railvib.monitoring.episodes import ALARM, WARNING, Episode, set_levels
 from railvib.signal.meter import VibrationMeter
-from railvib.signal.frequency import local_frequency_hz
+from railvib.signal.frequency import peak_half_cycle
 from railvib.standards import din4150_2, din4150_3, din45669_1, din45672_2
 
 LOCATIONS = ("foundation", "top_floor", "floor_slab")
@@ -385,6 +385,7 @@ class _SensorState:
         self.kb_note = din45669_1.INDICATIVE_NOTE if self.meter.kb_indicative else ""
         self.t_next = t0_s                                # sample time expected next
         self.recent = []                                  # last chunks (≥ 1 s) for the frequency estimate
+        self.open3 = {}   # axis → (|v| [m/s], samples from it to the chunk's end) of the last chunk's peak whose half cycle went on
         self.recent_n = 0
         rule = s.alarm_overrides.get(sensor_id) or s.alarm or AlarmRule(
             (s.warning_fraction, 1.0) if s.warning_fraction < 1 else (1.0,))
@@ -458,6 +459,7 @@ class _SensorState:
     def forget(self):
         """A hole in the stream: no frequency history, no pre-roll; a passage being buffered has a gap."""
         self.recent, self.recent_n = [], 0
+        self.open3 = {}
         self.pre.clear()
         self.pre_n = 0
         if self.capture is not None:
@@ -809,7 +811,7 @@ class Comparator:
 
     def _at_rest(self, ss: _SensorState) -> bool:
         """No episode running and the sensor not active: a quiet chunk changes nothing but the history."""
-        return not ss.active and not any(e.level for e in ss.ep3.values()) and \
+        return not ss.active and not ss.open3 and not any(e.level for e in ss.ep3.values()) and \
             not any(e.level for e in ss.ep2.values())
 
     def _pass_quiet(self, ss: _SensorState, tail) -> None:
@@ -835,20 +837,38 @@ class Comparator:
         ev = ss.evaluation
         out = []
         gate3 = ss.rule.levels[0] * ss.min_ppv_limit
-        if pk.max() > gate3 or any(e.level for e in ss.ep3.values()):
+        if pk.max() > gate3 or ss.open3 or any(e.level for e in ss.ep3.values()):
             hist = ss.history()
+            h = hist.shape[1]
             absv = np.abs(c.samples)
+            n = c.samples.shape[1]
             for i, axis in enumerate(ss.axes):
-                if ss.judge3[axis] or not (pk[i] > gate3 or ss.ep3[axis].level):
+                held = ss.open3.pop(axis, None)
+                if ss.judge3[axis] or not (pk[i] > gate3 or ss.ep3[axis].level or held):
                     continue
                 k_pk = int(np.argmax(absv[i]))
                 x = np.concatenate([hist[i], c.samples[i]])
-                f = local_frequency_hz(x, hist.shape[1] + k_pk, c.fs_hz)
+                value = float(pk[i])
+                f, ended = peak_half_cycle(x, h + k_pk, c.fs_hz)
                 limit = ppv_limit_m_s(f, ev)
 
                 def first_above(thr, row=i):
                     return c.t0_s + int(np.argmax(absv[row] > thr)) / c.fs_hz
-                for e in ss.ep3[axis].update(c.t0_s, t_end, float(pk[i]), limit, f, first_above):
+                if held is not None and held[1] < h:
+                    # the last chunk's peak, whose half cycle went on past its end: judged again
+                    # with the samples since (the whole half cycle, or more of it)
+                    k_held = h - 1 - held[1]
+                    f_held, ended_held = peak_half_cycle(x, k_held, c.fs_hz)
+                    limit_held = ppv_limit_m_s(f_held, ev)
+                    if held[0] * limit > value * limit_held:
+                        value, f, limit, ended, k_pk = held[0], f_held, limit_held, ended_held, k_held - h
+
+                        def first_above(thr, row=i, k=k_held, xa=np.abs(x)):
+                            below = np.flatnonzero(xa[:k] <= thr)
+                            return c.t0_s + ((below[-1] + 1 if below.size else k) - h) / c.fs_hz
+                if not ended:   # the peak's half cycle goes on: judge it again with the next chunk
+                    ss.open3[axis] = (value, n - 1 - k_pk)
+                for e in ss.ep3[axis].update(c.t0_s, t_end, value, limit, f, first_above):
                     out.append(self._alarm(e, "DIN 4150-3", ev.din4150_3_class, ss, axis, "ppv", ""))
         if kb is not None and (kb.max() > self.s.warning_fraction * ss.kb_warn
                                or any(e.level for e in ss.ep2.values())):

@@ -68,7 +68,13 @@ def recent_half_cycle_hz(x: np.ndarray, fs_hz: float, min_peak: float) -> np.nda
 
 
 def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float, noise: float = NOISE_FRACTION) -> float:
-    """Dominant frequency at the peak x[k] [Hz]: 1 / (2 × the half period that holds it) (NaN: none).
+    """Dominant frequency at the peak x[k] [Hz] (NaN: none): :func:`peak_half_cycle`'s frequency."""
+    return peak_half_cycle(x, k, fs_hz, noise)[0]
+
+
+def peak_half_cycle(x: np.ndarray, k: int, fs_hz: float, noise: float = NOISE_FRACTION) -> tuple[float, bool]:
+    """(frequency [Hz], whether the half cycle ends in x) of the peak x[k]: 1 / (2 × the half
+    period that holds it) (NaN: none).
 
     The half period runs between the zero crossings around the peak, except that sign flips
     smaller than ``noise`` × |x[k]| do not end a half cycle: where the signal stayed within that
@@ -82,10 +88,10 @@ def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float, noise: float = NOISE
     the end: 1 / (4 × the fall from k).
     """
     if not 0 <= k < x.size:
-        return math.nan
+        return math.nan, False
     peak = abs(float(x[k]))
     if not peak > 0.0:
-        return math.nan
+        return math.nan, False
     y = x * (1.0 if x[k] > 0 else -1.0)
     eps = noise * peak
     outside = y < eps
@@ -94,17 +100,17 @@ def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float, noise: float = NOISE
     t_a = _bound(y, before[-1], before[-1] + 1, eps) if before.size else None
     t_b = _bound(y, k + after[0], k + after[0] - 1, eps) if after.size else None
     if t_a is not None and t_b is not None:
-        return fs_hz / (2.0 * max(t_b - t_a, 1e-9))
+        return fs_hz / (2.0 * max(t_b - t_a, 1e-9)), True
     if t_a is not None:
         if k == x.size - 1:
             f = flank_frequency_hz(x[before[-1] + 1:], fs_hz, start_s=(t_a - before[-1] - 1) / fs_hz)
             seen = recent_half_cycle_hz(x[:before[-1] + 1], fs_hz, RECENT_FRACTION * peak)
             if math.isfinite(f) and not (seen.size and f < RECENT_AGREEMENT * float(np.median(seen))):
-                return f
-        return fs_hz / (4.0 * max(k - t_a, 1e-9))
+                return f, False
+        return fs_hz / (4.0 * max(k - t_a, 1e-9)), False
     if t_b is not None:
-        return fs_hz / (4.0 * max(t_b - k, 1e-9))
-    return math.nan
+        return fs_hz / (4.0 * max(t_b - k, 1e-9)), True
+    return math.nan, False
 
 
 @njit(cache=True, nogil=True)
