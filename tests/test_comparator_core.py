@@ -176,22 +176,27 @@ def line2_foundation_m_s(f_hz):
     return 1e-3 * float(np.interp(f_hz, [1.0, 10.0, 50.0, 100.0], [5.0, 5.0, 15.0, 20.0]))
 
 
+def din3_alarms_by_chunk(v, fs=2048.0, n=102, t0=100.0):
+    """Feed v [m/s] chunk by chunk (n samples, the live chunk length) → [(chunk index, DIN 4150-3 ALARM)]."""
+    c = Comparator()
+    out = []
+    for k in range(v.size // n):
+        a, _, _ = c.process(ChunkIn("geo1", t0 + k * n / fs, fs, ["z"], v[None, k * n:(k + 1) * n], k))
+        out += [(k, x) for x in din3(a) if x.severity == ALARM]
+    return out
+
+
 def sine_onset_run(f_hz, amp, onset_at, fs=2048.0, n=102, seed=0):
     """Two cycles of a sine from phase 0 (noise 10 µm/s), placed so that its first sample above
     ``onset_at`` [m/s] is the sample ``d`` before the end of chunk 10, fed chunk by chunk at the live
-    chunk length. → (index of the first sample above onset_at, [(chunk index, its DIN 4150-3 alarms)])."""
+    chunk length. → (index of the first sample above onset_at, [(chunk index, DIN 4150-3 ALARM)])."""
     def run_for(d):
         i = np.arange(int(2 * fs / f_hz))
         b = amp * np.sin(2 * np.pi * f_hz * i / fs)
         start = 10 * n + n - 1 - d - int(np.argmax(b > onset_at))
         v = 1e-5 * np.random.default_rng(seed).standard_normal(30 * n)
         v[start:start + b.size] += b
-        c = Comparator()
-        out = []
-        for k in range(30):
-            a, _, _ = c.process(ChunkIn("geo1", 100.0 + k * n / fs, fs, ["z"], v[None, k * n:(k + 1) * n], k))
-            out.append((k, din3(a)))
-        return int(np.argmax(np.abs(v) > onset_at)), out
+        return int(np.argmax(np.abs(v) > onset_at)), din3_alarms_by_chunk(v, fs, n)
     return run_for
 
 
@@ -203,8 +208,7 @@ def test_an_exceedance_late_in_a_chunk_alarms_from_that_chunk(f_hz):
     from the crossing to the chunk's end would give 12–19 Hz, a limit above the samples)."""
     run_for = sine_onset_run(f_hz, 8e-3, 5e-3)
     for d in range(12):
-        first, out = run_for(d)
-        alarms = [(k, a) for k, al in out for a in al if a.severity == ALARM]
+        first, alarms = run_for(d)
         assert len(alarms) == 1, d
         k, a = alarms[0]
         assert k == first // 102, (d, k, first)
@@ -222,8 +226,7 @@ def test_no_early_alarm_below_the_frequency_dependent_value(f_hz):
     for ratio in (0.94, 1.06):
         run_for = sine_onset_run(f_hz, ratio * lim, 0.8 * 5e-3)       # chunk ends from the warning level on
         for d in range(0, quarter, 2):
-            _, out = run_for(d)
-            alarms = [a for _, al in out for a in al if a.severity == ALARM]
+            alarms = [a for _, a in run_for(d)[1]]
             if ratio < 1:
                 assert alarms == [], (ratio, d, [(a.value, a.limit, a.frequency_hz) for a in alarms])
             else:
@@ -242,11 +245,7 @@ def test_no_early_alarm_for_a_triangle_whose_flank_is_straight():
     for d in range(0, 26, 2):
         v = 1e-5 * np.random.default_rng(d).standard_normal(30 * n)
         v[10 * n + d:10 * n + d + tri.size] += tri
-        c = Comparator()
-        alarms = []
-        for k in range(30):
-            a, _, _ = c.process(ChunkIn("geo1", 100.0 + k * n / fs, fs, ["z"], v[None, k * n:(k + 1) * n], k))
-            alarms += [x for x in din3(a) if x.severity == ALARM]
+        alarms = [a for _, a in din3_alarms_by_chunk(v, fs, n)]
         assert alarms == [], (d, [(x.value, x.limit, x.frequency_hz) for x in alarms])
 
 
@@ -270,11 +269,7 @@ def test_a_peak_whose_half_cycle_ends_in_the_next_chunk_is_judged_with_all_of_it
         t = np.arange(30 * n) / fs - t0
         v = np.where(t >= 0, amp * np.exp(-zeta * w * t) * np.sin(wd * t), 0.0)
         v += 1e-6 * np.random.default_rng(d).standard_normal(v.size)
-        c = Comparator()
-        alarms = []
-        for k in range(30):
-            a, _, _ = c.process(ChunkIn("geo1", 100.0 + k * n / fs, fs, ["z"], v[None, k * n:(k + 1) * n], k))
-            alarms += [x for x in din3(a) if x.severity == ALARM]
+        alarms = [a for _, a in din3_alarms_by_chunk(v, fs, n)]
         if ratio < 1:
             assert alarms == [], (d, [(x.value, x.limit, x.frequency_hz) for x in alarms])
             continue
