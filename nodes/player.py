@@ -6,7 +6,8 @@
 - original timing (log time) × 1/rate, or ``--fast``: as fast as possible without dropping — the
   player waits for every reliable subscriber to acknowledge before it runs ahead;
 - before the first message it waits (up to --wait-subscribers s) until every played topic has a
-  subscriber, so nothing is published before discovery;
+  subscriber, so nothing is published before discovery; at the end up to 30 s for every reliable
+  subscriber to acknowledge (exit code 1, saying which topics, if one did not);
 - every message plays, whatever metadata.yaml says the bag's start is (only --start-offset skips);
   compressed bags (per message or whole file, zstd) play decompressed;
 - a topic whose type is not installed here is skipped with one warning, the rest plays;
@@ -95,6 +96,7 @@ def main(argv=None) -> int:
         rclpy.spin_once(node, timeout_sec=0.05)
     t_first = info.start_ns + int(args.start_offset * 1e9)  # timing reference [ns]
     published = 0
+    code = 0
     try:
         while True:
             wall0 = time.monotonic()
@@ -123,8 +125,11 @@ def main(argv=None) -> int:
                     for p in pubs.values():
                         p.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
                     since_ack = 0
-            for p in pubs.values():
-                p.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
+            unacked = _wait_acked(pubs, FINAL_ACK_WAIT_S)
+            if unacked:
+                print(f"railvib play: {', '.join(unacked)}: not every reliable subscriber acknowledged the "
+                      f"messages within {FINAL_ACK_WAIT_S:g} s; some may not have arrived", file=sys.stderr)
+                code = 1
             if not args.loop:
                 break
     except KeyboardInterrupt:
@@ -134,7 +139,22 @@ def main(argv=None) -> int:
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return 0
+    return code
+
+
+FINAL_ACK_WAIT_S = 30.0   # at the end, for reliable subscribers to acknowledge everything (a loaded machine)
+
+
+def _wait_acked(pubs, timeout_s: float) -> list[str]:
+    """Wait up to ``timeout_s`` in all for every publisher's reliable subscribers to acknowledge
+    what it published → the topics still not acknowledged."""
+    t_end = time.monotonic() + timeout_s
+    left = []
+    for name, p in pubs.items():
+        rest = max(0.0, t_end - time.monotonic())
+        if not p.wait_for_all_acked(rclpy.duration.Duration(seconds=rest)):
+            left.append(name)
+    return left
 
 
 def _stamp(ns):
