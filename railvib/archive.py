@@ -18,6 +18,8 @@ import os
 import pathlib
 import sys
 
+from railvib.io import json_out
+
 
 def find_archive_bags(inputs) -> list[pathlib.Path]:
     """Every bag of the inputs (a bag, a campaign folder ``bags_dir/<campaign>``, or a
@@ -120,7 +122,6 @@ def many_bags_requested(argv) -> bool:
 
 def main(argv=None) -> int:
     """``railvib analyze FOLDER|BAG... [--workers N] [--scheduler tcp://HOST:PORT | --dask]``."""
-    import json
     from railvib.analyze import comparator_settings, parse_vehicles
     from railvib.cli.analyze import build_parser, print_table
     from railvib.cli import parse_args, positive_int
@@ -179,7 +180,7 @@ def main(argv=None) -> int:
         for w in r["warnings"]:
             print(f"railvib analyze: warning: {w}", file=sys.stderr)
     if args.json:
-        print(json.dumps({"bags": reports, "n_bags": len(reports)}))
+        print(json_out.dumps({"bags": reports, "n_bags": len(reports)}))
     else:
         for r in reports:
             print(f"== {r['input']}")

@@ -156,6 +156,24 @@ def test_sensors_file_with_a_file_backend_is_analyzed_through_its_calibration(tm
     assert c["dominant_frequency_hz"] == pytest.approx(10.0, rel=0.03)
 
 
+def test_json_has_null_where_a_value_is_missing_never_nan(tmp_path, capsys):
+    """A DIN 4150-2 alarm has no frequency: in --json it is null (RFC 8259 has no NaN; a JSON reader
+    other than Python's refuses the file)."""
+    fs = 1024.0
+    t, v = burst(fs, f=10.0, amp=20e-3)          # KB_F well above A_o
+    write_csv(tmp_path / "rec.csv", t, [v], ["time", "z"])
+    (tmp_path / "s.yaml").write_text("device: d\nbackend: {type: file, path: rec.csv}\nsensors:\n  - id: g\n"
+                                     "    kind: geophone\n    axes: [{axis: z, channel: z, calibration: "
+                                     "{input: velocity, unit: m/s}}]\n")
+    assert analyze_main([str(tmp_path / "s.yaml"), "--json"]) == 0
+
+    def refuse(name):
+        raise AssertionError(f"{name} in the JSON output")
+    rep = json.loads(capsys.readouterr().out, parse_constant=refuse)
+    d2 = [a for a in rep["alarms"] if a["standard"] == "DIN 4150-2"]
+    assert d2 and all(a["frequency_hz"] is None for a in d2)
+
+
 def tram_record(fs, v_kmh, at_s=3.0, dur_s=12.0):
     """Two columns: every axle of a T2006 (axles 0, 1.70, 7.52, 9.22, 15.04, 16.74 m, from
     config/vehicles/t2006.yaml) hits a joint at at_s + x / V; each a 25 Hz burst decaying in 50 ms."""

@@ -176,13 +176,14 @@ def line2_foundation_m_s(f_hz):
     return 1e-3 * float(np.interp(f_hz, [1.0, 10.0, 50.0, 100.0], [5.0, 5.0, 15.0, 20.0]))
 
 
-def din3_alarms_by_chunk(v, fs=2048.0, n=102, t0=100.0):
-    """Feed v [m/s] chunk by chunk (n samples, the live chunk length) → [(chunk index, DIN 4150-3 ALARM)]."""
+def din3_alarms_by_chunk(v, fs=2048.0, n=102, t0=100.0, severities=(ALARM,)):
+    """Feed v [m/s] chunk by chunk (n samples, the live chunk length) → [(chunk index, DIN 4150-3
+    event of one of ``severities``)]."""
     c = Comparator()
     out = []
     for k in range(v.size // n):
         a, _, _ = c.process(ChunkIn("geo1", t0 + k * n / fs, fs, ["z"], v[None, k * n:(k + 1) * n], k))
-        out += [(k, x) for x in din3(a) if x.severity == ALARM]
+        out += [(k, x) for x in din3(a) if x.severity in severities]
     return out
 
 
@@ -266,10 +267,14 @@ def test_a_peak_whose_half_cycle_ends_in_the_next_chunk_is_judged_with_all_of_it
     for d in range(0, 22, 3):
         t0 = round((10 * n + n - 1 - d) / fs * fs - t_p * fs) / fs   # the peak at ≈ sample n-1-d of chunk 10,
         # the start on a sample (a start from rest between two samples is a kink, which sampling blurs by up to one)
-        t = np.arange(30 * n) / fs - t0
+        t = np.arange(80 * n) / fs - t0                  # 4 s: the CLEAR comes 2 s (hold_s) after
         v = np.where(t >= 0, amp * np.exp(-zeta * w * t) * np.sin(wd * t), 0.0)
         v += 1e-6 * np.random.default_rng(d).standard_normal(v.size)
-        alarms = [a for _, a in din3_alarms_by_chunk(v, fs, n)]
+        events = [a for _, a in din3_alarms_by_chunk(v, fs, n, severities=(WARNING, ALARM, CLEAR))]
+        alarms = [a for a in events if a.severity == ALARM]
+        clear = [a for a in events if a.severity == CLEAR]
+        # the CLEAR reports the episode's peak at the frequency of its whole half cycle
+        assert len(clear) == 1 and clear[0].frequency_hz == pytest.approx(wd / (2 * np.pi), rel=0.01), d
         if ratio < 1:
             assert alarms == [], (d, [(x.value, x.limit, x.frequency_hz) for x in alarms])
             continue

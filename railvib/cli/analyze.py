@@ -1,10 +1,10 @@
 """``railvib analyze INPUT``: DIN 4150-3 / DIN 4150-2 / FTA metrics of a recorded velocity file."""
 from __future__ import annotations
 
-import json
 import pathlib
 import sys
 
+from railvib.io import json_out
 from railvib.analyze import run
 from railvib.cli import PLOT_SUFFIXES, Parser, number, output_file, parse_args, positive_float
 from railvib.io.tabular import RecordError
@@ -164,7 +164,7 @@ def main(argv=None) -> int:
     for w in report["warnings"]:   # on stderr, and in --json's "warnings"
         print(f"railvib analyze: warning: {w}", file=sys.stderr)
     if args.json:
-        print(json.dumps(report))
+        print(json_out.dumps(report))
     else:
         print_table(report)
     return 0

@@ -2,10 +2,10 @@
 from __future__ import annotations
 
 import datetime
-import json
 import pathlib
 import sys
 
+from railvib.io import json_out
 from railvib import topics as T
 from railvib.cli import Parser
 from railvib.io.bag_export import FORMATS, export
@@ -19,7 +19,7 @@ def _fmt_time(ns):
 def cmd_info(args) -> int:
     info = bag_info(args.bag)
     if args.json:
-        print(json.dumps({"path": info.path, "storage": info.storage, "files": info.files,
+        print(json_out.dumps({"path": info.path, "storage": info.storage, "files": info.files,
                           "size_bytes": info.size_bytes, "duration_s": info.duration_s,
                           "start_ns": info.start_ns, "end_ns": info.end_ns, "messages": info.message_count,
                           "topics": {k: {"type": t.type, "count": t.count} for k, t in info.topics.items()},

@@ -14,10 +14,10 @@ mobility. ``--json`` prints ``{"defect": {"type", "height_mm", "height_mm_low", 
 """
 from __future__ import annotations
 
-import json
 import pathlib
 import sys
 
+from railvib.io import json_out
 from railvib.cli import Parser, parse_args
 from railvib.prediction.observations import fit_receivers, observations_of_record
 
@@ -107,7 +107,7 @@ def main(argv=None) -> int:
         out["types"] = {t: e.as_dict() for t, e in by_type.items()}
         out["ambiguous_with"] = ambiguous
     if args.json:
-        print(json.dumps(out))
+        print(json_out.dumps(out))
         return 0
     d = out["defect"]
     lo = "open" if d["height_mm_low"] is None else f"{d['height_mm_low']:.2f}"

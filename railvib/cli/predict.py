@@ -15,12 +15,12 @@
 """
 from __future__ import annotations
 
-import json
 import pathlib
 import sys
 
 import numpy as np
 
+from railvib.io import json_out
 from railvib.cli import PLOT_SUFFIXES, Parser, number, output_file, parse_args, positive_float
 from railvib.io.tabular import RecordError, read_csv
 
@@ -108,7 +108,7 @@ def mobility_main(argv=None) -> int:
     mob.save(args.out)
     rep = mobility_report(mob, args.out)
     if args.json:
-        print(json.dumps(rep))
+        print(json_out.dumps(rep))
     else:
         fw = "not windowed" if mob.force_window_s is None else f"force window {mob.force_window_s * 1e3:.1f} ms"
         lim = rep["force_limit_hz"]
@@ -207,7 +207,7 @@ def predict_main(argv=None) -> int:
         from railvib.plots import prediction_figure
         prediction_figure(args.plot, t, v, mob.receivers, rep)
     if args.json:
-        print(json.dumps(rep))
+        print(json_out.dumps(rep))
     else:
         for n, r in rep["receivers"].items():
             print(f"{n}: predicted PPV {r['ppv_mm_s']:.3f} mm/s at {r['dominant_frequency_hz'] or 0:.1f} Hz "

@@ -25,7 +25,7 @@ def build_parser() -> Parser:
 
 
 def main(argv=None) -> int:
-    import json
+    from railvib.io import json_out
     import time
     args = parse_args(build_parser(), argv)
     if isinstance(args, int):
@@ -51,7 +51,7 @@ def main(argv=None) -> int:
         for p in write_outputs(rows, passage_rows(line, results), args.out):
             print(f"wrote {p}", file=sys.stderr)
     if args.json:
-        print(json.dumps(report(line, rows, jobs, elapsed, warnings)))
+        print(json_out.dumps(report(line, rows, jobs, elapsed, warnings)))
         return 0
     lim = {p: din4150_2.limits(line.area, p, line.source) for p in PERIODS}
     print(f"{line.name} ({line.path}): {len(line.sites)} sites, {line.passages_per_day():g} passages/day "

@@ -23,11 +23,11 @@ forces of one wheel on one rail in N, at ``sample_rate_hz``, each value exact to
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import numpy as np
 
+from railvib.io import json_out
 from railvib.cli import PLOT_SUFFIXES, output_file, positive_float
 from railvib.config import ConfigError
 
@@ -139,7 +139,7 @@ def _run(argv) -> int:
         "contacts_per_row": res.contacts_per_row, "compute_time_s": round(res.compute_time_s, 3),
     }
     if args.json:
-        print(json.dumps(summary))
+        print(json_out.dumps(summary))
     else:
         print(f"{res.vehicle_name} at {args.speed_kmh:g} km/h over a {defect.kind} ({args.height_mm:g} mm x "
               f"{length_mm:g} mm) on {res.track_name} track; static wheel load "

@@ -79,7 +79,7 @@ class Episode:
         """
         out = []
         ratio = value / limit if limit > 0 else 0.0
-        if self.level > 0 and value > self._max[0]:
+        if self.level > 0 and value >= self._max[0]:   # equal: the same peak judged again (its whole half cycle)
             self._max = (value, limit, frequency_hz)
         fire = None
         for i, lv in enumerate(self.levels):
