@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import sys
 
+import numpy as np
+
 from railvib.evaluation import EvaluationSettings, evaluate, settings_dict, worst
 from railvib.io.tabular import RecordError, read_record
 from railvib.signal.meter import analyze_record
@@ -35,6 +37,30 @@ def plausibility_warnings(channels: dict, source: str, hint: str = "",
     more = f", and {len(bad) - 1} more channel{'s' if len(bad) > 2 else ''}" if len(bad) > 1 else ""
     return [f"{source}: channel {name!r}{more}: implausible: PPV {_short(bad[name])} mm/s > {limit_mm_s:g} mm/s — "
             f"{question}{' ' + hint if hint else ''}"]
+
+
+#: RMS of the quietest second below which a site record is implausibly quiet [m/s]: a geophone or
+#: accelerometer and its digitiser on a site stay above ~0.1 µm/s (a file in m/s read with --unit mm/s
+#: lands 1000× below its true level, where nothing else shows it: the PPV still looks like a vibration)
+MIN_PLAUSIBLE_FLOOR_M_S = 3e-8
+
+
+def quiet_floor_warnings(v_m_s, fs_hz: float, names, source: str, hint: str) -> list[str]:
+    """A warning when a channel's quietest complete second (mean removed) has an RMS below
+    :data:`MIN_PLAUSIBLE_FLOOR_M_S` (an all-zero second, a synthetic record, is not judged)."""
+    n = int(fs_hz)
+    if n < 1 or v_m_s.shape[1] < n:
+        return []
+    k = v_m_s.shape[1] // n
+    w = v_m_s[:, :k * n].reshape(len(names), k, n)
+    rms = np.sqrt(np.mean((w - w.mean(axis=2, keepdims=True)) ** 2, axis=2))
+    rms = np.where(rms > 0, rms, np.inf).min(axis=1)
+    low = {nm: r for nm, r in zip(names, rms) if r < MIN_PLAUSIBLE_FLOOR_M_S}
+    if not low:
+        return []
+    name = min(low, key=low.get)
+    return [f"{source}: channel {name!r}: its quietest second has an RMS of {low[name] * 1e6:.3g} µm/s, below what a "
+            f"sensor and digitiser on a site ever show (~0.1 µm/s): is the level right? {hint}".rstrip()]
 
 
 def force_columns(names) -> list[str]:
@@ -438,7 +464,11 @@ def run(args, progress=None) -> dict:
               "peak_vector_sum_mm_s": {g.replace("+", ","): v * 1e3 for g, v in pvs.items()},
               "warnings": (record.problems or []) + warnings + plausibility_warnings(
                   channels, str(args.input), "(for mm/s: --unit mm/s)" if args.unit == "m/s" and
-                  args.input.suffix.lower() == ".csv" else "(--scale is m/s per full scale)" if args.scale else "")}
+                  args.input.suffix.lower() == ".csv" else "(--scale is m/s per full scale)" if args.scale else "")
+              + quiet_floor_warnings(record.v_m_s, record.fs_hz, record.channels, str(args.input),
+                                     "(--unit mm/s reads the file as mm/s: a file in m/s needs no --unit)"
+                                     if args.unit == "mm/s" else "(--scale is m/s per full scale)" if args.scale
+                                     else "")}
     _refuse_low_rate(report, args)
     report["passages"] = record_passages(record, cs, locations=where)
     report["din45672_2_classes"] = passage_class_averages(report["passages"])

@@ -174,6 +174,23 @@ def test_json_has_null_where_a_value_is_missing_never_nan(tmp_path, capsys):
     assert d2 and all(a["frequency_hz"] is None for a in d2)
 
 
+def test_a_file_in_m_s_read_as_mm_s_is_warned_about(tmp_path, capsys):
+    """An 8 mm/s burst on 20 µm/s of noise, written in m/s and read with --unit mm/s: 1000× too low, a
+    PPV that still looks like a vibration (8 µm/s) but a quietest second of 0.02 µm/s RMS, below any
+    site sensor: a warning. Read as it is (m/s): no such warning."""
+    fs = 1024.0
+    t, v = burst(fs, f=12.0, amp=8e-3)
+    v = v + 2e-5 * np.random.default_rng(1).standard_normal(v.size)
+    write_csv(tmp_path / "rec.csv", t, [v], ["time", "z"])
+    assert analyze_main([str(tmp_path / "rec.csv"), "--unit", "mm/s", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["channels"]["z"]["ppv_mm_s"] == pytest.approx(8e-3, rel=0.05)
+    w = [x for x in rep["warnings"] if "quietest second" in x]
+    assert len(w) == 1 and "'z'" in w[0] and "--unit mm/s" in w[0]
+    assert analyze_main([str(tmp_path / "rec.csv"), "--json"]) == 0
+    assert not [x for x in json.loads(capsys.readouterr().out)["warnings"] if "quietest second" in x]
+
+
 def tram_record(fs, v_kmh, at_s=3.0, dur_s=12.0):
     """Two columns: every axle of a T2006 (axles 0, 1.70, 7.52, 9.22, 15.04, 16.74 m, from
     config/vehicles/t2006.yaml) hits a joint at at_s + x / V; each a 25 Hz burst decaying in 50 ms."""
