@@ -85,7 +85,8 @@ def test_console_script_prints_a_table(tmp_path):
     ("text", r"line 4, channel 'z'.*'abc' is not a number"),
     ("nonmono", r"line 6: time .* does not increase"),
     ("irregular", r"line 7: time .* off the regular grid"),
-    ("header", r"line 1: expected a header"),
+    ("header", r"line 1: expected a header.*must be named time, time_s or t \(in s\), not 'z'"),
+    ("semicolon", r"line 1: expected a header.*separated by ';'.*save it with ','"),
     ("fields", r"line 3: 1 fields, expected 2"),
 ])
 def test_bad_csv_names_line_and_channel(tmp_path, case, pattern):
@@ -102,6 +103,8 @@ def test_bad_csv_names_line_and_channel(tmp_path, case, pattern):
         lines[6] = f"{t[5] + 0.0004:.6f},0"
     elif case == "header":
         lines[0] = "z,time"
+    elif case == "semicolon":
+        lines = [x.replace(",", ";").replace(".", ",") for x in lines]
     elif case == "fields":
         lines[2] = "0.5"
     path = tmp_path / "bad.csv"

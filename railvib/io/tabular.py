@@ -53,7 +53,13 @@ def _csv_columns(path: pathlib.Path) -> tuple[np.ndarray, list, np.ndarray]:
         raise RecordError(f"{path}: empty file; expected a header row 'time,<channel>,...'")
     header = [h.strip() for h in rows[0]]
     if len(header) < 2 or header[0].lower() not in ("time", "time_s", "t"):
-        raise RecordError(f"{path}: line 1: expected a header 'time,<channel>,...', got {str(rows[0])[:200]}")
+        first = ",".join(rows[0])
+        why = ("; the file looks separated by ';' (a German-locale spreadsheet's CSV): save it with ',' and a '.' "
+               "decimal point" if len(header) < 2 and ";" in first else
+               "; separated by tabs: save it with ','" if len(header) < 2 and "\t" in first else
+               f"; the first column must be named time, time_s or t (in s), not {header[0][:40]!r}"
+               if len(header) >= 2 else "")
+        raise RecordError(f"{path}: line 1: expected a header 'time,<channel>,...', got {str(rows[0])[:200]}{why}")
     names = header[1:]
     for j, name in enumerate(names):
         if not name:
