@@ -100,17 +100,19 @@ def print_table(report, out=None):
           f"{report['sample_rate_hz'] or 0:g} Hz", file=out)
     classes = sorted({c["din4150_3"]["class"] for c in report["channels"].values()})
     print(f"DIN 4150-3 {' / '.join(classes) or '-'}; DIN 4150-2 {s['area']}, {s['period']}, {s['source']}", file=out)
-    hdr = (f"{'channel':<14}{'location':<12}{'PPV mm/s':>10}{'f Hz':>8}{'limit mm/s':>11}{'util':>7}  {'4150-3':<9}"
-           f"{'KB_Fmax':>9}{'KB_FTm':>8}{'KB_FTr':>8}  {'4150-2':<13}{'VdB':>6}")
+    # every column after the first two starts with a space, so a value wider than its column (an absurd
+    # level, a file in the wrong unit) still stands apart from its neighbours
+    hdr = (f"{'channel':<14}{'location':<12} {'PPV mm/s':>9} {'f Hz':>7} {'limit mm/s':>10} {'util':>6}  {'4150-3':<9}"
+           f" {'KB_Fmax':>8} {'KB_FTm':>7} {'KB_FTr':>7}  {'4150-2':<13} {'VdB':>5}")
     print(hdr, file=out)
     fmt = lambda x, p: "-" if x is None else f"{x:.{p}f}"  # noqa: E731
     notes = []
     for name, c in sorted(report["channels"].items()):    # a stable order, whatever the arrival order
         d3, d2 = c["din4150_3"], c["din4150_2"]
-        print(f"{name:<14}{location_of(d3):<12}{c['ppv_mm_s']:>10.3f}{fmt(c['dominant_frequency_hz'], 1):>8}{fmt(d3['limit_mm_s'], 2):>11}"
-              f"{fmt(d3['utilisation'], 2):>7}  {d3['verdict']:<9}{fmt(c['kb_fmax'], 3):>9}{fmt(c['kb_ftm'], 3):>8}"
-              f"{fmt(d2['kb_ftr'], 3):>8}  {d2['verdict'] + ('*' if d2['investigate'] else ''):<13}"
-              f"{fmt(c['vdb_max'], 1):>6}", file=out)
+        print(f"{name:<14}{location_of(d3):<12} {c['ppv_mm_s']:>9.3f} {fmt(c['dominant_frequency_hz'], 1):>7} "
+              f"{fmt(d3['limit_mm_s'], 2):>10} {fmt(d3['utilisation'], 2):>6}  {d3['verdict']:<9} "
+              f"{fmt(c['kb_fmax'], 3):>8} {fmt(c['kb_ftm'], 3):>7} {fmt(d2['kb_ftr'], 3):>7}  "
+              f"{d2['verdict'] + ('*' if d2['investigate'] else ''):<13} {fmt(c['vdb_max'], 1):>5}", file=out)
         notes += [f"{name}: {n}" for n in d3.get("notes", []) + d2.get("notes", []) if f"{name}: {n}" not in notes]
     for n in notes:
         print(f"note {n}", file=out)
