@@ -128,6 +128,9 @@ nodes:
                 sys.stdout.flush()
                 if line.startswith(f"railvib up: {DRIVER} finished"):
                     driver_done.set()
+                    print("railvib demo: the world's run is over: from now on the driver and the comparator "
+                          "report its sensors silent (ERROR), as they would a sensor that stops, while the "
+                          "last passages are compared", flush=True)
         relay_thread = threading.Thread(target=relay, daemon=True)
         relay_thread.start()
         # up stops by itself after LIVE_S + 25 s; once the world has ended and every tram's forces, its
