@@ -194,6 +194,21 @@ def test_a_file_in_m_s_read_as_mm_s_is_warned_about(tmp_path, capsys):
     assert not [x for x in json.loads(capsys.readouterr().out)["warnings"] if "quietest second" in x]
 
 
+def test_table_says_when_its_period_differs_from_the_periods_judged(tmp_path, capsys):
+    """A record on the sample clock at 00:00 UTC (time from 0) through a sensors file: its DIN 4150-2
+    period lines are night ones, the table's columns use --period day: the table says so."""
+    fs = 1024.0
+    t, v = burst(fs, f=10.0, amp=3e-3, dur=65.0, at=20.0)
+    write_csv(tmp_path / "rec.csv", t, [v], ["time", "z"])
+    (tmp_path / "s.yaml").write_text("device: d\nbackend: {type: file, path: rec.csv}\nsensors:\n  - id: g\n"
+                                     "    kind: geophone\n    axes: [{axis: z, channel: z, calibration: "
+                                     "{input: velocity, unit: m/s}}]\n")
+    assert analyze_main([str(tmp_path / "s.yaml"), "--time-zone", "UTC"]) == 0
+    out = capsys.readouterr().out
+    assert "DIN 4150-2 night" in out
+    assert "note the table's DIN 4150-2 columns use the day limits (--period day)" in out and "night too" in out
+
+
 def tram_record(fs, v_kmh, at_s=3.0, dur_s=12.0):
     """Two columns: every axle of a T2006 (axles 0, 1.70, 7.52, 9.22, 15.04, 16.74 m, from
     config/vehicles/t2006.yaml) hits a joint at at_s + x / V; each a 25 Hz burst decaying in 50 ms."""

@@ -116,6 +116,10 @@ def print_table(report, out=None):
         notes += [f"{name}: {n}" for n in d3.get("notes", []) + d2.get("notes", []) if f"{name}: {n}" not in notes]
     for n in notes:
         print(f"note {n}", file=out)
+    other = sorted({pv["period"] for pv in report.get("periods", [])} - {s["period"]})
+    if s["period"] in ("day", "night") and other:
+        print(f"note the table's DIN 4150-2 columns use the {s['period']} limits (--period {s['period']}); the "
+              f"DIN 4150-2 lines below judge each period of the sample clock, {' and '.join(other)} too", file=out)
     for pv in report.get("periods", []):
         axes = ", ".join(f"{a} KB_Fmax {fmt(x['kb_fmax'], 3)} KB_FTm {fmt(x['kb_ftm'], 3)} KB_FTr {fmt(x['kb_ftr'], 3)} "
                          f"{x['verdict']}" for a, x in pv["axes"].items())
