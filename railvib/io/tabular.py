@@ -81,7 +81,9 @@ def _csv_columns(path: pathlib.Path) -> tuple[np.ndarray, list, np.ndarray]:
     if bad.any():
         i, j = np.argwhere(bad)[0]
         col = "time" if j == 0 else f"channel {header[j]!r}"
-        raise RecordError(f"{path}: line {i + 2}, {col}: {rows[i + 1][j].strip()[:40]!r} is not a finite number")
+        hint = ("" if j == 0 else "; for a gap in the record leave its rows out and analyze the file through a "
+                "sensors file with a file backend, which takes the jump in time as a gap")
+        raise RecordError(f"{path}: line {i + 2}, {col}: {rows[i + 1][j].strip()[:40]!r} is not a finite number{hint}")
     return data[:, 0], names, data[:, 1:].T
 
 
