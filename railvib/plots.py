@@ -14,15 +14,16 @@ def _plt():
     return plt
 
 
-def din4150_3_chart(ax, points, location="foundation", duration="short_term"):
-    """Guideline lines of the three building lines and the measured (frequency, PPV) points."""
+def din4150_3_chart(ax, points, location="foundation", duration="short_term", rings=False):
+    """Guideline lines of the three building lines and the measured (frequency, PPV) points;
+    ``rings``: each point smaller than the one before, so that one on another shows as a ring."""
     f = np.geomspace(1.0, 100.0, 200)
     for line, style in ((1, "-"), (2, "--"), (3, ":")):
         g = [din4150_3.guideline_mm_s(x, line, location, duration) for x in f]
         ax.plot(f, g, "k" + style, lw=1.2, label=f"line {line}: {din4150_3.LINE_NAMES[line]}")
-    for name, freq, ppv in points:
+    for k, (name, freq, ppv) in enumerate(points):
         if freq is not None and np.isfinite(freq):
-            ax.plot(freq, ppv, "o", ms=6, label=name)
+            ax.plot(freq, ppv, "o", ms=max(3.0, 9.0 - 2.0 * k) if rings else 6, label=name)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlim(1, 100)
@@ -45,16 +46,21 @@ def analyze_figure(path, record, report, settings):
     fig, axes = plt.subplots(2, 2, figsize=(13, 8.5))
     t = record.t0_s + np.arange(record.v_m_s.shape[1]) / record.fs_hz
     kbf = kb_f_series(record.v_m_s, record.fs_hz)
-    for i, name in enumerate(record.channels):
-        axes[0, 0].plot(t, record.v_m_s[i] * 1e3, lw=0.6, label=name)
-        axes[0, 1].plot(t, kbf[i], lw=0.8, label=name)
+    ch = report["channels"]
+    # the largest PPV drawn first, so that the smaller channels lie on top and stay visible; every
+    # panel in that order, so a channel has one colour throughout (the chart's points too)
+    order = sorted(range(len(record.channels)), key=lambda i: -(ch.get(record.channels[i], {}).get("ppv_mm_s") or 0.0))
+    for k, i in enumerate(order):
+        name = record.channels[i]
+        lw = max(0.4, 1.1 - 0.25 * k)   # a channel equal to another one still shows beneath it
+        axes[0, 0].plot(t, record.v_m_s[i] * 1e3, lw=lw, label=name)
+        axes[0, 1].plot(t, kbf[i], lw=lw, label=name)
         n = record.v_m_s.shape[1]
         # amplitude spectrum of the Hann-windowed record, scaled so that a steady sine reads its amplitude
         spec = np.abs(np.fft.rfft(record.v_m_s[i] * np.hanning(n))) * 2 / (0.5 * n) * 1e3
         fr = np.fft.rfftfreq(n, 1 / record.fs_hz)
-        axes[1, 0].plot(fr[1:], spec[1:], lw=0.6, label=name)
+        axes[1, 0].plot(fr[1:], spec[1:], lw=lw, label=name)
     axes[0, 0].set(xlabel="time [s]", ylabel="velocity [mm/s]", title="velocity")
-    ch = report["channels"]
     lim = next(iter(ch.values()))["din4150_2"] if ch else None
     if lim:
         axes[0, 1].axhline(lim["a_u"], color="g", ls="--", lw=1, label=f"A_u = {lim['a_u']:.3g}")
@@ -63,8 +69,9 @@ def analyze_figure(path, record, report, settings):
     axes[0, 1].set(xlabel="time [s]", ylabel="KB_F [-]", title=f"KB_F(t), DIN 4150-2 ({settings.din4150_2_class})")
     axes[1, 0].set(xlabel="frequency [Hz]", ylabel="amplitude [mm/s]", title="amplitude spectrum (Hann)",
                    xlim=(0, min(100, record.fs_hz / 2)))
-    din4150_3_chart(axes[1, 1], [(n, c["dominant_frequency_hz"], c["ppv_mm_s"]) for n, c in ch.items()],
-                    settings.location, settings.duration)
+    din4150_3_chart(axes[1, 1], [(n, ch[n]["dominant_frequency_hz"], ch[n]["ppv_mm_s"])
+                                 for n in [record.channels[i] for i in order] + [n for n in ch if n not in record.channels]],
+                    settings.location, settings.duration, rings=True)
     for ax in axes.flat[:3]:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")   # "best" searches every plotted point: seconds per panel
