@@ -11,6 +11,11 @@ whole record known: the yardstick). Fed chunk by chunk to a :class:`Comparator` 
     ./run python bench/alarm_shapes.py [--step 3] [--workers 2]
 
 Prints the counts per family and one JSON line ``{"runs", "false_alarms_0_95", "missed_1_05", ...}``.
+
+Not an independent validation of the comparator's gates: their constants (railvib.signal.frequency)
+were chosen while looking at this catalogue's counts. It shows where the estimate stands and catches
+a regression; the closed-form tests (tests/test_peak_frequency.py, tests/test_comparator_core.py)
+are the validation.
 """
 import argparse
 import json
@@ -29,7 +34,8 @@ PRE, POST = 24 * N, 12 * N
 
 
 def table_m_s(f_hz):
-    """DIN 4150-3 Table 1, line 2, foundation: 5 mm/s to 10 Hz, 15 at 50, 20 at 100."""
+    """DIN 4150-3 Table 1, line 2, foundation: 5 mm/s to 10 Hz, 15 at 50, 20 at 100 (written here from
+    the standard, not through railvib.standards, so that the yardstick is not the code under test)."""
     return 1e-3 * float(np.interp(f_hz if math.isfinite(f_hz) else 1.0, [1, 10, 50, 100], [5, 5, 15, 20]))
 
 

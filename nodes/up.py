@@ -281,8 +281,7 @@ def main(argv=None) -> int:
         tmp.cleanup()
     sig = stop["sig"]
     why = (signal.Signals(sig).name if isinstance(sig, int) else "a configuration error" if sig == "config"
-           else str(sig) if sig else "every node finished" if all(c.finished for c in children)
-           else "the --duration is over")
+           else "every node finished" if all(c.finished for c in children) else "the --duration is over")
     print(f"railvib up: stopped ({why})", file=out, flush=True)
     return code
 

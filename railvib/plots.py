@@ -23,7 +23,7 @@ def din4150_3_chart(ax, points, location="foundation", duration="short_term", ri
         ax.plot(f, g, "k" + style, lw=1.2, label=f"line {line}: {din4150_3.LINE_NAMES[line]}")
     for k, (name, freq, ppv) in enumerate(points):
         if freq is not None and np.isfinite(freq):
-            ax.plot(freq, ppv, "o", ms=max(3.0, 9.0 - 2.0 * k) if rings else 6, label=name)
+            ax.plot(freq, ppv, "o", ms=max(3.0, 9.0 - 2.0 * k) if rings else 6, color=f"C{k % 10}", label=name)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlim(1, 100)
@@ -50,15 +50,16 @@ def analyze_figure(path, record, report, settings):
     # the largest PPV drawn first, so that the smaller channels lie on top and stay visible; every
     # panel in that order, so a channel has one colour throughout (the chart's points too)
     order = sorted(range(len(record.channels)), key=lambda i: -(ch.get(record.channels[i], {}).get("ppv_mm_s") or 0.0))
+    n = record.v_m_s.shape[1]
+    hann = np.hanning(n)
+    fr = np.fft.rfftfreq(n, 1 / record.fs_hz)
     for k, i in enumerate(order):
         name = record.channels[i]
         lw = max(0.4, 1.1 - 0.25 * k)   # a channel equal to another one still shows beneath it
         axes[0, 0].plot(t, record.v_m_s[i] * 1e3, lw=lw, label=name)
         axes[0, 1].plot(t, kbf[i], lw=lw, label=name)
-        n = record.v_m_s.shape[1]
         # amplitude spectrum of the Hann-windowed record, scaled so that a steady sine reads its amplitude
-        spec = np.abs(np.fft.rfft(record.v_m_s[i] * np.hanning(n))) * 2 / (0.5 * n) * 1e3
-        fr = np.fft.rfftfreq(n, 1 / record.fs_hz)
+        spec = np.abs(np.fft.rfft(record.v_m_s[i] * hann)) * 2 / (0.5 * n) * 1e3
         axes[1, 0].plot(fr[1:], spec[1:], lw=lw, label=name)
     axes[0, 0].set(xlabel="time [s]", ylabel="velocity [mm/s]", title="velocity")
     lim = next(iter(ch.values()))["din4150_2"] if ch else None

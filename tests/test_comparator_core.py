@@ -6,7 +6,7 @@ import pytest
 
 from railvib.evaluation import EvaluationSettings
 from railvib.monitoring.comparator import ChunkIn, Comparator, ComparatorSettings
-from railvib.signal.frequency import local_frequency_hz
+from railvib.signal.frequency import peak_half_cycle
 from railvib.monitoring.episodes import ALARM, CLEAR, WARNING, Episode
 from tests.helpers.records import burst
 
@@ -168,7 +168,7 @@ def test_local_frequency_of_a_sine():
     fs = 1000.0
     x = np.sin(2 * np.pi * 13.0 * np.arange(400) / fs + 0.3)
     k = int(np.argmax(np.abs(x[100:300]))) + 100
-    assert local_frequency_hz(x, k, fs) == pytest.approx(13.0, rel=0.01)
+    assert peak_half_cycle(x, k, fs)[0] == pytest.approx(13.0, rel=0.01)
 
 
 def line2_foundation_m_s(f_hz):

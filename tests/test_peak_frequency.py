@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from railvib.signal.frequency import flank_frequency_hz, local_frequency_hz
+from railvib.signal.frequency import flank_frequency_hz, peak_half_cycle
 
 FS = 2048.0
 
@@ -58,10 +58,10 @@ def test_local_frequency_at_a_rising_last_sample_is_the_flanks_sine():
     x = np.concatenate([quiet, sine_flank(8.0, 0.0, 0.8, amp=8e-3)[1:]])
     e = (x.size - 1 - 200 + 1) / FS
     assert 1 / (4 * e) > 15.0
-    assert local_frequency_hz(x, x.size - 1, FS) == pytest.approx(8.0, rel=0.01)
+    assert peak_half_cycle(x, x.size - 1, FS)[0] == pytest.approx(8.0, rel=0.01)
     # the peak inside the record: crossings around it, the half period
     y = np.concatenate([quiet, np.sin(2 * math.pi * 8.0 * np.arange(400) / FS) * 8e-3])
-    assert local_frequency_hz(y, 200 + 64, FS) == pytest.approx(8.0, rel=0.01)
+    assert peak_half_cycle(y, 200 + 64, FS)[0] == pytest.approx(8.0, rel=0.01)
 
 
 def test_noise_flips_before_a_burst_from_rest_do_not_lengthen_its_first_half_cycle():
@@ -71,7 +71,7 @@ def test_noise_flips_before_a_burst_from_rest_do_not_lengthen_its_first_half_cyc
     half = 7e-3 * np.sin(2 * math.pi * 20.0 * np.arange(1, 103) / FS)       # one cycle, its zero on quiet[-1]
     x = np.concatenate([quiet, half, 1e-5 * np.ones(5)])
     k = quiet.size + int(np.argmax(half))
-    assert local_frequency_hz(x, k, FS) == pytest.approx(20.0, rel=0.01)
+    assert peak_half_cycle(x, k, FS)[0] == pytest.approx(20.0, rel=0.01)
 
 
 def test_a_flank_slower_than_the_signals_recent_half_cycles_is_not_taken():
@@ -85,4 +85,4 @@ def test_a_flank_slower_than_the_signals_recent_half_cycles_is_not_taken():
     assert flank_frequency_hz(flank, FS) == pytest.approx(12.0, rel=1e-3)       # alone it is a 12 Hz sine
     a, b = hist[-1], flank[0]
     start = hist.size - 1 + a / (a - b)
-    assert local_frequency_hz(x, x.size - 1, FS) == pytest.approx(FS / (4 * (x.size - 1 - start)), rel=1e-9)
+    assert peak_half_cycle(x, x.size - 1, FS)[0] == pytest.approx(FS / (4 * (x.size - 1 - start)), rel=1e-9)

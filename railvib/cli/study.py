@@ -43,7 +43,7 @@ def build_parser() -> Parser:
 
 
 def main(argv=None) -> int:
-    import json
+    from railvib.io import json_out
     import time
     from railvib.config import ConfigError, load_yaml  # noqa: F401
     args = parse_args(build_parser(), argv)
@@ -108,8 +108,7 @@ def main(argv=None) -> int:
     if args.json:
         keep = (("site",) if None not in sites else ()) + (
             "speed_kmh", "height_mm", "receiver", "ppv_mm_s", "vdb", "kb_fmax", "dominant_frequency_hz")
-        print(json.dumps({"rows": [{k: (None if isinstance(r[k], float) and not math.isfinite(r[k]) else r[k])
-                                    for k in keep} for r in rows],
+        print(json_out.dumps({"rows": [{k: r[k] for k in keep} for r in rows],
                           "defect_type": args.defect, "vehicle": args.vehicle, "track": args.track,
                           "source": source, "elapsed_s": round(elapsed, 3)}))
     else:

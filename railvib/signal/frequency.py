@@ -2,8 +2,8 @@
 
 Pure functions over arrays of velocity samples (any unit, the result in Hz):
 
-- :func:`local_frequency_hz`: from the half cycle that holds a peak (its zero crossings; sign
-  flips of noise around a burst's start from rest do not count).
+- :func:`peak_half_cycle`: from the half cycle that holds a peak (its zero crossings; sign flips
+  of noise around a burst's start from rest do not count), and whether that half cycle has ended.
 - :func:`flank_frequency_hz`: from the rising flank of a half cycle whose peak has not come yet,
   the frequency of the sine that the flank follows; NaN where the flank does not bend as a sine.
 
@@ -65,11 +65,6 @@ def recent_half_cycle_hz(x: np.ndarray, fs_hz: float, min_peak: float) -> np.nda
     peaks = np.maximum.reduceat(np.abs(x), cross + 1)[:-1]
     keep = peaks >= min_peak
     return fs_hz / (2.0 * np.diff(t)[keep])
-
-
-def local_frequency_hz(x: np.ndarray, k: int, fs_hz: float, noise: float = NOISE_FRACTION) -> float:
-    """Dominant frequency at the peak x[k] [Hz] (NaN: none): :func:`peak_half_cycle`'s frequency."""
-    return peak_half_cycle(x, k, fs_hz, noise)[0]
 
 
 def peak_half_cycle(x: np.ndarray, k: int, fs_hz: float, noise: float = NOISE_FRACTION) -> tuple[float, bool]:
@@ -137,7 +132,6 @@ def _sine_fit(x, fs_hz, lag, steps):  # pragma: no cover - compiled
     for it in range(steps + 2):
         # the normal equations: of (a, b) at the first and last pass, of the Gauss-Newton step between
         full = 0 < it < steps + 1
-        k = 3 if full else 2
         m[:, :] = 0.0
         r[:] = 0.0
         for i in range(n):
