@@ -149,22 +149,62 @@ def mobility_main(argv=None) -> int:
     return 0
 
 
+def _passage_parser_args(ap):
+    from railvib.physics.defects import DEFECT_TYPES
+    g = ap.add_argument_group("the passage (instead of --forces: simulated here, with the full interval)")
+    g.add_argument("--vehicle", help="vehicle name in config/vehicles (t2006, am96) or a YAML path")
+    g.add_argument("--track", default="ballasted", help="track name in config/tracks or a YAML path (default ballasted)")
+    g.add_argument("--defect", choices=DEFECT_TYPES, help="the defect's type")
+    g.add_argument("--height-mm", type=number(0, 50), default=1.0, help="defect height [mm] (default 1)")
+    g.add_argument("--length-mm", type=number(0), default=None, help="defect length [mm] (default as railvib simulate's)")
+    g.add_argument("--speed-kmh", type=number(0, 360), help="speed [km/h]")
+    g.add_argument("--rails", default="both", choices=["both", "left", "right"], help="the rails the defect is on")
+    u = ap.add_argument_group("the interval")
+    u.add_argument("--confidence", type=number(0, 1, hi_open=True), default=0.9,
+                   help="the interval's confidence [-] (default 0.9: from the 5 %% to the 95 %% quantile)")
+    u.add_argument("--samples", type=number(10, 5000, lo_open=False, integer=True), default=None,
+                   help="Monte Carlo samples (default 96)")
+    u.add_argument("--seed", type=number(0, lo_open=False, integer=True), default=0, help="the draws' seed (default 0)")
+    u.add_argument("--speed-sd-kmh", type=number(0, 100, lo_open=False), default=0.0,
+                   help="standard deviation of the speed [km/h] (a speed estimated from the axle impacts; default 0)")
+    u.add_argument("--height-range-mm", default=None, help="LOW,HIGH [mm]: the defect height's interval "
+                   "(railvib invert's; default: the height is known)")
+    u.add_argument("--no-interval", action="store_true", help="the nominal prediction only")
+
+
+def _height_range(text):
+    if text is None:
+        return None
+    try:
+        lo, hi = (float(x) for x in text.split(","))
+    except ValueError:
+        raise ValueError(f"--height-range-mm: expected LOW,HIGH in mm, got {text!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi <= 50):
+        raise ValueError(f"--height-range-mm: expected 0 < LOW <= HIGH <= 50 mm, got {text!r}")
+    return lo * 1e-3, hi * 1e-3
+
+
 def predict_main(argv=None) -> int:
     from railvib.evaluation import EvaluationSettings, evaluate
+    from railvib.prediction import uncertainty as unc
     from railvib.prediction.mobility import load_mobility
     from railvib.prediction.predict import force_record, predict_passage, prediction_band_hz, read_forces_csv
     from railvib.signal.meter import analyze_record
-    ap = Parser(prog="railvib predict", description="predicted velocity at the receivers "
+    ap = Parser(prog="railvib predict", description="predicted velocity at the receivers, with its interval "
                                  "(the simulator node's pipeline: the same forces give the same velocities)")
-    ap.add_argument("--forces", type=pathlib.Path, required=True, help="CSV from railvib simulate --out")
-    ap.add_argument("--mobility", type=pathlib.Path, required=True, help="NPZ from railvib mobility")
+    ap.add_argument("--forces", type=pathlib.Path, help="CSV from railvib simulate --out (or give the passage: "
+                    "--vehicle, --defect, --speed-kmh)")
+    ap.add_argument("--mobility", type=pathlib.Path, help="NPZ from railvib mobility")
+    ap.add_argument("--site", help="a site (name in config/sites or a YAML path): its prediction mobility, "
+                    "instead of --mobility")
     ap.add_argument("--sample-rate-hz", type=positive_float, default=None,
                     help="resample the forces to this rate [Hz] first, anti-aliased (at most their rate; "
-                    "default: their rate)")
+                    "default: their rate; a simulated passage: 2048)")
     ap.add_argument("--line", type=int, default=2, choices=[1, 2, 3],
                     help="DIN 4150-3 building line of the verdict [-] (default 2)")
     ap.add_argument("--location", default="foundation", choices=["foundation", "top_floor", "floor_slab"],
                     help="DIN 4150-3 location of the receivers (default foundation)")
+    _passage_parser_args(ap)
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--out", type=output_file(".csv"), help="write the predicted velocities [m/s] to this CSV")
     ap.add_argument("--plot", type=output_file(*PLOT_SUFFIXES), help="write the predicted velocities and spectra "
@@ -172,34 +212,90 @@ def predict_main(argv=None) -> int:
     args = parse_args(ap, argv)
     if isinstance(args, int):
         return args
+    from railvib.config import ConfigError
+    from railvib.physics import ConvergenceError, Defect
     try:
-        rec, warnings = read_forces_csv(args.forces)
-        if args.sample_rate_hz is not None:
-            r = args.sample_rate_hz
-            if not (np.isfinite(r) and 0 < r <= rec.fs_hz * (1 + 1e-9)):
-                raise ValueError(f"--sample-rate-hz must be in (0, {rec.fs_hz:g}] Hz (the rate of {args.forces}), "
-                                 f"got {r:g}")
-            if abs(r - rec.fs_hz) > 1e-9 * rec.fs_hz:
-                rec = force_record(rec, r)
+        if (args.forces is None) == (args.vehicle is None):
+            raise ValueError("give either --forces F.csv or the passage (--vehicle, --defect, --speed-kmh)")
+        if (args.mobility is None) == (args.site is None):
+            raise ValueError("give either --mobility M.npz or --site SITE")
+        if args.site is not None:
+            from railvib.prediction.site import load_site
+            from railvib.prediction.study import site_paths
+            mob = load_site(site_paths(args.site)[0]).prediction_mobility
+            mob_src = f"site {args.site}"
+        else:
+            mob = load_mobility(args.mobility)
+            mob_src = str(args.mobility)
+        samples = args.samples or unc.DEFAULT_SAMPLES
+        warnings = []
+        ens = None
+        if args.forces is not None:
+            for opt in ("defect", "speed_kmh"):
+                if getattr(args, opt) is not None:
+                    raise ValueError(f"--{opt.replace('_', '-')} describes a passage to simulate: not with --forces")
+            rec, warnings = read_forces_csv(args.forces)
+            if args.sample_rate_hz is not None:
+                r = args.sample_rate_hz
+                if not (np.isfinite(r) and 0 < r <= rec.fs_hz * (1 + 1e-9)):
+                    raise ValueError(f"--sample-rate-hz must be in (0, {rec.fs_hz:g}] Hz (the rate of {args.forces}), "
+                                     f"got {r:g}")
+                if abs(r - rec.fs_hz) > 1e-9 * rec.fs_hz:
+                    rec = force_record(rec, r)
+            src = str(args.forces)
+            if not args.no_interval:
+                if args.speed_sd_kmh or args.height_range_mm:
+                    raise ValueError("--speed-sd-kmh and --height-range-mm need the passage (--vehicle, --defect, "
+                                     "--speed-kmh), not --forces")
+                ens = unc.fixed_force_ensemble(rec, samples)
+                warnings.append(f"{args.forces}: its vehicle, track and defect are not known to railvib predict: the "
+                                "interval holds the mobility's random error only (give the passage instead of --forces "
+                                "for the vehicle, track and contact inputs too)")
+        else:
+            if args.defect is None or args.speed_kmh is None:
+                raise ValueError("a simulated passage needs --defect and --speed-kmh")
+            length_mm = args.length_mm if args.length_mm is not None else \
+                {"rectangular_joint": 6.0, "dipped_joint": 4000.0}.get(args.defect, 5.0)
+            defect = Defect(args.defect, args.height_mm * 1e-3, length_mm * 1e-3, rails=args.rails)
+            pi = unc.PassageInputs(args.vehicle, args.track, defect, args.speed_kmh / 3.6, args.speed_sd_kmh / 3.6,
+                                   _height_range(args.height_range_mm), model=True)
+            fs_sim = args.sample_rate_hz or 2048.0
+            if args.no_interval:
+                from railvib.physics import simulate_passage
+                rec = force_record(simulate_passage(pi.vehicle, pi.track, defect, pi.speed_m_s), fs_sim)
+            else:
+                ens = unc.force_ensemble(pi, samples, args.seed, fs_sim, progress="stderr")
+                rec = ens.nominal
+            src = (f"{pi.vehicle.name} at {args.speed_kmh:g} km/h over a {defect.kind} of {args.height_mm:g} mm "
+                   f"on {pi.track.name}")
         fs = rec.fs_hz
         if fs < 200:
             raise ValueError(f"forces at {fs:g} Hz: expected at least 200 Hz")
-        mob = load_mobility(args.mobility)
         warnings += mob.band_warnings()
         t, v = predict_passage(rec, mob)
         res = analyze_record(v, fs, mob.receivers)
         s = EvaluationSettings(line=args.line, location=args.location, cycles="passage")
         rep = {"receivers": {n: evaluate(res[n], s) for n in mob.receivers}}
+        first = mob.left if hasattr(mob, "left") else mob
         for i, n in enumerate(mob.receivers):
-            rep["receivers"][n]["band_hz"] = list(prediction_band_hz(mob, i, fs))
-        rep["forces"] = {"file": str(args.forces), "sample_rate_hz": fs, "contacts_per_row": rec.contacts_per_row,
+            rep["receivers"][n]["band_hz"] = list(prediction_band_hz(first, i, fs))
+        if ens is not None:
+            iv = unc.propagate(ens, mob, args.confidence, line=args.line, location=args.location, seed=args.seed + 1)
+            for n in mob.receivers:
+                rep["receivers"][n]["interval"] = iv.as_dict(n)
+            rep["interval_inputs"] = [i.as_dict() for i in iv.inputs] + [
+                {"kind": "mobility", "key": "mobility", "label": "mobility (measurement)", "scale": "normal",
+                 "fields": "every line: |M| (1 + ε z), phase + ε z; ε = Mobility.magnitude_random_error"}]
+            rep["interval_from_cache"] = bool(ens.from_cache)
+        rep["forces"] = {"file": str(args.forces) if args.forces else None, "passage": src, "sample_rate_hz": fs,
+                         "contacts_per_row": rec.contacts_per_row,
                          "static_load_n": [float(x) for x in rec.static_n]}
         from railvib.analyze import plausibility_warnings
-        warnings += plausibility_warnings(rep["receivers"], f"{args.forces} through {args.mobility}",
+        warnings += plausibility_warnings(rep["receivers"], f"{src} through {mob_src}",
                                           question="are the forces in N and the mobility in (m/s)/N?")
         rep["warnings"] = warnings
-    except (RecordError, ValueError) as exc:
-        print(f"railvib predict: {exc}", file=sys.stderr)
+    except (RecordError, ValueError, ConfigError, ConvergenceError) as exc:
+        print(f"railvib predict: {str(exc).splitlines()[0] if exc.args else exc}", file=sys.stderr)
         return 2
     for w in warnings:
         print(f"railvib predict: warning: {w}", file=sys.stderr)
@@ -215,7 +311,13 @@ def predict_main(argv=None) -> int:
         print(json_out.dumps(rep))
     else:
         for n, r in rep["receivers"].items():
-            print(f"{n}: predicted PPV {r['ppv_mm_s']:.3f} mm/s at {r['dominant_frequency_hz'] or 0:.1f} Hz "
+            iv = r.get("interval")
+            src_ = iv["largest_source"] if iv else ""
+            ppv = unc.format_interval(r["ppv_mm_s"], iv["ppv_mm_s"] if iv else (None, None), src_, "mm/s", 3,
+                                      args.confidence)
+            kb = unc.format_interval(r["kb_fmax"], iv["kb_fmax"] if iv else (None, None), src_, "", 3,
+                                     args.confidence).replace(f", mostly {src_}", "")
+            print(f"{n}: predicted PPV {ppv} at {r['dominant_frequency_hz'] or 0:.1f} Hz "
                   f"(limit {r['din4150_3']['limit_mm_s']:.2f} mm/s, {r['din4150_3']['verdict']}), "
-                  f"KB_Fmax {r['kb_fmax']:.3f}; band {r['band_hz'][0]:.1f}-{r['band_hz'][1]:.1f} Hz")
+                  f"KB_Fmax {kb}; band {r['band_hz'][0]:.1f}-{r['band_hz'][1]:.1f} Hz")
     return 0

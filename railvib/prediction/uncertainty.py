@@ -1,0 +1,497 @@
+"""The interval of a predicted PPV, KB_Fmax, VdB and DIN 4150-3 utilisation (Monte Carlo).
+
+What is uncertain, and how each input is drawn:
+
+* **every assumed vehicle and track value**: one variable per ``provenance`` key of the
+  vehicle and track files (railvib/physics/provenance.py), so that one assumption moves every
+  field it covers together (``wheelsets[*].mass_kg`` sets all wheelsets' mass to the same
+  draw); a ``range: [lo, hi]`` is drawn uniformly, a ``factor: [lo, hi]`` log-uniformly (a
+  factor 0.5–2 is as likely to halve as to double). Sourced values are taken as exact;
+* **the Hertz constant**: Zhai's K_H (or the vehicle's own) × a factor drawn log-uniformly in
+  :data:`HERTZ_FACTOR` (assumed: K_H ∝ √R_e E*, and the effective radius of a worn tread on a
+  grooved rail's head is not known to better than a factor 2, which moves K_H by ±40 %);
+* **the speed** where it is uncertain (a passage's estimate from its axle impacts): normal,
+  the given standard deviation;
+* **the defect height** where it is known as an interval (inverted from a measured passage):
+  uniform in the interval;
+* **the mobility**: every frequency line of every receiver independently, |M| × (1 + ε z₁) and
+  its phase + ε z₂ [rad], z normal and ε the line's random error of |H1|
+  (``Mobility.magnitude_random_error``; Bendat & Piersol 2010 eqs. 9.90 and 9.91: the phase's
+  standard deviation in radians equals ε to first order).
+
+The samples are a Latin hypercube over the inputs (scipy.stats.qmc), each a full passage of
+railvib.physics, so the interval holds the non-linear contact as it is. The interval is the
+central ``confidence`` quantile range of the samples; ``largest_source`` is the input whose
+draws have the largest squared Spearman rank correlation with the receiver's PPV (the
+mobility's "draw" is the PPV of the nominal forces through the sampled mobility).
+
+The forces of every sample depend on (vehicle, track, defect, speed, the inputs' ranges,
+samples, seed, output rate) only: :func:`force_ensemble` keeps them in a cache (the folder of
+``RAILVIB_CACHE_DIR``, default ``~/.cache/railvib/forces``), keyed also by the source of
+railvib.physics, so repeated predictions and studies reuse them.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import hashlib
+import math
+import os
+import pathlib
+import re
+
+import numpy as np
+from scipy import stats
+from scipy.stats import qmc
+
+from railvib.physics import Defect, Track, Vehicle, simulate_passage
+from railvib.physics.contact import hertz_constant_zhai
+from railvib.prediction.mobility import Mobility
+from railvib.prediction.predict import ForceRecord, RailMobilities, force_record, predict_passage
+from railvib.progress import progress_line
+
+DEFAULT_CONFIDENCE = 0.9
+DEFAULT_SAMPLES = 96
+#: the Hertz constant's factor range (assumed, see the module docstring), drawn log-uniformly
+HERTZ_FACTOR = (0.7, 1.4)
+
+#: what a person calls the inputs that a provenance key covers (the key itself otherwise)
+LABELS = {
+    "wheelsets[*].mass_kg": "unsprung mass",
+    "wheelsets[*].resilient.tyre_mass_kg": "tyre mass",
+    "wheelsets[*].resilient.stiffness_n_m": "resilient wheel stiffness",
+    "wheelsets[*].resilient.damping_n_s_m": "resilient wheel damping",
+    "suspensions[primary_*].stiffness_n_m": "primary suspension stiffness",
+    "suspensions[primary_*].damping_n_s_m": "primary suspension damping",
+    "suspensions[secondary_*].stiffness_n_m": "secondary suspension stiffness",
+    "suspensions[secondary_*].damping_n_s_m": "secondary suspension damping",
+    "bodies[car_*].mass_kg": "car body mass",
+    "bodies[bogie_*].mass_kg": "bogie mass",
+    "rail.bending_stiffness_n_m2": "rail bending stiffness",
+    "support.pad_stiffness_n_m": "railpad stiffness",
+    "support.pad_damping_n_s_m": "railpad damping",
+    "support.sleeper_mass_kg": "sleeper mass",
+    "support.ballast_stiffness_n_m": "ballast stiffness",
+    "support.ballast_damping_n_s_m": "ballast damping",
+    "foundation.mass_kg": "foundation mass",
+    "foundation.stiffness_n_m": "foundation stiffness",
+    "foundation.damping_n_s_m": "foundation damping",
+    "foundation.coupling_stiffness_n_m": "foundation shear stiffness",
+    "foundation.coupling_damping_n_s_m": "foundation shear damping",
+}
+
+#: a track file's field path → the Track attribute (a foundation field: "foundation.<attribute>")
+TRACK_FIELDS = {
+    "rail.bending_stiffness_n_m2": "rail_bending_stiffness_n_m2", "rail.mass_kg_m": "rail_mass_kg_m",
+    "support.spacing_m": "sleeper_spacing_m", "support.pad_stiffness_n_m": "pad_stiffness_n_m",
+    "support.pad_damping_n_s_m": "pad_damping_n_s_m", "support.sleeper_mass_kg": "sleeper_mass_kg",
+    "support.ballast_stiffness_n_m": "ballast_stiffness_n_m", "support.ballast_damping_n_s_m": "ballast_damping_n_s_m",
+    "support.rail_seat_half_spacing_m": "rail_seat_half_spacing_m",
+    "support.sleeper_roll_inertia_kg_m2": "sleeper_roll_inertia_kg_m2",
+    "margin_m": "margin_m", "absorbing_ends.length_m": "absorbing_length_m",
+    "absorbing_ends.max_damping_rate_1_s": "absorbing_rate_1_s",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class UncertainInput:
+    """One drawn variable: ``kind`` vehicle | track | contact | speed | defect; ``key`` (the
+    provenance key, or "hertz_constant", "speed", "height"); ``label``; ``fields``: ((path, low,
+    high), ...) the fields it sets; ``scale`` "uniform" | "log" | "normal" (then low is the mean
+    and high the standard deviation)."""
+    kind: str
+    key: str
+    label: str
+    fields: tuple
+    scale: str
+
+    def values(self, u: float) -> list[tuple[str, float]]:
+        """(path, value) of every field at the unit draw u ∈ (0, 1)."""
+        out = []
+        for path, lo, hi in self.fields:
+            if self.scale == "log" and lo > 0:
+                out.append((path, lo * (hi / lo) ** u))
+            elif self.scale == "normal":
+                out.append((path, lo + hi * float(stats.norm.ppf(u))))
+            else:
+                out.append((path, lo + (hi - lo) * u))
+        return out
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "key": self.key, "label": self.label, "scale": self.scale,
+                "fields": [[p, lo, hi] for p, lo, hi in self.fields]}
+
+
+def provenance_inputs(provenance: dict, kind: str) -> list[UncertainInput]:
+    """One input per provenance key of the assumed values of a Vehicle or Track (``.provenance``)."""
+    by_key: dict = {}
+    for path, p in provenance.items():
+        if p.kind != "assumed" or p.low is None or p.high is None or p.high <= p.low:
+            continue
+        by_key.setdefault(p.key, []).append((path, float(p.low), float(p.high)))
+    return [UncertainInput(kind, key, LABELS.get(key, key), tuple(fields), "uniform")
+            for key, fields in by_key.items()]
+
+
+def _factor_keys(data_path) -> set:
+    """The provenance keys of a YAML file given with ``factor:`` (drawn log-uniformly)."""
+    from railvib.config import load_yaml
+    try:
+        sec = load_yaml(data_path).get("provenance") or {}
+    except Exception:  # noqa: BLE001 - a Vehicle built in memory has no file
+        return set()
+    return {str(k) for k, v in sec.items() if isinstance(v, dict) and "factor" in v}
+
+
+def model_inputs(vehicle: Vehicle, track: Track) -> list[UncertainInput]:
+    """The assumed inputs of a vehicle and a track, and the Hertz constant's factor."""
+    out = []
+    for obj, kind in ((vehicle, "vehicle"), (track, "track")):
+        factors = _factor_keys(obj.source) if obj.source and obj.source != "<memory>" else set()
+        for inp in provenance_inputs(obj.provenance, kind):
+            scale = "log" if inp.key in factors else "uniform"
+            out.append(dataclasses.replace(inp, scale=scale))
+    k_h = vehicle.hertz_constant_n_m1p5 or hertz_constant_zhai(vehicle.wheel_radius_m)
+    out.append(UncertainInput("contact", "hertz_constant", "Hertz contact constant",
+                              (("hertz_constant_n_m1p5", HERTZ_FACTOR[0] * k_h, HERTZ_FACTOR[1] * k_h),), "log"))
+    return out
+
+
+_ITEM = re.compile(r"^(\w+)\[([^\]]+)\]\.(.+)$")
+
+
+def _set_vehicle(veh: Vehicle, path: str, value: float) -> Vehicle:
+    m = _ITEM.match(path)
+    if m is None:
+        return dataclasses.replace(veh, **{path: value})
+    group, name, attr = m.groups()
+    items = list(getattr(veh, group))
+    idx = next((i for i, it in enumerate(items) if it.name == name), None)
+    if idx is None:
+        idx = int(name)
+    it = items[idx]
+    if "." in attr:  # wheelsets[ws1].resilient.stiffness_n_m
+        sub, a = attr.split(".", 1)
+        it = dataclasses.replace(it, **{sub: dataclasses.replace(getattr(it, sub), **{a: value})})
+    else:
+        it = dataclasses.replace(it, **{attr: value})
+    items[idx] = it
+    return dataclasses.replace(veh, **{group: tuple(items)})
+
+
+def _set_track(trk: Track, path: str, value: float) -> Track:
+    if path.startswith("foundation."):
+        return dataclasses.replace(trk, foundation=dataclasses.replace(trk.foundation, **{path[11:]: value}))
+    if path not in TRACK_FIELDS:
+        raise KeyError(f"track field {path!r} has no Track attribute (uncertainty.TRACK_FIELDS)")
+    return dataclasses.replace(trk, **{TRACK_FIELDS[path]: value})
+
+
+def apply(vehicle: Vehicle, track: Track, inputs, u) -> tuple[Vehicle, Track, dict]:
+    """(vehicle, track, {"speed": ..., "height": ...}) with every input at its unit draw u[k]."""
+    other = {}
+    for inp, uk in zip(inputs, u):
+        for path, value in inp.values(float(uk)):
+            if inp.kind == "vehicle" or inp.kind == "contact":
+                vehicle = _set_vehicle(vehicle, path, value)
+            elif inp.kind == "track":
+                track = _set_track(track, path, value)
+            else:
+                other[inp.kind] = value
+    return vehicle, track, other
+
+
+@dataclasses.dataclass
+class PassageInputs:
+    """A passage to predict and what is uncertain about it.
+
+    vehicle, track: Vehicle / Track (or their names); defect: the nominal Defect; speed_m_s
+    [m/s]; speed_sd_m_s [m/s]: the speed's standard deviation (0: known); height_range_m
+    (low, high) [m]: the defect height's interval (None: as the defect says); model: False to
+    take the vehicle and track values as exact (only the mobility and the above drawn)."""
+    vehicle: object
+    track: object
+    defect: Defect
+    speed_m_s: float
+    speed_sd_m_s: float = 0.0
+    height_range_m: tuple | None = None
+    model: bool = True
+
+    def __post_init__(self):
+        from railvib.physics import load_track, load_vehicle
+        if not isinstance(self.vehicle, Vehicle):
+            self.vehicle = load_vehicle(self.vehicle)
+        if not isinstance(self.track, Track):
+            self.track = load_track(self.track)
+        if not (math.isfinite(self.speed_sd_m_s) and self.speed_sd_m_s >= 0):
+            raise ValueError(f"the speed's standard deviation must be >= 0 m/s, got {self.speed_sd_m_s!r}")
+        if self.height_range_m is not None:
+            lo, hi = (float(x) for x in self.height_range_m)
+            if not (0 < lo <= hi <= 0.05):
+                raise ValueError(f"defect height interval must be within (0, 50 mm], low <= high; got "
+                                 f"{lo * 1e3:g}–{hi * 1e3:g} mm")
+            self.height_range_m = (lo, hi)
+
+    def inputs(self) -> list[UncertainInput]:
+        out = model_inputs(self.vehicle, self.track) if self.model else []
+        if self.speed_sd_m_s > 0:
+            out.append(UncertainInput("speed", "speed", "speed", (("speed_m_s", self.speed_m_s, self.speed_sd_m_s),),
+                                      "normal"))
+        if self.height_range_m is not None and self.height_range_m[1] > self.height_range_m[0]:
+            out.append(UncertainInput("defect", "height", "defect height", (("height_m", *self.height_range_m),),
+                                      "uniform"))
+        return out
+
+
+@dataclasses.dataclass
+class ForceEnsemble:
+    """The forces of every sample: ``u`` [n, k] the unit draws of ``inputs``; ``total`` [n, m] the
+    total dynamic force [N] (ForceRecord.total_dynamic_force_n), ``left``/``right`` [n, m] each
+    rail's (None for a defect on both rails), on the grid t0_s + i / fs_hz; ``nominal``: the
+    ForceRecord of the nominal passage at fs_hz."""
+    inputs: list
+    u: np.ndarray
+    total: np.ndarray
+    left: np.ndarray | None
+    right: np.ndarray | None
+    t0_s: float
+    fs_hz: float
+    nominal: ForceRecord
+    from_cache: bool = False
+
+
+def _physics_digest() -> str:
+    root = pathlib.Path(__file__).resolve().parents[1] / "physics"
+    h = hashlib.sha256()
+    for p in sorted(root.glob("*.py")):
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> pathlib.Path:
+    """Where force ensembles are kept: $RAILVIB_CACHE_DIR/forces, default ~/.cache/railvib/forces."""
+    base = os.environ.get("RAILVIB_CACHE_DIR")
+    return (pathlib.Path(base) if base else pathlib.Path.home() / ".cache" / "railvib") / "forces"
+
+
+def _key(pi: PassageInputs, inputs, samples: int, seed: int, fs_hz: float) -> str:
+    h = hashlib.sha256()
+    for part in (repr(pi.vehicle), repr(pi.track), repr(pi.defect), repr(float(pi.speed_m_s)),
+                 repr([i.as_dict() for i in inputs]), repr((samples, seed, float(fs_hz))), _physics_digest()):
+        h.update(part.encode())
+    return h.hexdigest()[:24]
+
+
+def _sample_forces(args):
+    """One sample (in a worker): (index, total, left, right) at fs_hz."""
+    i, vehicle, track, defect, speed, fs_hz, n = args
+    res = simulate_passage(vehicle, track, defect, speed)
+    rec = force_record(res, fs_hz)
+    two = rec.rails and any(r != "both" for r in rec.rails)
+    total = _fit(rec.total_dynamic_force_n(), n)
+    left = _fit(rec.rail_dynamic_force_n("left"), n) if two else None
+    right = _fit(rec.rail_dynamic_force_n("right"), n) if two else None
+    return i, total, left, right
+
+
+def _fit(x, n):
+    """x cut or zero-padded to n samples (a sample at another speed lasts longer or shorter)."""
+    out = np.zeros(n)
+    m = min(n, x.size)
+    out[:m] = x[:m]
+    return out
+
+
+def force_ensemble(pi: PassageInputs, samples: int = DEFAULT_SAMPLES, seed: int = 0, fs_hz: float = 2048.0,
+                   workers: int | None = None, progress=None, use_cache: bool = True) -> ForceEnsemble:
+    """Simulate the nominal passage and ``samples`` draws of its inputs (Latin hypercube, ``seed``),
+    their forces at ``fs_hz`` [Hz]; from the cache when this ensemble was computed before. Every
+    sample's forces lie on the nominal passage's grid, extended by half its length so that a
+    slower draw is not cut."""
+    if samples < 10:
+        raise ValueError(f"an interval needs at least 10 samples, got {samples}")
+    inputs = pi.inputs()
+    nominal_res = simulate_passage(pi.vehicle, pi.track, pi.defect, pi.speed_m_s)
+    nominal = force_record(nominal_res, fs_hz)
+    n = int(nominal.time_s.size * 1.5)
+    key = _key(pi, inputs, samples, seed, fs_hz)
+    path = cache_dir() / f"{key}.npz"
+    if use_cache and path.is_file():
+        try:
+            z = np.load(path)
+            lr = (z["left"], z["right"]) if "left" in z.files else (None, None)
+            return ForceEnsemble(inputs, z["u"], z["total"], *lr, float(nominal.time_s[0]), fs_hz, nominal, True)
+        except (OSError, ValueError, KeyError):
+            pass  # a broken cache file is recomputed
+    u = qmc.LatinHypercube(d=max(len(inputs), 1), seed=seed).random(samples)[:, :len(inputs)]
+    tasks = []
+    for i in range(samples):
+        veh, trk, other = apply(pi.vehicle, pi.track, inputs, u[i])
+        speed = float(np.clip(other.get("speed", pi.speed_m_s), 0.2 * pi.speed_m_s, min(100.0, 5 * pi.speed_m_s)))
+        defect = pi.defect if "defect" not in other else dataclasses.replace(pi.defect, height_m=other["defect"])
+        tasks.append((i, veh, trk, defect, speed, fs_hz, n))
+    total = np.zeros((samples, n))
+    left = right = None
+    done = 0
+    progress_line(0, samples, progress, label="interval", what="samples")
+
+    def collect(out):
+        nonlocal done, left, right
+        i, t, lf, rt = out
+        total[i] = t
+        if lf is not None:
+            if left is None:
+                left, right = np.zeros((samples, n)), np.zeros((samples, n))
+            left[i], right[i] = lf, rt
+        done += 1
+        progress_line(done, samples, progress, label="interval", what="samples")
+
+    workers = workers or os.cpu_count() or 1
+    if workers == 1:
+        for t in tasks:
+            collect(_sample_forces(t))
+    else:
+        with cf.ProcessPoolExecutor(max_workers=min(workers, samples)) as ex:
+            for fut in cf.as_completed([ex.submit(_sample_forces, t) for t in tasks]):
+                collect(fut.result())
+    ens = ForceEnsemble(inputs, u, total, left, right, float(nominal.time_s[0]), fs_hz, nominal)
+    if use_cache:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            extra = {} if left is None else {"left": left, "right": right}
+            tmp = path.with_suffix(".tmp.npz")
+            np.savez_compressed(tmp, u=u, total=total, **extra)
+            tmp.replace(path)
+        except OSError:
+            pass  # a read-only home: no cache, the same interval
+    return ens
+
+
+def sampled_mobility(mob, rng: np.random.Generator):
+    """A draw of a measured mobility (Mobility or RailMobilities) from its random error."""
+    if isinstance(mob, RailMobilities):
+        return RailMobilities(sampled_mobility(mob.left, rng), sampled_mobility(mob.right, rng))
+    eps = np.asarray(mob.magnitude_random_error, dtype=float)
+    eps = np.where(np.isfinite(eps), np.minimum(eps, 1.0), 1.0)
+    z1 = rng.standard_normal(eps.shape)
+    z2 = rng.standard_normal(eps.shape)
+    values = mob.values * np.maximum(1.0 + eps * z1, 0.0) * np.exp(1j * eps * z2)
+    return dataclasses.replace(mob, values=values)
+
+
+def _velocities(ens: ForceEnsemble, i: int | None, mob) -> np.ndarray:
+    """Velocity [n_receivers, m] of sample i (None: the nominal forces) through ``mob``."""
+    if i is None:
+        return predict_passage(ens.nominal, mob)[1]
+    if isinstance(mob, RailMobilities) and ens.left is not None:
+        rec = ForceRecord(ens.t0_s + np.arange(ens.total.shape[1]) / ens.fs_hz, np.vstack([ens.left[i], ens.right[i]]),
+                          ens.fs_hz, np.zeros(2), 1, ["l_left", "r_right"])
+    else:
+        rec = ForceRecord(ens.t0_s + np.arange(ens.total.shape[1]) / ens.fs_hz, ens.total[i:i + 1], ens.fs_hz,
+                          np.zeros(1), 1, ["total"])
+    return predict_passage(rec, mob)[1]
+
+
+def order_bounds(x, confidence: float) -> tuple[float, float]:
+    """The distribution-free interval of a next draw from the samples x (Wilks 1941): the r-th
+    smallest and r-th largest of n, r = ⌊(n + 1)(1 − confidence)/2⌋ (at least 1), which holds a next
+    draw with probability (n + 1 − 2r)/(n + 1) ≥ confidence. A plain quantile pair (np.quantile)
+    holds it less often with few samples: 0.87 instead of 0.90 with 60."""
+    x = np.sort(np.asarray(x, dtype=float))
+    n = x.size
+    r = max(1, int(math.floor((n + 1) * (1 - confidence) / 2)))
+    return float(x[r - 1]), float(x[n - r])
+
+
+@dataclasses.dataclass
+class Interval:
+    """Per receiver: the samples' metrics (``samples[name]`` a dict of arrays ppv_mm_s, kb_fmax,
+    vdb_max, din4150_3_utilisation), the confidence and each input's squared rank correlation
+    with the PPV (``sensitivity[name]``: {label: ρ²})."""
+    confidence: float
+    samples: dict
+    sensitivity: dict
+    inputs: list
+
+    def bounds(self, name: str, metric: str) -> list:
+        x = np.asarray(self.samples[name][metric], dtype=float)
+        x = x[np.isfinite(x)]
+        if not x.size:
+            return [None, None]
+        return list(order_bounds(x, self.confidence))
+
+    def largest_source(self, name: str) -> str:
+        s = self.sensitivity[name]
+        return max(s, key=s.get) if s else "none"
+
+    def as_dict(self, name: str) -> dict:
+        """The ``interval`` object of railvib predict --json for one receiver."""
+        s = self.sensitivity[name]
+        top = sorted(s.items(), key=lambda kv: -kv[1])[:3]
+        return {"confidence": self.confidence,
+                **{m: self.bounds(name, m) for m in ("ppv_mm_s", "kb_fmax", "vdb_max", "din4150_3_utilisation")},
+                "samples": int(len(self.samples[name]["ppv_mm_s"])), "largest_source": self.largest_source(name),
+                "sources": {k: round(v, 3) for k, v in top}}
+
+
+def propagate(ens: ForceEnsemble, mob, confidence: float = DEFAULT_CONFIDENCE, *, line: int = 2,
+              location: str = "foundation", seed: int = 1, mobility_uncertain: bool = True) -> Interval:
+    """The interval of every receiver of ``mob`` from the force ensemble and the mobility's random
+    error (one mobility draw per sample, ``seed``)."""
+    from railvib.signal.meter import analyze_record
+    from railvib.standards import din4150_3
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    rng = np.random.default_rng(seed)
+    names = list(mob.receivers)
+    n = ens.u.shape[0]
+    v_all, mob_draw = [], np.zeros((n, len(names)))
+    ppv_nom = np.max(np.abs(_velocities(ens, None, mob)), axis=1)
+    for i in range(n):
+        m = sampled_mobility(mob, rng) if mobility_uncertain else mob
+        v_all.append(_velocities(ens, i, m))
+        if mobility_uncertain:  # the mobility's own effect on this sample: the nominal forces through it
+            mob_draw[i] = np.max(np.abs(_velocities(ens, None, m)), axis=1) / np.where(ppv_nom > 0, ppv_nom, 1.0)
+    v = np.concatenate(v_all, axis=0)
+    chans = [f"{i}:{r}" for i in range(n) for r in names]
+    res = analyze_record(v, ens.fs_hz, chans)
+    samples, sens = {}, {}
+    for j, r in enumerate(names):
+        rows = [res[f"{i}:{r}"] for i in range(n)]
+        ppv = np.array([x.ppv_mm_s for x in rows])
+        util = np.array([din4150_3.assess(x.ppv_mm_s, x.dominant_frequency_hz if math.isfinite(x.dominant_frequency_hz)
+                                          else 1.0, line, location).utilisation for x in rows])
+        samples[r] = {"ppv_mm_s": ppv, "kb_fmax": np.array([x.kb_fmax for x in rows]),
+                      "vdb_max": np.array([x.vdb_max for x in rows]), "din4150_3_utilisation": util}
+        s = {}
+        draws = [(inp.label, ens.u[:, k]) for k, inp in enumerate(ens.inputs)]
+        if mobility_uncertain:
+            draws.append(("mobility (measurement)", mob_draw[:, j]))
+        for label, x in draws:
+            if np.ptp(x) > 0 and np.ptp(ppv) > 0:
+                rho = stats.spearmanr(x, ppv).statistic
+                s[label] = max(s.get(label, 0.0), float(rho) ** 2 if np.isfinite(rho) else 0.0)
+        sens[r] = s
+    return Interval(confidence, samples, sens, list(ens.inputs))
+
+
+def format_interval(value: float, bounds, source: str, unit: str = "", digits: int = 3, confidence: float = 0.9) -> str:
+    """'1.33 mm/s (90 %: 0.92–1.88, mostly unsprung mass)'."""
+    lo, hi = bounds
+    u = f" {unit}" if unit else ""
+    if lo is None:
+        return f"{value:.{digits}g}{u}"
+    return f"{value:.{digits}g}{u} ({confidence * 100:.0f} %: {lo:.{digits}g}–{hi:.{digits}g}, mostly {source})"
+
+
+def fixed_force_ensemble(rec: ForceRecord, samples: int = DEFAULT_SAMPLES) -> ForceEnsemble:
+    """An ensemble of ``samples`` copies of known forces (a forces CSV whose vehicle, track and
+    defect are not known): its interval holds the mobility's random error only."""
+    if samples < 10:
+        raise ValueError(f"an interval needs at least 10 samples, got {samples}")
+    two = any(r != "both" for r in rec.rails)
+    tile = lambda x: np.broadcast_to(x, (samples, x.size))  # noqa: E731
+    return ForceEnsemble([], np.zeros((samples, 0)), tile(rec.total_dynamic_force_n()),
+                         tile(rec.rail_dynamic_force_n("left")) if two else None,
+                         tile(rec.rail_dynamic_force_n("right")) if two else None,
+                         float(rec.time_s[0]), rec.fs_hz, rec)
