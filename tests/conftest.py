@@ -109,3 +109,16 @@ def pytest_collection_modifyitems(session, config, items):
     for i, item in enumerate(items):
         first.setdefault(item.path, i)
     items.sort(key=lambda it: (rank.get(it.path.name, len(rank)), first[it.path]))
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _force_cache(tmp_path_factory):
+    """The prediction intervals' force cache of the suite in its own folder, not the user's
+    ~/.cache/railvib (railvib.prediction.uncertainty.cache_dir); the child processes inherit it."""
+    old = os.environ.get("RAILVIB_CACHE_DIR")
+    os.environ["RAILVIB_CACHE_DIR"] = str(tmp_path_factory.mktemp("railvib-cache"))
+    yield
+    if old is None:
+        os.environ.pop("RAILVIB_CACHE_DIR", None)
+    else:
+        os.environ["RAILVIB_CACHE_DIR"] = old

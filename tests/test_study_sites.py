@@ -50,7 +50,7 @@ def test_dask_local_cluster_equals_local_run(mobilities, alone):
 
 
 def test_cli_comma_list_and_folder(tmp_path, capsys, alone):
-    argv = ["--speeds", "20,50", "--heights", "1,2", "--json", "--workers", "2"]
+    argv = ["--speeds", "20,50", "--heights", "1,2", "--json", "--workers", "2", "--no-interval"]
     assert main(["--site", ",".join(SITES[1:]), *argv]) == 0
     doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert {r["site"] for r in doc["rows"]} == set(SITES[1:])

@@ -6,8 +6,8 @@ import math
 import os
 import sys
 
-from railvib.cli import Parser, output_dir, parse_args, positive_float, positive_int
-from railvib.prediction.study import DEFAULT_SITE, Case, _load_mobility, parse_grid, pivot, run_study, write_outputs
+from railvib.cli import Parser, number, output_dir, parse_args, positive_float, positive_int
+from railvib.prediction.study import DEFAULT_SITE, INTERVAL_KEYS, Case, _load_mobility, parse_grid, pivot, run_study, write_outputs
 
 
 def build_parser() -> Parser:
@@ -36,6 +36,12 @@ def build_parser() -> Parser:
                       "tcp://HOST:PORT (its workers need the same railvib and config)")
     dask.add_argument("--dask", action="store_true", help="on a Dask cluster of this machine's cores "
                       "(dask.distributed.LocalCluster)")
+    ap.add_argument("--samples", type=number(10, 5000, lo_open=False, integer=True), default=96,
+                    help="Monte Carlo samples of each passage's interval (default 96; every assumed vehicle and track "
+                    "value, the Hertz constant and the mobility's random error drawn)")
+    ap.add_argument("--confidence", type=number(0, 1, hi_open=True), default=0.9, help="the interval's confidence [-] "
+                    "(default 0.9)")
+    ap.add_argument("--no-interval", action="store_true", help="the nominal values only (96 times fewer passages)")
     ap.add_argument("--json", action="store_true", help='print {"rows": [...]} as one JSON object')
     ap.add_argument("--out", type=output_dir, default=None, help="folder for study.csv, table.csv and study.png "
                     "(created)")
@@ -87,7 +93,8 @@ def main(argv=None) -> int:
             from dask.distributed import Client, LocalCluster
             cluster = LocalCluster(n_workers=args.workers or os.cpu_count() or 1, threads_per_worker=1)
             scheduler = Client(cluster)
-        rows = run_study(cases, mob, workers=args.workers, progress=sys.stderr, scheduler=scheduler)
+        rows = run_study(cases, mob, workers=args.workers, progress=sys.stderr, scheduler=scheduler,
+                         samples=0 if args.no_interval else args.samples, confidence=args.confidence)
     except ValueError as exc:  # --scheduler: no cluster there
         print(f"railvib study: {exc}", file=sys.stderr)
         return 2
@@ -108,7 +115,10 @@ def main(argv=None) -> int:
     if args.json:
         keep = (("site",) if None not in sites else ()) + (
             "speed_kmh", "height_mm", "receiver", "ppv_mm_s", "vdb", "kb_fmax", "dominant_frequency_hz")
+        keep += tuple(k for k in INTERVAL_KEYS if rows and k in rows[0])
         print(json_out.dumps({"rows": [{k: r[k] for k in keep} for r in rows],
+                          "interval": None if args.no_interval else {"confidence": args.confidence,
+                                                                      "samples": args.samples},
                           "defect_type": args.defect, "vehicle": args.vehicle, "track": args.track,
                           "source": source, "elapsed_s": round(elapsed, 3)}))
     else:
@@ -120,8 +130,14 @@ def main(argv=None) -> int:
             for h in heights:
                 tab = pivot(site_rows, "ppv_mm_s", height_mm=round(h, 6))
                 print(f"\n{name + ': ' if name else ''}PPV [mm/s], {args.defect} {h:g} mm")
-                print(" " * width + "  " + "".join(f"{s:>8g}" for s in speeds) + "  km/h")
+                col = 8 if args.no_interval else 13
+                print(" " * width + "  " + "".join(f"{s:>{col}g}" for s in speeds) + "  km/h")
                 for n in receivers:
-                    print(n.ljust(width) + "  " + "".join(f"{tab[n][round(s, 6)]:8.3f}" for s in speeds))
+                    print(n.ljust(width) + "  " + "".join(f"{tab[n][round(s, 6)]:{col}.3f}" for s in speeds))
+                    if not args.no_interval:
+                        lo = pivot(site_rows, "ppv_mm_s_low", height_mm=round(h, 6))[n]
+                        hi = pivot(site_rows, "ppv_mm_s_high", height_mm=round(h, 6))[n]
+                        print(f"{args.confidence * 100:.0f} %".rjust(width) + "  "
+                              + "".join(f"{lo[round(s, 6)]:.3g}–{hi[round(s, 6)]:.3g}".rjust(col) for s in speeds))
     return 0
 

@@ -93,21 +93,48 @@ def _predict(res, mob):
 _MOBS: dict = {}
 
 
-def _set_mobilities(mobs: dict) -> None:
-    global _MOBS
-    _MOBS = mobs
+#: the interval's columns of a study row (when it has an interval)
+INTERVAL_KEYS = ("ppv_mm_s_low", "ppv_mm_s_high", "kb_fmax_low", "kb_fmax_high", "vdb_low", "vdb_high", "largest_source")
+
+#: the interval settings of the study, set once in each worker process: (samples, confidence, seed)
+_INTERVAL: tuple = (0, 0.9, 0)
 
 
-def case_rows(case: Case, mobs: dict | None = None) -> list[dict]:
+def _set_worker(mobs: dict, interval: tuple) -> None:
+    global _MOBS, _INTERVAL
+    _MOBS, _INTERVAL = mobs, interval
+
+
+def case_rows(case: Case, mobs: dict | None = None, interval: tuple | None = None, ensemble_workers: int = 1) -> list[dict]:
     """Simulate one case and evaluate it at every receiver of every site of ``mobs``
-    ({site name or None: mobility}, default the worker's); rows as :func:`run_study`'s."""
-    _, res = simulate_case(case)
+    ({site name or None: mobility}, default the worker's); rows as :func:`run_study`'s. With
+    ``interval`` (samples, confidence, seed) and samples > 0 each row also holds the interval's
+    bounds (railvib.prediction.uncertainty: every assumed vehicle/track value, the Hertz constant
+    and the mobility's random error drawn): ppv_mm_s_low/high, kb_fmax_low/high, vdb_low/high,
+    largest_source."""
+    samples, confidence, seed = _INTERVAL if interval is None else interval
+    ens = None
+    if samples:
+        from railvib.physics import Defect
+        from railvib.prediction import uncertainty as unc
+        pi = unc.PassageInputs(case.vehicle, case.track, Defect(case.defect_type, case.height_m, case.length_m),
+                               case.speed_m_s)
+        ens = unc.force_ensemble(pi, samples, seed, STUDY_RATE_HZ, workers=ensemble_workers)
+        res = ens.nominal
+    else:
+        _, res = simulate_case(case)
     rows = []
     for site, mob in (_MOBS if mobs is None else mobs).items():
         metrics, _, _ = receiver_metrics(mob, res)
+        iv = unc.propagate(ens, mob, confidence, seed=seed + 1) if ens is not None else None
         for name, m in metrics.items():
             row = {"defect_type": case.defect_type, "speed_kmh": round(case.speed_m_s * 3.6, 6),
                    "height_mm": round(case.height_m * 1e3, 6), "receiver": name, **m}
+            if iv is not None:
+                (row["ppv_mm_s_low"], row["ppv_mm_s_high"]) = iv.bounds(name, "ppv_mm_s")
+                (row["kb_fmax_low"], row["kb_fmax_high"]) = iv.bounds(name, "kb_fmax")
+                (row["vdb_low"], row["vdb_high"]) = iv.bounds(name, "vdb_max")
+                row["largest_source"] = iv.largest_source(name)
             if site is not None:
                 row = {"site": site, **row}
             rows.append(row)
@@ -115,7 +142,7 @@ def case_rows(case: Case, mobs: dict | None = None) -> list[dict]:
 
 
 def run_study(cases: list[Case], mob, workers: int | None = None, progress="stderr",
-              scheduler=None) -> list[dict]:
+              scheduler=None, samples: int = 0, confidence: float = 0.9, seed: int = 0) -> list[dict]:
     """Simulate every case once and evaluate it at every receiver of ``mob`` (a Mobility, or
     {site name: mobility} for several sites sharing the forces); rows {[site,] speed_kmh,
     height_mm, defect_type, receiver, ppv_mm_s, vdb, kb_fmax, dominant_frequency_hz}, sorted by
@@ -123,12 +150,14 @@ def run_study(cases: list[Case], mob, workers: int | None = None, progress="stde
 
     ``workers`` processes (default one per core; 1: this process), or every case a task on the
     Dask cluster of ``scheduler`` (a ``tcp://HOST:PORT`` address or a dask.distributed Client):
-    the same rows either way."""
+    the same rows either way. ``samples`` > 0: every row with its ``confidence`` interval
+    (:func:`case_rows`; ``samples`` passages per case, cached per case)."""
     if not cases:
         raise ValueError("the study grid has no points")
     mobs = dict(mob) if isinstance(mob, dict) else {None: mob}
     if not mobs:
         raise ValueError("the study has no sites")
+    interval = (int(samples), float(confidence), int(seed))
     rows = []
     done = 0
     client = own = None
@@ -146,7 +175,7 @@ def run_study(cases: list[Case], mob, workers: int | None = None, progress="stde
     if client is not None:
         try:
             shared = client.scatter(mobs, broadcast=True)  # sent to each worker once
-            for fut in client.map(case_rows, cases, mobs=shared, pure=False):
+            for fut in client.map(case_rows, cases, mobs=shared, interval=interval, pure=False):
                 collect(fut.result())
         finally:
             if own:
@@ -155,10 +184,10 @@ def run_study(cases: list[Case], mob, workers: int | None = None, progress="stde
         workers = workers or os.cpu_count() or 1
         if workers == 1 or len(cases) == 1:
             for c in cases:
-                collect(case_rows(c, mobs))
+                collect(case_rows(c, mobs, interval, ensemble_workers=workers))
         else:
-            with cf.ProcessPoolExecutor(max_workers=min(workers, len(cases)), initializer=_set_mobilities,
-                                        initargs=(mobs,)) as ex:
+            with cf.ProcessPoolExecutor(max_workers=min(workers, len(cases)), initializer=_set_worker,
+                                        initargs=(mobs, interval)) as ex:
                 for fut in cf.as_completed([ex.submit(case_rows, c) for c in cases]):
                     collect(fut.result())
     site_order = {n: i for i, n in enumerate(mobs)}
@@ -227,6 +256,7 @@ def write_outputs(rows: list[dict], out_dir, title: str = "") -> list:
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     keys = ["defect_type", "height_mm", "speed_kmh", "receiver", "ppv_mm_s", "vdb", "kb_fmax", "dominant_frequency_hz"]
+    keys += [k for k in INTERVAL_KEYS if rows and k in rows[0]]
     with open(out / "study.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
         w.writeheader()
@@ -251,10 +281,15 @@ def write_outputs(rows: list[dict], out_dir, title: str = "") -> list:
             tab = pivot(rows, "ppv_mm_s", height_mm=h)[name]
             ax[0].plot(speeds, [tab[s] for s in speeds], styles[j % len(styles)], color=f"C{i}",
                        label=f"{name}, {h:g} mm")
+            if "ppv_mm_s_low" in rows[0]:  # the interval as a band
+                lo = pivot(rows, "ppv_mm_s_low", height_mm=h)[name]
+                hi = pivot(rows, "ppv_mm_s_high", height_mm=h)[name]
+                ax[0].fill_between(speeds, [lo[s] for s in speeds], [hi[s] for s in speeds], color=f"C{i}", alpha=0.15,
+                                   linewidth=0)
     ax[0].set_xlabel("speed [km/h]")
     ax[0].set_ylabel("PPV [mm/s]")
     ax[0].set_yscale("log")
-    ax[0].set_title("PPV against speed (seed 001 table 1)")
+    ax[0].set_title("PPV against speed (seed 001 table 1)" + (", shaded: the interval" if "ppv_mm_s_low" in rows[0] else ""))
     ax[0].legend(fontsize=7)
     for i, name in enumerate(receivers):
         for j, s in enumerate(speeds[:: max(1, len(speeds) // 3)]):
