@@ -137,6 +137,15 @@ def test_forces_are_cached_per_passage_and_a_broken_cache_file_is_recomputed():
     assert np.array_equal(again.u, ens.u) and np.array_equal(again.total, ens.total)
     other = unc.force_ensemble(dataclasses.replace(pi, speed_m_s=31 / 3.6), 10, seed=4, workers=1)
     assert not other.from_cache                                       # another speed: other forces
+    # both rails' mobilities equal: the same velocities as one mobility taken for both rails
+    from railvib.prediction.predict import RailMobilities
+    from railvib.prediction.site import load_site
+    from railvib.prediction.study import site_paths
+    mob = load_site(site_paths("seed001_like")[0]).prediction_mobility
+    one = unc.propagate(ens, mob, mobility_uncertain=False)
+    two = unc.propagate(ens, RailMobilities(mob, mob), mobility_uncertain=False)
+    for r in mob.receivers:
+        np.testing.assert_allclose(two.samples[r]["ppv_mm_s"], one.samples[r]["ppv_mm_s"], rtol=1e-9)
     for p in unc.cache_dir().glob("*.npz"):
         p.write_bytes(b"not an npz")
     third = unc.force_ensemble(pi, 10, seed=4, workers=1)

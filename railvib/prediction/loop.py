@@ -8,20 +8,27 @@ site's defect are simulated (railvib.physics) and turned into velocities at the 
 window and predicted are compared in dB (railvib.monitoring.passage_compare) with running
 statistics per receiver. Passages without a measured speed are predicted at ``nominal_speed_m_s``
 if given, and say so (speed_method "nominal"), else skipped.
+
+With ``interval_samples`` > 0 every passage is also predicted with its interval
+(railvib.prediction.uncertainty: the assumed vehicle/track values, the Hertz constant, the
+speed's uncertainty from the axle impacts and the mobility's random error drawn), and each
+receiver says whether the measured PPV lies inside it (``ppv_interval_mm_s``, ``ppv_inside``).
 """
 from __future__ import annotations
 
 import math
 import time
+import zlib
 
 import numpy as np
 
 from railvib.monitoring.passage_compare import ErrorStats, compare, metrics_of
+from railvib.prediction.uncertainty import PassageInputs, force_ensemble, propagate
 
 
 def compare_record(record, mob, defect, vehicles=None, track: str = "ballasted", nominal_speed_m_s=math.nan,
                    nominal_vehicle: str = "t2006", receivers=None, fs_out_hz: float = 2048.0,
-                   pad_s: float = 1.0) -> dict:
+                   pad_s: float = 1.0, interval_samples: int = 0, confidence: float = 0.9) -> dict:
     """{"passages": [...], "error_stats": {...}, "timing_s": {...}} for a record (railvib.io
     .tabular Record: channels named like the mobility's receivers, m/s) and a Defect ``defect``."""
     from railvib.analyze import comparator_settings, record_passages
@@ -66,8 +73,21 @@ def compare_record(record, mob, defect, vehicles=None, track: str = "ballasted",
         comps = compare(measured, predicted)
         stats.add(comps)
         timing["comparison_s"] += time.perf_counter() - t
+        rows_out = [c.as_dict() for c in comps]
+        if interval_samples:
+            t = time.perf_counter()
+            sd = (p["speed_uncertainty_kmh"] or 0.0) / 3.6 if measured_speed else 0.0
+            pi = PassageInputs(vehicle, track, defect, speed, sd)
+            ens = force_ensemble(pi, interval_samples, seed=zlib.crc32(str(p["passage_id"]).encode()), fs_hz=fs_out_hz)
+            iv = propagate(ens, mob, confidence)
+            for row in rows_out:
+                lo, hi = iv.bounds(row["receiver"], "ppv_mm_s")
+                ppv = measured[row["receiver"]]["ppv"] * 1e3
+                row.update(ppv_interval_mm_s=[lo, hi], ppv_measured_mm_s=ppv, ppv_inside=bool(lo <= ppv <= hi),
+                           largest_source=iv.largest_source(row["receiver"]))
+            timing["interval_s"] = timing.get("interval_s", 0.0) + time.perf_counter() - t
         out.append({**_head(p), "vehicle": vehicle, "speed_kmh": speed * 3.6, "speed_method": method,
-                    "receivers": [c.as_dict() for c in comps]})
+                    "receivers": rows_out})
     return {"passages": out, "error_stats": stats.as_dict(), "timing_s": timing}
 
 
@@ -87,3 +107,15 @@ def error_table(stats: dict, metric: str = "ppv") -> list[str]:
         std = "" if s["std_db"] is None or not np.isfinite(s["std_db"]) else f"{s['std_db']:7.2f}"
         lines.append(f"{r:<16} {s['n']:>3} {s['mean_db']:8.2f} {std:>7} {s['min_db']:6.2f} {s['max_db']:6.2f}")
     return lines
+
+
+def interval_coverage(passages: list[dict]) -> dict:
+    """The share of passages × receivers whose measured PPV lies inside its predicted interval,
+    with its binomial standard error, and the median width (high / low) [-]."""
+    inside = [r["ppv_inside"] for p in passages for r in p.get("receivers", []) if "ppv_inside" in r]
+    ratios = [r["ppv_interval_mm_s"][1] / r["ppv_interval_mm_s"][0] for p in passages
+              for r in p.get("receivers", []) if "ppv_inside" in r and r["ppv_interval_mm_s"][0]]
+    n = len(inside)
+    c = sum(inside) / n if n else math.nan
+    return {"n": n, "coverage": c, "standard_error": math.sqrt(c * (1 - c) / n) if n else math.nan,
+            "median_ratio": float(np.median(ratios)) if ratios else math.nan}

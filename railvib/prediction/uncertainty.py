@@ -38,169 +38,19 @@ import hashlib
 import math
 import os
 import pathlib
-import re
 
 import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
 from railvib.physics import Defect, Track, Vehicle, simulate_passage
-from railvib.physics.contact import hertz_constant_zhai
+from railvib.physics.draws import HERTZ_FACTOR, LABELS, UncertainInput, apply, model_inputs  # noqa: F401
 from railvib.prediction.mobility import Mobility
 from railvib.prediction.predict import ForceRecord, RailMobilities, force_record, predict_passage
 from railvib.progress import progress_line
 
 DEFAULT_CONFIDENCE = 0.9
 DEFAULT_SAMPLES = 96
-#: the Hertz constant's factor range (assumed, see the module docstring), drawn log-uniformly
-HERTZ_FACTOR = (0.7, 1.4)
-
-#: what a person calls the inputs that a provenance key covers (the key itself otherwise)
-LABELS = {
-    "wheelsets[*].mass_kg": "unsprung mass",
-    "wheelsets[*].resilient.tyre_mass_kg": "tyre mass",
-    "wheelsets[*].resilient.stiffness_n_m": "resilient wheel stiffness",
-    "wheelsets[*].resilient.damping_n_s_m": "resilient wheel damping",
-    "suspensions[primary_*].stiffness_n_m": "primary suspension stiffness",
-    "suspensions[primary_*].damping_n_s_m": "primary suspension damping",
-    "suspensions[secondary_*].stiffness_n_m": "secondary suspension stiffness",
-    "suspensions[secondary_*].damping_n_s_m": "secondary suspension damping",
-    "bodies[car_*].mass_kg": "car body mass",
-    "bodies[bogie_*].mass_kg": "bogie mass",
-    "rail.bending_stiffness_n_m2": "rail bending stiffness",
-    "support.pad_stiffness_n_m": "railpad stiffness",
-    "support.pad_damping_n_s_m": "railpad damping",
-    "support.sleeper_mass_kg": "sleeper mass",
-    "support.ballast_stiffness_n_m": "ballast stiffness",
-    "support.ballast_damping_n_s_m": "ballast damping",
-    "foundation.mass_kg": "foundation mass",
-    "foundation.stiffness_n_m": "foundation stiffness",
-    "foundation.damping_n_s_m": "foundation damping",
-    "foundation.coupling_stiffness_n_m": "foundation shear stiffness",
-    "foundation.coupling_damping_n_s_m": "foundation shear damping",
-}
-
-#: a track file's field path → the Track attribute (a foundation field: "foundation.<attribute>")
-TRACK_FIELDS = {
-    "rail.bending_stiffness_n_m2": "rail_bending_stiffness_n_m2", "rail.mass_kg_m": "rail_mass_kg_m",
-    "support.spacing_m": "sleeper_spacing_m", "support.pad_stiffness_n_m": "pad_stiffness_n_m",
-    "support.pad_damping_n_s_m": "pad_damping_n_s_m", "support.sleeper_mass_kg": "sleeper_mass_kg",
-    "support.ballast_stiffness_n_m": "ballast_stiffness_n_m", "support.ballast_damping_n_s_m": "ballast_damping_n_s_m",
-    "support.rail_seat_half_spacing_m": "rail_seat_half_spacing_m",
-    "support.sleeper_roll_inertia_kg_m2": "sleeper_roll_inertia_kg_m2",
-    "margin_m": "margin_m", "absorbing_ends.length_m": "absorbing_length_m",
-    "absorbing_ends.max_damping_rate_1_s": "absorbing_rate_1_s",
-}
-
-
-@dataclasses.dataclass(frozen=True)
-class UncertainInput:
-    """One drawn variable: ``kind`` vehicle | track | contact | speed | defect; ``key`` (the
-    provenance key, or "hertz_constant", "speed", "height"); ``label``; ``fields``: ((path, low,
-    high), ...) the fields it sets; ``scale`` "uniform" | "log" | "normal" (then low is the mean
-    and high the standard deviation)."""
-    kind: str
-    key: str
-    label: str
-    fields: tuple
-    scale: str
-
-    def values(self, u: float) -> list[tuple[str, float]]:
-        """(path, value) of every field at the unit draw u ∈ (0, 1)."""
-        out = []
-        for path, lo, hi in self.fields:
-            if self.scale == "log" and lo > 0:
-                out.append((path, lo * (hi / lo) ** u))
-            elif self.scale == "normal":
-                out.append((path, lo + hi * float(stats.norm.ppf(u))))
-            else:
-                out.append((path, lo + (hi - lo) * u))
-        return out
-
-    def as_dict(self) -> dict:
-        return {"kind": self.kind, "key": self.key, "label": self.label, "scale": self.scale,
-                "fields": [[p, lo, hi] for p, lo, hi in self.fields]}
-
-
-def provenance_inputs(provenance: dict, kind: str) -> list[UncertainInput]:
-    """One input per provenance key of the assumed values of a Vehicle or Track (``.provenance``)."""
-    by_key: dict = {}
-    for path, p in provenance.items():
-        if p.kind != "assumed" or p.low is None or p.high is None or p.high <= p.low:
-            continue
-        by_key.setdefault(p.key, []).append((path, float(p.low), float(p.high)))
-    return [UncertainInput(kind, key, LABELS.get(key, key), tuple(fields), "uniform")
-            for key, fields in by_key.items()]
-
-
-def _factor_keys(data_path) -> set:
-    """The provenance keys of a YAML file given with ``factor:`` (drawn log-uniformly)."""
-    from railvib.config import load_yaml
-    try:
-        sec = load_yaml(data_path).get("provenance") or {}
-    except Exception:  # noqa: BLE001 - a Vehicle built in memory has no file
-        return set()
-    return {str(k) for k, v in sec.items() if isinstance(v, dict) and "factor" in v}
-
-
-def model_inputs(vehicle: Vehicle, track: Track) -> list[UncertainInput]:
-    """The assumed inputs of a vehicle and a track, and the Hertz constant's factor."""
-    out = []
-    for obj, kind in ((vehicle, "vehicle"), (track, "track")):
-        factors = _factor_keys(obj.source) if obj.source and obj.source != "<memory>" else set()
-        for inp in provenance_inputs(obj.provenance, kind):
-            scale = "log" if inp.key in factors else "uniform"
-            out.append(dataclasses.replace(inp, scale=scale))
-    k_h = vehicle.hertz_constant_n_m1p5 or hertz_constant_zhai(vehicle.wheel_radius_m)
-    out.append(UncertainInput("contact", "hertz_constant", "Hertz contact constant",
-                              (("hertz_constant_n_m1p5", HERTZ_FACTOR[0] * k_h, HERTZ_FACTOR[1] * k_h),), "log"))
-    return out
-
-
-_ITEM = re.compile(r"^(\w+)\[([^\]]+)\]\.(.+)$")
-
-
-def _set_vehicle(veh: Vehicle, path: str, value: float) -> Vehicle:
-    m = _ITEM.match(path)
-    if m is None:
-        return dataclasses.replace(veh, **{path: value})
-    group, name, attr = m.groups()
-    items = list(getattr(veh, group))
-    idx = next((i for i, it in enumerate(items) if it.name == name), None)
-    if idx is None:
-        idx = int(name)
-    it = items[idx]
-    if "." in attr:  # wheelsets[ws1].resilient.stiffness_n_m
-        sub, a = attr.split(".", 1)
-        it = dataclasses.replace(it, **{sub: dataclasses.replace(getattr(it, sub), **{a: value})})
-    else:
-        it = dataclasses.replace(it, **{attr: value})
-    items[idx] = it
-    return dataclasses.replace(veh, **{group: tuple(items)})
-
-
-def _set_track(trk: Track, path: str, value: float) -> Track:
-    if path.startswith("foundation."):
-        return dataclasses.replace(trk, foundation=dataclasses.replace(trk.foundation, **{path[11:]: value}))
-    if path not in TRACK_FIELDS:
-        raise KeyError(f"track field {path!r} has no Track attribute (uncertainty.TRACK_FIELDS)")
-    return dataclasses.replace(trk, **{TRACK_FIELDS[path]: value})
-
-
-def apply(vehicle: Vehicle, track: Track, inputs, u) -> tuple[Vehicle, Track, dict]:
-    """(vehicle, track, {"speed": ..., "height": ...}) with every input at its unit draw u[k]."""
-    other = {}
-    for inp, uk in zip(inputs, u):
-        for path, value in inp.values(float(uk)):
-            if inp.kind == "vehicle" or inp.kind == "contact":
-                vehicle = _set_vehicle(vehicle, path, value)
-            elif inp.kind == "track":
-                track = _set_track(track, path, value)
-            else:
-                other[inp.kind] = value
-    return vehicle, track, other
-
-
 @dataclasses.dataclass
 class PassageInputs:
     """A passage to predict and what is uncertain about it.
@@ -246,18 +96,23 @@ class PassageInputs:
 @dataclasses.dataclass
 class ForceEnsemble:
     """The forces of every sample: ``u`` [n, k] the unit draws of ``inputs``; ``total`` [n, m] the
-    total dynamic force [N] (ForceRecord.total_dynamic_force_n), ``left``/``right`` [n, m] each
-    rail's (None for a defect on both rails), on the grid t0_s + i / fs_hz; ``nominal``: the
-    ForceRecord of the nominal passage at fs_hz."""
+    total dynamic force [N] over every contact (ForceRecord.total_dynamic_force_n: what a one-rail
+    mobility taken for both rails multiplies), ``left``/``right`` [n, m] each rail's
+    (ForceRecord.rail_dynamic_force_n: what each rail's mobility multiplies), on the grid
+    t0_s + i / fs_hz; ``nominal``: the ForceRecord of the nominal passage at fs_hz."""
     inputs: list
     u: np.ndarray
     total: np.ndarray
-    left: np.ndarray | None
-    right: np.ndarray | None
+    left: np.ndarray
+    right: np.ndarray
     t0_s: float
     fs_hz: float
     nominal: ForceRecord
     from_cache: bool = False
+
+
+#: the cache files' layout (u, total, left, right): a new layout is a new key
+CACHE_FORMAT = "2"
 
 
 def _physics_digest() -> str:
@@ -277,7 +132,8 @@ def cache_dir() -> pathlib.Path:
 def _key(pi: PassageInputs, inputs, samples: int, seed: int, fs_hz: float) -> str:
     h = hashlib.sha256()
     for part in (repr(pi.vehicle), repr(pi.track), repr(pi.defect), repr(float(pi.speed_m_s)),
-                 repr([i.as_dict() for i in inputs]), repr((samples, seed, float(fs_hz))), _physics_digest()):
+                 repr([i.as_dict() for i in inputs]), repr((samples, seed, float(fs_hz))), _physics_digest(),
+                 CACHE_FORMAT):
         h.update(part.encode())
     return h.hexdigest()[:24]
 
@@ -285,13 +141,9 @@ def _key(pi: PassageInputs, inputs, samples: int, seed: int, fs_hz: float) -> st
 def _sample_forces(args):
     """One sample (in a worker): (index, total, left, right) at fs_hz."""
     i, vehicle, track, defect, speed, fs_hz, n = args
-    res = simulate_passage(vehicle, track, defect, speed)
-    rec = force_record(res, fs_hz)
-    two = rec.rails and any(r != "both" for r in rec.rails)
-    total = _fit(rec.total_dynamic_force_n(), n)
-    left = _fit(rec.rail_dynamic_force_n("left"), n) if two else None
-    right = _fit(rec.rail_dynamic_force_n("right"), n) if two else None
-    return i, total, left, right
+    rec = force_record(simulate_passage(vehicle, track, defect, speed), fs_hz)
+    return (i, _fit(rec.total_dynamic_force_n(), n), _fit(rec.rail_dynamic_force_n("left"), n),
+            _fit(rec.rail_dynamic_force_n("right"), n))
 
 
 def _fit(x, n):
@@ -319,8 +171,8 @@ def force_ensemble(pi: PassageInputs, samples: int = DEFAULT_SAMPLES, seed: int 
     if use_cache and path.is_file():
         try:
             z = np.load(path)
-            lr = (z["left"], z["right"]) if "left" in z.files else (None, None)
-            return ForceEnsemble(inputs, z["u"], z["total"], *lr, float(nominal.time_s[0]), fs_hz, nominal, True)
+            return ForceEnsemble(inputs, z["u"], z["total"], z["left"], z["right"], float(nominal.time_s[0]), fs_hz,
+                                 nominal, True)
         except (OSError, ValueError, KeyError):
             pass  # a broken cache file is recomputed
     u = qmc.LatinHypercube(d=max(len(inputs), 1), seed=seed).random(samples)[:, :len(inputs)]
@@ -330,19 +182,13 @@ def force_ensemble(pi: PassageInputs, samples: int = DEFAULT_SAMPLES, seed: int 
         speed = float(np.clip(other.get("speed", pi.speed_m_s), 0.2 * pi.speed_m_s, min(100.0, 5 * pi.speed_m_s)))
         defect = pi.defect if "defect" not in other else dataclasses.replace(pi.defect, height_m=other["defect"])
         tasks.append((i, veh, trk, defect, speed, fs_hz, n))
-    total = np.zeros((samples, n))
-    left = right = None
+    total, left, right = np.zeros((samples, n)), np.zeros((samples, n)), np.zeros((samples, n))
     done = 0
     progress_line(0, samples, progress, label="interval", what="samples")
 
     def collect(out):
-        nonlocal done, left, right
-        i, t, lf, rt = out
-        total[i] = t
-        if lf is not None:
-            if left is None:
-                left, right = np.zeros((samples, n)), np.zeros((samples, n))
-            left[i], right[i] = lf, rt
+        nonlocal done
+        i, total[i], left[i], right[i] = out
         done += 1
         progress_line(done, samples, progress, label="interval", what="samples")
 
@@ -358,9 +204,8 @@ def force_ensemble(pi: PassageInputs, samples: int = DEFAULT_SAMPLES, seed: int 
     if use_cache:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            extra = {} if left is None else {"left": left, "right": right}
             tmp = path.with_suffix(".tmp.npz")
-            np.savez_compressed(tmp, u=u, total=total, **extra)
+            np.savez_compressed(tmp, u=u, total=total, left=left, right=right)
             tmp.replace(path)
         except OSError:
             pass  # a read-only home: no cache, the same interval
@@ -383,7 +228,7 @@ def _velocities(ens: ForceEnsemble, i: int | None, mob) -> np.ndarray:
     """Velocity [n_receivers, m] of sample i (None: the nominal forces) through ``mob``."""
     if i is None:
         return predict_passage(ens.nominal, mob)[1]
-    if isinstance(mob, RailMobilities) and ens.left is not None:
+    if isinstance(mob, RailMobilities):
         rec = ForceRecord(ens.t0_s + np.arange(ens.total.shape[1]) / ens.fs_hz, np.vstack([ens.left[i], ens.right[i]]),
                           ens.fs_hz, np.zeros(2), 1, ["l_left", "r_right"])
     else:
@@ -489,9 +334,7 @@ def fixed_force_ensemble(rec: ForceRecord, samples: int = DEFAULT_SAMPLES) -> Fo
     defect are not known): its interval holds the mobility's random error only."""
     if samples < 10:
         raise ValueError(f"an interval needs at least 10 samples, got {samples}")
-    two = any(r != "both" for r in rec.rails)
     tile = lambda x: np.broadcast_to(x, (samples, x.size))  # noqa: E731
     return ForceEnsemble([], np.zeros((samples, 0)), tile(rec.total_dynamic_force_n()),
-                         tile(rec.rail_dynamic_force_n("left")) if two else None,
-                         tile(rec.rail_dynamic_force_n("right")) if two else None,
+                         tile(rec.rail_dynamic_force_n("left")), tile(rec.rail_dynamic_force_n("right")),
                          float(rec.time_s[0]), rec.fs_hz, rec)

@@ -149,6 +149,8 @@ class WorldConfig:
         """Quarter-wavelength resonances of the surface layer (vertical c_p/4H, horizontal c_s/4H) [Hz]."""
         return self.p_wave_speed_m_s / (4 * self.layer_thickness_m), \
             self.shear_wave_speed_m_s / (4 * self.layer_thickness_m)
+    # each passage's vehicle and track drawn from their provenance ranges (railvib.physics.draws)
+    draw_model: bool = False
 
 
 def _range(f: Fields, key, default=None, *, positive=False, nonnegative=False, scale=1.0) -> tuple:
@@ -219,7 +221,7 @@ def load_world(path) -> WorldConfig:
             raise ConfigError(path, line.name("irregularity_class"), "an AAR class 1..6 or null", irr, has_got=True)
 
     tr = top.mapping("traffic")
-    tr.reject_unknown(("vehicles", "speed_kmh", "interval_s", "first_passage_s"))
+    tr.reject_unknown(("vehicles", "speed_kmh", "interval_s", "first_passage_s", "draw_model"))
     mix = []
     for v in tr.items("vehicles"):
         v.reject_unknown(("vehicle", "share", "payload_t"))
@@ -323,6 +325,7 @@ def load_world(path) -> WorldConfig:
         track=track, gauge_m=gauge, defect=defect,
         irregularity_class=irr, vehicles=tuple(mix), speed_m_s=speed, interval_s=interval,
         first_passage_s=tr.number("first_passage_s", 10.0, nonnegative=True),
+        draw_model=tr.boolean("draw_model", False),
         shear_wave_speed_m_s=g.number("shear_wave_speed_m_s", positive=True),
         poisson_ratio=g.number("poisson_ratio", 0.33, minimum=0.0, maximum=0.45),
         density_kg_m3=g.number("density_kg_m3", 1900.0, positive=True),

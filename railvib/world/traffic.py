@@ -21,6 +21,7 @@ from railvib.world.config import WorldConfig
 #: random streams (the second entry of each Generator's seed)
 STREAM_TIMETABLE, STREAM_TRACK, STREAM_MICROTREMOR, STREAM_WARMUP, STREAM_ROAD, STREAM_SELF_NOISE, STREAM_DROP = \
     1, 2, 3, 4, 5, 6, 7
+STREAM_MODEL = 8
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,10 +63,11 @@ class Timetable:
 
 
 def loaded_vehicle(name, payload_kg: float):
-    """The vehicle with ``payload_kg`` [kg] added to its car bodies (the bodies that do not sit on a
-    wheelset's suspension), in proportion to their masses; pitch inertias scale with the mass."""
-    from railvib.physics import load_vehicle
-    veh = load_vehicle(name)
+    """The vehicle (a name, a path or a Vehicle) with ``payload_kg`` [kg] added to its car bodies (the
+    bodies that do not sit on a wheelset's suspension), in proportion to their masses; pitch inertias
+    scale with the mass."""
+    from railvib.physics import Vehicle, load_vehicle
+    veh = name if isinstance(name, Vehicle) else load_vehicle(name)
     if payload_kg <= 0:
         return veh
     wheelsets = {w.name for w in veh.wheelsets}
@@ -88,6 +90,23 @@ def physics_defect(cfg: WorldConfig):
     return Defect(d.kind, d.height_m, d.length_m)
 
 
+def drawn_model(cfg: WorldConfig, passage: Passage, seed: int):
+    """(vehicle, track, {provenance key: value}) of a passage: the shipped ones, or with
+    ``traffic.draw_model`` every assumed value drawn from its provenance range (railvib.physics
+    .draws, one draw per passage: its own tram on its own stretch of track, so that passages are
+    independent trials of the prediction's interval)."""
+    from railvib.physics import load_track, load_vehicle
+    from railvib.physics.draws import apply, model_inputs
+    veh, trk = load_vehicle(passage.vehicle), load_track(cfg.track)
+    if not cfg.draw_model:
+        return veh, trk, {}
+    inputs = model_inputs(veh, trk)
+    u = np.random.default_rng([seed, STREAM_MODEL, passage.index]).random(len(inputs))
+    veh, trk, _ = apply(veh, trk, inputs, u)
+    values = {f"{i.kind}:{i.key}": i.values(float(x))[0][1] for i, x in zip(inputs, u)}
+    return veh, trk, values
+
+
 def simulate(cfg: WorldConfig, passage: Passage, seed: int, *, with_defect: bool = True):
     """The PassageResult of ``passage`` (see the module docstring); ``with_defect`` False: plain track
     (the rail without the defect when the world's defect is on one rail only)."""
@@ -102,7 +121,8 @@ def simulate(cfg: WorldConfig, passage: Passage, seed: int, *, with_defect: bool
         # cheap (the irregularity's shortest wavelength, 1 m, still spans > 20 rolling steps at 100 km/h)
         kw = dict(irregularity_class=irr, rng=np.random.default_rng([seed, STREAM_TRACK]), coarse_factor=16)
     defect = physics_defect(cfg) if with_defect else None
-    return simulate_passage(loaded_vehicle(passage.vehicle, passage.payload_kg), cfg.track, defect, v,
+    veh, trk, _ = drawn_model(cfg, passage, seed)
+    return simulate_passage(loaded_vehicle(veh, passage.payload_kg), trk, defect, v,
                             lead_in_s=lead, run_out_s=lead, **kw)
 
 

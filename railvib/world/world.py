@@ -31,7 +31,7 @@ from railvib.world.config import WorldConfig, load_world, resolve_world_path
 from railvib.world.ground import Ground
 from railvib.world.instrument import Adc, Geophone
 from railvib.world.noise import Microtremor, RoadTraffic, self_noise
-from railvib.world.traffic import Passage, Timetable, rail_forces
+from railvib.world.traffic import Passage, Timetable, drawn_model, rail_forces
 
 ANTI_ALIAS = 0.4        # forces are low-passed at this fraction of the world's sample rate
 PRE_S = 0.25            # responses start this long before the forces that cause them [s]
@@ -270,7 +270,9 @@ class World:
                        "peak_force_n": [float(v) for v in res.peak_force_n],
                        "static_wheel_load_n": [float(v) for v in res.static_wheel_load_n],
                        "window_s": [self.time_s(resp.i0), self.time_s(resp.i1)],
-                       "ppv_true_mm_s": ppv, "ppv_geophone_mm_s": ppv_geo})
+                       "ppv_true_mm_s": ppv, "ppv_geophone_mm_s": ppv_geo,
+                       # traffic.draw_model: the passage's drawn vehicle and track values ({} otherwise)
+                       "model_draw": drawn_model(cfg, p, self.seed)[2]})
         return resp
 
     # ------------------------------------------------------------------ samples
