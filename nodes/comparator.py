@@ -54,13 +54,16 @@ from railvib import topics
 from railvib.node_specs import NODE_PARAMETERS
 from railvib.evaluation import EvaluationSettings
 from railvib.monitoring import axle_speed
-from railvib.evaluation import ppv_limit_m_s
 from railvib.monitoring.comparator import ChunkIn, Comparator
 from railvib.monitoring.comparator_params import settings_from_params
 from railvib.monitoring.passage_compare import (ErrorStats, compare, force_record_of_msg, measured_of_passage,
                                                 predicted_of_forces)
 from nodes import qos
-from nodes.ros_util import ERROR, OK, WARN, declare, diagnostic_array, from_stamp, spin_node, status, to_stamp
+from nodes.ros_util import (ERROR, NO_INTERVAL, OK, WARN, alarm_msg, declare, diagnostic_array, from_stamp, spin_node,
+                             status, to_stamp)
+from railvib.physics import Defect
+from railvib.prediction.predicted_alarm import predicted_alarm
+from railvib.prediction.uncertainty import IntervalCoverage, passage_intervals
 
 PARAMETERS = NODE_PARAMETERS["comparator"]
 
@@ -111,7 +114,13 @@ class ComparatorNode(Node):
         self.compared = {}          # passage_id → comparisons (published again with the prediction)
         self.stats_db = ErrorStats()
         self.prediction_jobs = queue.Queue()
-        self.predictions = {"compared": 0, "failed": 0, "unknown_passage": 0, "last_error": ""}
+        self.predictions = {"compared": 0, "failed": 0, "unknown_passage": 0, "last_error": "", "intervals": 0}
+        self.interval_samples, self.interval_confidence = p["interval_samples"], p["interval_confidence"]
+        if self.interval_samples and not (10 <= self.interval_samples <= 5000 and 0 < self.interval_confidence < 1):
+            raise ValueError(f"interval_samples must be 0 or 10..5000 and interval_confidence in (0, 1), got "
+                             f"{self.interval_samples} and {self.interval_confidence}")
+        self.interval_pool = None   # one process of its own for the interval's passages (spawned: no fork of DDS)
+        self.coverage = IntervalCoverage()
         if p["site_file"]:
             from railvib.prediction.site import load_site
             self.site = load_site(p["site_file"])
@@ -348,9 +357,17 @@ class ComparatorNode(Node):
                 while len(self.compared) > 50:
                     self.compared.pop(next(iter(self.compared)))
                 self.predictions["compared"] += 1
-                for c in comps:
-                    self._predicted_alarm(po, m, c)
+                if not self.interval_samples:
+                    for c in comps:
+                        self._predicted_alarm(po, m, c)
                 self.pub_passage.publish(self.passage_msg(po, comps, m))
+                if self.interval_samples:   # the passage again, with its interval, and the alarms by it
+                    intervals = self._interval(m, comps)
+                    self.coverage.add(intervals)
+                    self.predictions["intervals"] += 1
+                    for c in comps:
+                        self._predicted_alarm(po, m, c, intervals.get(c.receiver))
+                    self.pub_passage.publish(self.passage_msg(po, comps, m, intervals))
                 if self.watch is not None and po.speed_method == axle_speed.AXLE_SPACING:
                     self._watch(po)
                 self.get_logger().info(f"passage {po.passage_id}: predicted vs measured PPV " + ", ".join(
@@ -385,25 +402,30 @@ class ComparatorNode(Node):
             a.text = f"MAINTENANCE WARNING {self.site.name}: {self.site.defect['type']} {res.warning}"
             self.pub_alarm.publish(a)
 
-    def _predicted_alarm(self, po, m, c):
-        """A predicted DIN 4150-3 exceedance at a site receiver: a VibrationAlarm, source PREDICTED."""
+    def _interval(self, m, comps) -> dict:
+        """{receiver: ReceiverInterval} of a passage's prediction (railvib.prediction.uncertainty)."""
+        import concurrent.futures as cf
+        import multiprocessing
+        if self.interval_pool is None:
+            self.interval_pool = cf.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        d = m.defect
+        return passage_intervals(m.vehicle, m.track, Defect(d.type, d.height, d.length, rails=d.rails or "both"),
+                                 m.speed, m.speed_uncertainty, self.site.prediction_mobility,
+                                 [c.receiver for c in comps], self.interval_samples, self.interval_confidence,
+                                 self.prediction_rate_hz, executor=self.interval_pool,
+                                 measured_ppv_m_s={c.receiver: c.measured.get("ppv", math.nan) for c in comps},
+                                 seed_text=m.passage_id)
+
+    def _predicted_alarm(self, po, m, c, interval=None):
+        """A predicted DIN 4150-3 exceedance at a site receiver (railvib.prediction.predicted_alarm):
+        a VibrationAlarm, source PREDICTED; with the interval, ALARM or WARNING by where it is exceeded."""
         r = next(x for x in self.site.receivers if x.name == c.receiver)
         ev = EvaluationSettings(line=self.site.line, location=r.location)
-        ppv, f = c.predicted["ppv"], c.predicted.get("dominant_frequency_hz", math.nan)
-        limit = ppv_limit_m_s(f, ev)
-        if not ppv > limit:
-            return
-        a = VibrationAlarm()
-        a.header.stamp = to_stamp(po.t_start_s)
-        a.header.frame_id = r.sensor_id
-        a.severity, a.source = VibrationAlarm.SEVERITY_ALARM, VibrationAlarm.SOURCE_PREDICTED
-        a.standard, a.clause = "DIN 4150-3", ev.din4150_3_class
-        a.sensor_id, a.axis, a.quantity = r.sensor_id, r.axis, "ppv"
-        a.value, a.limit, a.frequency, a.passage_id = float(ppv), float(limit), float(f), po.passage_id
-        a.text = (f"PREDICTED ALARM DIN 4150-3 {ev.din4150_3_class}: {c.receiver} PPV {ppv * 1e3:.2f} mm/s at "
-                  f"{f:.1f} Hz, limit {limit * 1e3:.2f} mm/s ({m.vehicle} at {m.speed * 3.6:.0f} km/h over "
-                  f"{m.defect.type} {m.defect.height * 1e3:g} mm)")
-        self.pub_alarm.publish(a)
+        al = predicted_alarm(c.receiver, c.predicted["ppv"], c.predicted.get("dominant_frequency_hz", math.nan), ev,
+                             f"{m.vehicle} at {m.speed * 3.6:.0f} km/h over {m.defect.type} {m.defect.height * 1e3:g} mm",
+                             interval.ppv_m_s if interval is not None else None, self.interval_confidence)
+        if al is not None:
+            self.pub_alarm.publish(alarm_msg(al, r.sensor_id, r.axis, po.passage_id, po.t_start_s))
 
     def close(self):
         """Publish the passages still being estimated (up to 10 s) and the running DIN 4150-2 periods
@@ -418,6 +440,8 @@ class ComparatorNode(Node):
         while self.pending > 0 and time.monotonic() < t_end:
             time.sleep(0.05)
         self.estimates.put(None)
+        if self.interval_pool is not None:
+            self.interval_pool.shutdown(wait=False, cancel_futures=True)
         if self.snap is not None:       # what the open snapshots have so far, marked incomplete
             for s in self.snap.flush():
                 self.snap_jobs.put(s)
@@ -473,9 +497,10 @@ class ComparatorNode(Node):
             st = self.stats_db.get(f"{mo.sensor_id}/{ax.axis}", "ppv")
             ax.compared_passages = int(st["n"])
             ax.ppv_error_db_mean, ax.ppv_error_db_std = float(st["mean_db"]), float(st["std_db"])
+            ax.interval_passages, ax.ppv_interval_coverage = self.coverage.coverage(f"{mo.sensor_id}/{ax.axis}")
         return m
 
-    def passage_msg(self, po, comps=(), forces=None) -> PassageEvent:
+    def passage_msg(self, po, comps=(), forces=None, intervals=None) -> PassageEvent:
         m = PassageEvent()
         m.header.stamp = to_stamp(po.t_start_s)
         m.passage_id, m.origin = po.passage_id, PassageEvent.ORIGIN_DETECTED
@@ -507,7 +532,7 @@ class ComparatorNode(Node):
                 measured_kb_fmax=kb, predicted_kb_fmax=float(pred.get("kb_fmax", nan)),
                 measured_vdb=float(po.vdb.get(f"{s}/{a}", nan)), predicted_vdb=float(pred.get("vdb", nan)),
                 ppv_error_db=float(err.get("ppv", nan)), kb_fmax_error_db=float(err.get("kb_fmax", nan)),
-                vdb_error_db=float(err.get("vdb", nan))))
+                vdb_error_db=float(err.get("vdb", nan)), **interval_fields((intervals or {}).get(f"{s}/{a}"))))
         if forces is not None:
             m.defect = forces.defect
         return m
@@ -557,7 +582,8 @@ class ComparatorNode(Node):
             pr = self.predictions
             sts.append(status("railvib comparator: prediction", WARN if pr["failed"] else OK,
                               pr["last_error"] or f"site {self.site.name}", passages_compared=pr["compared"],
-                              failures=pr["failed"], forces_of_unknown_passages=pr["unknown_passage"]))
+                              failures=pr["failed"], forces_of_unknown_passages=pr["unknown_passage"],
+                              passages_with_interval=pr["intervals"], interval_samples=self.interval_samples))
         self.proc_s = self.proc_s[-1000:]
         self.pub_diag.publish(diagnostic_array(self, sts))
 
@@ -585,6 +611,17 @@ def snapshot_items(s) -> list:
     return items
 
 
+def interval_fields(iv) -> dict:
+    """The SensorPassageResult fields of a ReceiverInterval (railvib.prediction.uncertainty; None: NaN)."""
+    if iv is None:
+        return dict(NO_INTERVAL)
+    return dict(interval_confidence=float(iv.confidence), predicted_ppv_low=_f(iv.ppv_m_s[0]),
+                predicted_ppv_high=_f(iv.ppv_m_s[1]), predicted_kb_fmax_low=_f(iv.kb_fmax[0]),
+                predicted_kb_fmax_high=_f(iv.kb_fmax[1]), predicted_vdb_low=_f(iv.vdb[0]),
+                predicted_vdb_high=_f(iv.vdb[1]), interval_largest_source=iv.largest_source,
+                measured_ppv_inside_interval=bool(iv.inside))
+
+
 def _f(x) -> float:
     return float("nan") if x is None else float(x)
 
@@ -598,3 +635,4 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main(sys.argv))
+

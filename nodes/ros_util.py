@@ -39,6 +39,30 @@ def from_stamp(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+#: the interval fields of a SensorPassageResult without an interval (a message's float default is 0)
+NO_INTERVAL = {"interval_confidence": math.nan, "predicted_ppv_low": math.nan, "predicted_ppv_high": math.nan,
+               "predicted_kb_fmax_low": math.nan, "predicted_kb_fmax_high": math.nan, "predicted_vdb_low": math.nan,
+               "predicted_vdb_high": math.nan, "interval_largest_source": "", "measured_ppv_inside_interval": False}
+
+
+def alarm_msg(al, sensor_id: str, axis: str, passage_id: str, stamp_s: float):
+    """A railvib_msgs/VibrationAlarm (source PREDICTED) of a core PredictedAlarm
+    (railvib.prediction.predicted_alarm), stamped ``stamp_s`` [s] on the sample clock."""
+    from railvib_msgs.msg import VibrationAlarm
+    a = VibrationAlarm()
+    a.header.stamp = to_stamp(stamp_s)
+    a.header.frame_id = sensor_id
+    a.severity = VibrationAlarm.SEVERITY_WARNING if al.severity == "warning" else VibrationAlarm.SEVERITY_ALARM
+    a.source = VibrationAlarm.SOURCE_PREDICTED
+    a.standard, a.clause = al.standard, al.clause
+    a.sensor_id, a.axis, a.quantity = sensor_id, axis, "ppv"
+    a.value, a.limit, a.frequency, a.passage_id = al.ppv_m_s, al.limit_m_s, al.frequency_hz, passage_id
+    a.level = 1.0  # the guideline value itself
+    a.exceeded_at = al.exceeded_at if al.interval_m_s is not None else ""
+    a.text = al.text
+    return a
+
+
 def qos_for(topic: str):
     """The QoS railvib uses on ``topic`` (publishers and subscribers alike)."""
     if topic.startswith(topics.SENSOR_PREFIX):

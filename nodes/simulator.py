@@ -42,7 +42,8 @@ from railvib_msgs.msg import ForceHistory, PassageEvent, SensorPassageResult, Vi
 from railvib import topics
 from railvib.node_specs import NODE_PARAMETERS
 from nodes import qos
-from nodes.ros_util import ERROR, OK, WARN, declare, diagnostic_array, from_stamp, spin_node, status, to_stamp
+from nodes.ros_util import (ERROR, NO_INTERVAL, OK, WARN, alarm_msg, declare, diagnostic_array, from_stamp, spin_node, status,
+                             to_stamp)
 
 PARAMETERS = NODE_PARAMETERS["simulator"]
 
@@ -90,6 +91,7 @@ class Simulator(Node):
         self.failing_since = None   # monotonic time of the last failure not yet followed by a good request
         self.seen = set()
         self.incoming = {}
+        self.speed_sd = {}          # passage_id → the speed's standard uncertainty [m/s] of its request
         self.worker = threading.Thread(target=self._work, daemon=True)
         self.worker.start()
 
@@ -114,6 +116,8 @@ class Simulator(Node):
                  self.p["defect_id"], 0.0, "both")
         self.stats["requests"] += 1
         self.incoming[m.passage_id] = m
+        self.speed_sd[m.passage_id] = (float(m.speed_uncertainty) if math.isfinite(m.speed) and m.speed > 0
+                                       and math.isfinite(m.speed_uncertainty) else math.nan)
         self.jobs.put((m.passage_id, from_stamp(m.start) if m.start.sec or m.start.nanosec else time.time(),
                        vehicle, speed, d))
 
@@ -175,6 +179,8 @@ class Simulator(Node):
         m.defect.type, m.defect.height, m.defect.length = d[0], float(d[1]), float(d[2])
         m.defect.id, m.defect.position, m.defect.rails = d[3], float(d[4]), d[5]
         m.rails = d[5]
+        m.track = self.p["track"]
+        m.speed_uncertainty = self.speed_sd.pop(pid, math.nan)
         m.sample_rate = float(rec.fs_hz)
         m.static_wheel_load = float(np.mean(res.static_wheel_load_n))
         per_wheelset = 1 if res.contacts_per_row == 2 else 2  # rows per wheelset: half vehicle, two rails
@@ -187,7 +193,8 @@ class Simulator(Node):
     def predict(self, pid, vehicle, speed, d, res, fs, names, v):
         """Hybrid prediction at the site's receivers (v [m/s] at fs [Hz] from site_prediction)
         → PassageEvent (+ predicted alarms)."""
-        from railvib.evaluation import EvaluationSettings, ppv_limit_m_s
+        from railvib.evaluation import EvaluationSettings
+        from railvib.prediction.predicted_alarm import predicted_alarm
         from railvib.signal.meter import analyze_record
         site = self.site
         metr = analyze_record(v, fs, names)
@@ -215,23 +222,15 @@ class Simulator(Node):
             out.sensors.append(SensorPassageResult(
                 sensor_id=r.sensor_id, axis=r.axis,
                 measured_ppv=mm.measured_ppv if mm else math.nan, predicted_ppv=metr[name].ppv_m_s,
-                measured_kb_fmax=mm.measured_kb_fmax if mm else math.nan, predicted_kb_fmax=metr[name].kb_fmax))
+                measured_kb_fmax=mm.measured_kb_fmax if mm else math.nan, predicted_kb_fmax=metr[name].kb_fmax,
+                **NO_INTERVAL))
             ev = EvaluationSettings(line=site.line, location=r.location)
-            limit = ppv_limit_m_s(metr[name].dominant_frequency_hz, ev)
-            if metr[name].ppv_m_s > limit:
-                a = VibrationAlarm()
+            al = predicted_alarm(name, metr[name].ppv_m_s, metr[name].dominant_frequency_hz, ev,
+                                 f"{vehicle} at {speed * 3.6:.0f} km/h over {d[0]} {d[1] * 1e3:g} mm")
+            if al is not None:
                 # the detected passage starts at the first impact: align the force record on it
-                a.header.stamp = to_stamp(t0 + metr[name].peak_time_s - float(res.impact_time_s[0]))
-                a.header.frame_id = r.sensor_id
-                a.severity, a.source = VibrationAlarm.SEVERITY_ALARM, VibrationAlarm.SOURCE_PREDICTED
-                a.standard, a.clause = "DIN 4150-3", ev.din4150_3_class
-                a.sensor_id, a.axis, a.quantity = r.sensor_id, r.axis, "ppv"
-                a.value, a.limit, a.frequency = metr[name].ppv_m_s, limit, metr[name].dominant_frequency_hz
-                a.passage_id = pid
-                a.text = (f"PREDICTED ALARM DIN 4150-3 {ev.din4150_3_class}: {name} PPV {metr[name].ppv_mm_s:.2f} mm/s "
-                          f"at {metr[name].dominant_frequency_hz:.1f} Hz, limit {limit * 1e3:.2f} mm/s "
-                          f"({vehicle} at {speed * 3.6:.0f} km/h over {d[0]} {d[1] * 1e3:g} mm)")
-                self.pub_alarm.publish(a)
+                self.pub_alarm.publish(alarm_msg(al, r.sensor_id, r.axis, pid,
+                                                 t0 + metr[name].peak_time_s - float(res.impact_time_s[0])))
         self.seen.add(pid)
         self.pub_passage.publish(out)
         self.get_logger().info("predicted: " + ", ".join(f"{n} PPV {metr[n].ppv_mm_s:.2f} mm/s" for n in names))

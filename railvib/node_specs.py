@@ -57,6 +57,9 @@ NODE_PARAMETERS = MappingProxyType({
         "nominal_speed_kmh": (float, 0.0, "fallback speed when there is no estimate [km/h] (0: none, NaN in the event)"),
         "site_file": (str, "", "site YAML (config/sites): compare each passage with its prediction from /railvib/forces"),
         "prediction_rate_hz": (float, 2048.0, "rate the predicted velocity is evaluated at [Hz]"),
+        "interval_samples": (int, 96, "Monte Carlo samples of each predicted passage's interval (0: none; "
+                                      "simulated in one background process, about 10 s a passage)"),
+        "interval_confidence": (float, 0.9, "confidence of the predicted interval, in (0, 1)"),
         "defect_watch_passages": (int, 0, "with a site: invert the defect height every N measured passages of a "
                                           "day and warn when it grows (0: off)"),
         "defect_action_height_mm": (float, 0.0, "... and when it exceeds this height [mm] (0: none)"),

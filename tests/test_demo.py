@@ -41,6 +41,11 @@ def test_railvib_demo_end_to_end(ros_env, tmp_path):
             assert s["predicted_ppv"] is not None and s["measured_ppv"] is not None
             assert s["ppv_error_db"] == pytest.approx(20 * math.log10(s["predicted_ppv"] / s["measured_ppv"]), abs=1e-6)
             assert s["measured_vdb"] is not None and s["vdb_error_db"] is not None
+            # ... and the prediction's 90 % interval (railvib.prediction.uncertainty), published live
+            assert s["interval_confidence"] == 0.9 and s["interval_largest_source"]
+            assert 0 < s["predicted_ppv_low"] < s["predicted_ppv_high"]
+            assert s["predicted_kb_fmax_low"] < s["predicted_kb_fmax_high"] and s["predicted_vdb_low"] < s["predicted_vdb_high"]
+            assert s["measured_ppv_inside_interval"] == (s["predicted_ppv_low"] <= s["measured_ppv"] <= s["predicted_ppv_high"])
     forces = [e["msg"] for e in events if e["topic"] == "/railvib/forces"]
     assert len(forces) == len(truth) and all(len(f["wheelsets"]) == 6 and f["rails"] == "both" for f in forces)
     assert [round(f["speed"], 6) for f in forces] == [round(p["speed"], 6) for p in passages]  # predicted at the estimate

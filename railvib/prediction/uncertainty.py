@@ -155,11 +155,12 @@ def _fit(x, n):
 
 
 def force_ensemble(pi: PassageInputs, samples: int = DEFAULT_SAMPLES, seed: int = 0, fs_hz: float = 2048.0,
-                   workers: int | None = None, progress=None, use_cache: bool = True) -> ForceEnsemble:
+                   workers: int | None = None, progress=None, use_cache: bool = True, executor=None) -> ForceEnsemble:
     """Simulate the nominal passage and ``samples`` draws of its inputs (Latin hypercube, ``seed``),
     their forces at ``fs_hz`` [Hz]; from the cache when this ensemble was computed before. Every
     sample's forces lie on the nominal passage's grid, extended by half its length so that a
-    slower draw is not cut."""
+    slower draw is not cut. ``executor``: a concurrent.futures executor of the caller's to run the
+    samples on (a node keeps one process of its own), instead of ``workers`` new processes."""
     if samples < 10:
         raise ValueError(f"an interval needs at least 10 samples, got {samples}")
     inputs = pi.inputs()
@@ -193,7 +194,10 @@ def force_ensemble(pi: PassageInputs, samples: int = DEFAULT_SAMPLES, seed: int 
         progress_line(done, samples, progress, label="interval", what="samples")
 
     workers = workers or os.cpu_count() or 1
-    if workers == 1:
+    if executor is not None:
+        for fut in cf.as_completed([executor.submit(_sample_forces, t) for t in tasks]):
+            collect(fut.result())
+    elif workers == 1:
         for t in tasks:
             collect(_sample_forces(t))
     else:
@@ -338,3 +342,55 @@ def fixed_force_ensemble(rec: ForceRecord, samples: int = DEFAULT_SAMPLES) -> Fo
     return ForceEnsemble([], np.zeros((samples, 0)), tile(rec.total_dynamic_force_n()),
                          tile(rec.rail_dynamic_force_n("left")), tile(rec.rail_dynamic_force_n("right")),
                          float(rec.time_s[0]), rec.fs_hz, rec)
+
+
+@dataclasses.dataclass(frozen=True)
+class ReceiverInterval:
+    """One receiver's interval of a passage: bounds of PPV [m/s], KB_Fmax [-], VdB [dB]; the input
+    that moves the PPV most; the confidence; whether the measured PPV lies inside (None: not measured)."""
+    ppv_m_s: tuple
+    kb_fmax: tuple
+    vdb: tuple
+    largest_source: str
+    confidence: float
+    inside: bool | None = None
+
+
+def passage_intervals(vehicle: str, track: str, defect: Defect, speed_m_s: float, speed_sd_m_s: float, mob,
+                      receivers, samples: int = DEFAULT_SAMPLES, confidence: float = DEFAULT_CONFIDENCE,
+                      fs_hz: float = 2048.0, executor=None, measured_ppv_m_s: dict | None = None,
+                      seed_text: str = "") -> dict:
+    """{receiver: ReceiverInterval} of one passage (the comparator's: at its estimated speed with its
+    uncertainty); ``measured_ppv_m_s`` {receiver: PPV [m/s]} says inside or not."""
+    import zlib
+    sd = speed_sd_m_s if math.isfinite(speed_sd_m_s) and speed_sd_m_s > 0 else 0.0
+    pi = PassageInputs(vehicle, track or "ballasted", defect, speed_m_s, sd)
+    ens = force_ensemble(pi, samples, seed=zlib.crc32(seed_text.encode()), fs_hz=fs_hz, executor=executor)
+    iv = propagate(ens, mob, confidence)
+    out = {}
+    for r in receivers:
+        lo, hi = (x * 1e-3 if x is not None else math.nan for x in iv.bounds(r, "ppv_mm_s"))
+        ppv = (measured_ppv_m_s or {}).get(r, math.nan)
+        out[r] = ReceiverInterval((lo, hi), tuple(iv.bounds(r, "kb_fmax")), tuple(iv.bounds(r, "vdb_max")),
+                                  iv.largest_source(r), confidence, bool(lo <= ppv <= hi) if math.isfinite(ppv) else None)
+    return out
+
+
+class IntervalCoverage:
+    """Per receiver, the passages predicted with an interval whose PPV was measured, and how many of
+    them lay inside it: coverage(receiver) → (n, share inside [-], NaN when n = 0)."""
+
+    def __init__(self):
+        self.n: dict = {}
+        self.inside: dict = {}
+
+    def add(self, intervals: dict) -> None:
+        for r, iv in intervals.items():
+            if iv.inside is None:
+                continue
+            self.n[r] = self.n.get(r, 0) + 1
+            self.inside[r] = self.inside.get(r, 0) + int(iv.inside)
+
+    def coverage(self, receiver: str) -> tuple[int, float]:
+        n = self.n.get(receiver, 0)
+        return n, (self.inside[receiver] / n if n else math.nan)

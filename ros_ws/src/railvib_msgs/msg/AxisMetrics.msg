@@ -29,6 +29,11 @@ float64 a_r
 uint32 compared_passages
 float64 ppv_error_db_mean
 float64 ppv_error_db_std
+# Passages of this axis predicted with an interval so far, and the share of them whose measured PPV
+# was inside it [-] (NaN until there is one): a live check that the intervals are honest (about
+# the interval's confidence, e.g. 0.9, when they are).
+uint32 interval_passages
+float64 ppv_interval_coverage
 # Largest FTA velocity level (1 s r.m.s. re 1 micro-inch/s) of the windows ending in this interval [VdB].
 float64 vdb
 # Why DIN 4150-3 does not judge this axis at the sensor's location (e.g. the vertical axis on the

@@ -21,6 +21,21 @@ float64 predicted_vdb
 float64 ppv_error_db
 float64 kb_fmax_error_db
 float64 vdb_error_db
+# The prediction's interval (railvib.prediction.uncertainty): its confidence (e.g. 0.9) and the
+# bounds of the predicted PPV [m/s], KB_Fmax [-] and VdB [dB], drawn over every assumed vehicle and
+# track value, the Hertz constant, the measured speed's uncertainty and the mobility's random error;
+# NaN (and interval_confidence NaN) where there is no interval. interval_largest_source: the input
+# that moves the predicted PPV most (e.g. "unsprung mass"); empty without an interval.
+float64 interval_confidence
+float64 predicted_ppv_low
+float64 predicted_ppv_high
+float64 predicted_kb_fmax_low
+float64 predicted_kb_fmax_high
+float64 predicted_vdb_low
+float64 predicted_vdb_high
+string interval_largest_source
+# The measured PPV inside [predicted_ppv_low, predicted_ppv_high] (false without an interval).
+bool measured_ppv_inside_interval
 # "" or "indicative (fs < 200 Hz)": measured_kb_fmax comes from the indicative chain.
 string kb_note
 # DIN 45672-2 of the measured passage (DIN 45669-1 working range din45672_2_range: railway 4-315 Hz,

@@ -40,3 +40,7 @@ string text
 # guideline value; the levels are per sensor, see the comparator's alarm_levels) [-]; for a CLEAR
 # the highest level the episode reached.
 float64 level
+# A PREDICTED alarm with the prediction's interval: where in it the limit is exceeded, "low" (even
+# its low end: ALARM), "centre" (the central value: ALARM) or "high" (only its high end: WARNING);
+# empty for a measured alarm or a prediction without an interval.
+string exceeded_at

@@ -21,3 +21,9 @@ float64 static_wheel_load
 # One history per wheelset, front first; with rails "left"/"right" two per wheelset (its left
 # wheel, then its right wheel; ForceHistory.rail says which).
 ForceHistory[] wheelsets
+# Track parameter set the forces were simulated on (config/tracks, e.g. "ballasted"); empty from
+# older publishers (then "ballasted" is assumed).
+string track
+# Standard uncertainty of the speed the forces were simulated at [m/s] (the passage's estimate from
+# its axle impacts); NaN or 0 if the speed is taken as known.
+float64 speed_uncertainty
