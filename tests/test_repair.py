@@ -77,6 +77,28 @@ def test_exceedances_per_day_by_hand():
     assert repair.exceeds(19.0, 80.0, 2, "floor_slab", "short_term") == (False, pytest.approx(20.0))
 
 
+def test_exceedance_range_by_hand():
+    """Ten draws per class: all ten above the guideline (certain: ≥ 95 % of the draws), five (possible:
+    > 5 %), none; 60, 20 and 7 passages a day. Certain 60, central 60 + 20 (the central PPVs), possible
+    80. A repair to 'possible 20, certain 0' removes at least 60 − 20 = 40 and at most 80."""
+    t30, t40, t50 = ("t2006", 30.0), ("t2006", 40.0), ("t2006", 50.0)
+    draws = lambda ppv: {"ppv_mm_s": ppv, "dominant_frequency_hz": [30.0] * len(ppv), "kb_fmax": [0.1] * len(ppv)}  # noqa: E731
+    metrics = {t30: {"ppv_mm_s": 12.0, "dominant_frequency_hz": 30.0, "kb_fmax": 0.1, "samples": draws([11.0] * 10)},
+               t40: {"ppv_mm_s": 10.5, "dominant_frequency_hz": 30.0, "kb_fmax": 0.1,
+                     "samples": draws([11.0] * 5 + [9.0] * 5)},
+               t50: {"ppv_mm_s": 9.0, "dominant_frequency_hz": 30.0, "kb_fmax": 0.1, "samples": draws([9.0] * 10)}}
+    traffic = {"day": [TrafficClass("t2006", 30 / 3.6, 60.0), TrafficClass("t2006", 40 / 3.6, 20.0)],
+               "night": [TrafficClass("t2006", 50 / 3.6, 7.0)]}
+    a = receiver_assessment(metrics, traffic, 2, "foundation", "short_term", "residential", "surface_tram")
+    assert a["exceedances_per_day"] == 80 and a["exceedances_per_day_range"] == [60, 80]
+    after = {"exceedances_per_day": 0.0, "exceedances_per_day_range": [0.0, 20.0]}
+    b = repair._benefit(a, after)
+    assert b["exceedances_removed_per_day_range"] == [40, 80] and b["benefit"] == "certain"
+    assert repair._benefit({"exceedances_per_day_range": [0.0, 30.0]}, after)["benefit"] == "uncertain"
+    assert repair._benefit({"exceedances_per_day_range": [0.0, 0.0]}, after)["benefit"] == "none"
+    assert repair._benefit(a, {"exceedances_per_day": 0.0}) == {}        # no interval
+
+
 # --------------------------------------------------------------------------- line files
 
 
@@ -202,7 +224,7 @@ def run(tmp_path_factory):
     out = tmp / "out"
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        rc = repair_main([str(p), "--json", "--out", str(out), "--workers", "2"])
+        rc = repair_main([str(p), "--json", "--out", str(out), "--workers", "2", "--samples", "10"])
     assert rc == 0, stderr.getvalue()
     with open(out / "passages.csv") as fh:
         passages = list(csv.DictReader(fh))
@@ -304,6 +326,11 @@ def test_json_and_csv_contract(run):
         assert set(row["repair"]) >= {"name", "label", "residual_mm", "defect_after"}
         assert row["exceedances_removed_per_day"] == pytest.approx(
             row["exceedances_per_day_before"] - row["exceedances_per_day_after"])
+        # the interval (10 draws a class): certain <= central <= possible, before and after
+        for when in ("before", "after"):
+            lo, hi = row[f"exceedances_per_day_{when}_range"]
+            assert lo <= row[f"exceedances_per_day_{when}"] <= hi
+        assert row["benefit"] in ("certain", "uncertain", "none")
     assert "repair: 10/10 passages simulated" in err
     with open(out / "repairs.csv") as fh:
         table = list(csv.DictReader(fh))
@@ -312,6 +339,8 @@ def test_json_and_csv_contract(run):
     assert float(table[0]["kb_ftr_day_before"]) == pytest.approx(doc["repairs"][0]["kb_ftr_day_before"], rel=1e-5)
     # every (site, state, class, receiver): small 4 states (as is, repaired, low, high), big 2; 2 classes; 3 receivers
     assert len(passages) == (4 + 2) * 2 * 3
+    for p in passages:
+        assert float(p["ppv_mm_s_low"]) < float(p["ppv_mm_s_high"]) and 0 <= float(p["exceeded_share"]) <= 1
     md = (out / "repairs.md").read_text().splitlines()
     assert md[0].startswith("| rank | site |") and len(md) == 2 + len(doc["repairs"])
     text = repair.format_table(doc["repairs"]).splitlines()

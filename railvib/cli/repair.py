@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from railvib.cli import Parser, output_dir, parse_args, positive_int
+from railvib.cli import Parser, number, output_dir, parse_args, positive_int
 from railvib.config import ConfigError
 from railvib.prediction.repair import (PERIODS, SimulationError, din4150_2, format_table, load_line, passage_rows,
                                        plan, rank_repairs, report, simulate_line, write_outputs)
@@ -21,6 +21,13 @@ def build_parser() -> Parser:
     ap.add_argument("--out", type=output_dir, default=None, help="folder for repairs.csv, passages.csv and "
                     "repairs.md (created)")
     ap.add_argument("--workers", type=positive_int, default=None, help="processes [-] (default: one per core)")
+    ap.add_argument("--samples", type=number(10, 5000, lo_open=False, integer=True), default=32,
+                    help="Monte Carlo draws of each passage class's interval (default 32: at 90 %% its extremes, "
+                    "which hold a next draw with probability 31/33; every assumed vehicle and track value, the "
+                    "Hertz constant and the mobility's random error drawn)")
+    ap.add_argument("--confidence", type=number(0, 1, hi_open=True), default=0.9,
+                    help="the interval's confidence [-] (default 0.9)")
+    ap.add_argument("--no-interval", action="store_true", help="the central values only (32 times fewer passages)")
     return ap
 
 
@@ -41,12 +48,13 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     try:
         jobs = len(plan(line))
-        results = simulate_line(line, workers=args.workers, progress=sys.stderr)
+        results = simulate_line(line, workers=args.workers, progress=sys.stderr,
+                                samples=0 if args.no_interval else args.samples, confidence=args.confidence)
     except SimulationError as exc:
         print(f"railvib repair: {exc}", file=sys.stderr)
         return 1
     elapsed = time.perf_counter() - t0
-    rows = rank_repairs(line, results)
+    rows = rank_repairs(line, results, args.confidence)
     if args.out:
         for p in write_outputs(rows, passage_rows(line, results), args.out):
             print(f"wrote {p}", file=sys.stderr)

@@ -49,7 +49,7 @@ import pathlib
 import sys
 
 from railvib.config import ConfigError, Fields, config_path, load_yaml
-from railvib.prediction.study import Case, receiver_metrics, simulate_case
+from railvib.prediction.study import STUDY_RATE_HZ, Case, receiver_metrics, simulate_case
 from railvib.standards import din4150_2, din4150_3
 
 PERIODS = ("day", "night")
@@ -344,11 +344,16 @@ def exceeds(ppv_mm_s: float, frequency_hz: float, line: int, location: str, dura
 
 
 def receiver_assessment(metrics: dict, traffic: dict, line: int, location: str, duration: str,
-                        area: str, source: str) -> dict:
+                        area: str, source: str, confidence: float = 0.9) -> dict:
     """DIN 4150-3 exceedances per day and DIN 4150-2 per period at one receiver.
-    metrics: {(vehicle, speed_kmh): {ppv_mm_s, dominant_frequency_hz, kb_fmax}};
-    traffic: {period: [TrafficClass]}."""
+    metrics: {(vehicle, speed_kmh): {ppv_mm_s, dominant_frequency_hz, kb_fmax[, samples]}};
+    traffic: {period: [TrafficClass]}. With the interval's draws (``samples``) also
+    ``exceedances_per_day_range`` [certain, possible]: the passages of the classes whose draws
+    exceed the guideline in at least (1 + confidence)/2 of them (exceeded at the interval's low
+    end), and in more than (1 − confidence)/2 (at its high end)."""
     exc = 0.0
+    certain = possible = 0.0
+    with_interval = all("samples" in metrics[c.key] for p in PERIODS for c in traffic[p])
     out = {}
     for p in PERIODS:
         kb, n = [], []
@@ -356,11 +361,25 @@ def receiver_assessment(metrics: dict, traffic: dict, line: int, location: str, 
             m = metrics[c.key]
             over, _ = exceeds(m["ppv_mm_s"], m["dominant_frequency_hz"], line, location, duration)
             exc += c.passages if over else 0.0
+            if with_interval:
+                share = exceedance_share(m["samples"], line, location, duration)
+                certain += c.passages if share >= (1 + confidence) / 2 else 0.0
+                possible += c.passages if share > (1 - confidence) / 2 else 0.0
             kb.append(m["kb_fmax"])
             n.append(c.passages)
         out[p] = period_assessment(kb, n, p, area, source)
     out["exceedances_per_day"] = exc
+    if with_interval:  # passages whose exceedance is certain (the interval's low end) and possible (its high end)
+        out["exceedances_per_day_range"] = [certain, possible]
     return out
+
+
+def exceedance_share(samples: dict, line: int, location: str, duration: str) -> float:
+    """The share of an interval's draws (``samples``: ppv_mm_s, dominant_frequency_hz) above the
+    DIN 4150-3 guideline at their own dominant frequency [-]."""
+    over = [exceeds(p, f, line, location, duration)[0] for p, f in zip(samples["ppv_mm_s"],
+                                                                         samples["dominant_frequency_hz"])]
+    return sum(over) / len(over) if over else 0.0
 
 
 # --------------------------------------------------------------------------- simulation
@@ -378,20 +397,41 @@ def _init_worker(mobilities):
     _WORKER_MOBILITIES = mobilities
 
 
-def _metrics_of(case: Case, needs: list, mobilities: dict) -> tuple:
-    """Simulate ``case`` once; its metrics at the receivers of every (site, receivers) in ``needs``."""
-    from railvib.physics import ConvergenceError
+def _metrics_of(case: Case, needs: list, mobilities: dict, samples: int = 0, confidence: float = 0.9) -> tuple:
+    """Simulate ``case`` once; its metrics at the receivers of every (site, receivers) in ``needs``.
+    ``samples`` > 0: also the interval's draws (railvib.prediction.uncertainty) of every receiver:
+    ``ppv_mm_s_low``/``_high``, ``kb_fmax_low``/``_high`` and ``samples`` (per draw: ppv_mm_s,
+    dominant_frequency_hz, kb_fmax)."""
+    from railvib.physics import ConvergenceError, Defect
     try:
-        _, res = simulate_case(case)
+        if samples:
+            from railvib.prediction import uncertainty as unc
+            pi = unc.PassageInputs(case.vehicle, case.track, Defect(case.defect_type, case.height_m, case.length_m),
+                                   case.speed_m_s)
+            ens = unc.force_ensemble(pi, samples, 0, STUDY_RATE_HZ, workers=1)
+            res = ens.nominal
+        else:
+            _, res = simulate_case(case)
     except (ValueError, ConvergenceError) as exc:
         raise SimulationError(f"{case.vehicle} at {case.speed_m_s * 3.6:g} km/h over "
                               f"{DefectState(case.defect_type, case.height_m, case.length_m).describe()}: "
                               f"{exc}") from None
-    return case, {i: receiver_metrics(mobilities[i], res, receivers)[0] for i, receivers in needs}
+    out = {}
+    for i, receivers in needs:
+        out[i] = receiver_metrics(mobilities[i], res, receivers)[0]
+        if samples:
+            iv = unc.propagate(ens, mobilities[i], confidence)
+            for r in receivers:
+                d = iv.samples[r]
+                (out[i][r]["ppv_mm_s_low"], out[i][r]["ppv_mm_s_high"]) = iv.bounds(r, "ppv_mm_s")
+                (out[i][r]["kb_fmax_low"], out[i][r]["kb_fmax_high"]) = iv.bounds(r, "kb_fmax")
+                out[i][r]["samples"] = {k: [float(x) for x in d[k]] for k in ("ppv_mm_s", "dominant_frequency_hz",
+                                                                              "kb_fmax")}
+    return case, out
 
 
-def _worker(case, needs):
-    return _metrics_of(case, needs, _WORKER_MOBILITIES)
+def _worker(case, needs, samples=0, confidence=0.9):
+    return _metrics_of(case, needs, _WORKER_MOBILITIES, samples, confidence)
 
 
 def _progress(done: int, total: int, stream):
@@ -411,8 +451,10 @@ def plan(line: Line) -> dict:
     return jobs
 
 
-def simulate_line(line: Line, workers: int | None = None, progress="stderr") -> dict:
-    """Metrics of every (site, state, class): {(site index, state): {(vehicle, kmh): {receiver: metrics}}}."""
+def simulate_line(line: Line, workers: int | None = None, progress="stderr", samples: int = 0,
+                  confidence: float = 0.9) -> dict:
+    """Metrics of every (site, state, class): {(site index, state): {(vehicle, kmh): {receiver: metrics}}};
+    ``samples`` > 0: each class with its interval (:func:`_metrics_of`)."""
     jobs = plan(line)
     mobilities = {i: ls.site.prediction_mobility for i, ls in enumerate(line.sites)}
     receivers = {i: [r.name for r in ls.site.receivers] for i, ls in enumerate(line.sites)}
@@ -429,13 +471,13 @@ def simulate_line(line: Line, workers: int | None = None, progress="stderr") -> 
     needs = {c: [(i, receivers[i]) for i in dict.fromkeys(i for i, _ in v)] for c, v in jobs.items()}
     if workers == 1:
         for case in jobs:
-            collect(*_metrics_of(case, needs[case], mobilities))
+            collect(*_metrics_of(case, needs[case], mobilities, samples, confidence))
             done += 1
             _progress(done, total, progress)
     else:
         with cf.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
                                     initargs=(mobilities,)) as ex:
-            futures = [ex.submit(_worker, c, needs[c]) for c in jobs]
+            futures = [ex.submit(_worker, c, needs[c], samples, confidence) for c in jobs]
             try:
                 for fut in cf.as_completed(futures):
                     collect(*fut.result())
@@ -451,10 +493,10 @@ def simulate_line(line: Line, workers: int | None = None, progress="stderr") -> 
 # --------------------------------------------------------------------------- ranking
 
 
-def _receiver_table(line: Line, i: int, metrics: dict) -> dict:
+def _receiver_table(line: Line, i: int, metrics: dict, confidence: float = 0.9) -> dict:
     ls = line.sites[i]
     return {r.name: receiver_assessment({k: v[r.name] for k, v in metrics.items()}, line.traffic, ls.site.line,
-                                        r.location, line.duration, line.area, line.source)
+                                        r.location, line.duration, line.area, line.source, confidence)
             for r in ls.site.receivers}
 
 
@@ -462,12 +504,12 @@ def _severity(a: dict) -> tuple:
     return (a["exceedances_per_day"], max(a[p]["kb_ftr"] / a[p]["a_r"] for p in PERIODS))
 
 
-def rank_repairs(line: Line, results: dict) -> list[dict]:
+def rank_repairs(line: Line, results: dict, confidence: float = 0.9) -> list[dict]:
     """One row per site (its repair), ranked: exceedances removed per day, then the larger of the
     day and night KB_FTr reductions (worst receiver; see module doc)."""
     rows = []
     for i, ls in enumerate(line.sites):
-        tables = {s: _receiver_table(line, i, results[(i, s)]) for s in ls.defects}
+        tables = {s: _receiver_table(line, i, results[(i, s)], confidence) for s in ls.defects}
         before, after = tables["as_is"], tables["repaired"]
         worst = max(before, key=lambda r: _severity(before[r]))
         b, a = before[worst], after[worst]
@@ -500,6 +542,7 @@ def rank_repairs(line: Line, results: dict) -> list[dict]:
             "kb_ftr_reduction_night": b["night"]["kb_ftr"] - a["night"]["kb_ftr"],
             "din4150_2_day_before": b["day"]["verdict"], "din4150_2_day_after": a["day"]["verdict"],
             "din4150_2_night_before": b["night"]["verdict"], "din4150_2_night_after": a["night"]["verdict"],
+            **_benefit(b, a),
             "verdict_changes": changes,
             "now_met": [c for c in changes if c["before"] == "not met" and c["after"] == "met"],
             "interval": interval,
@@ -511,6 +554,20 @@ def rank_repairs(line: Line, results: dict) -> list[dict]:
     for k, r in enumerate(rows, 1):
         r["rank"] = k
     return rows
+
+
+def _benefit(b: dict, a: dict) -> dict:
+    """With the prediction's interval: the exceedances per day before and after as [certain,
+    possible], those removed as [at least, at most], and ``benefit``: "certain" (some are removed
+    whatever the inputs), "uncertain" (the removed ones lie inside the interval: removed with the
+    central inputs or some plausible ones, not with all), "none"; without an interval: {}."""
+    rb, ra = b.get("exceedances_per_day_range"), a.get("exceedances_per_day_range")
+    if rb is None or ra is None:
+        return {}
+    removed = [max(0.0, rb[0] - ra[1]), max(0.0, rb[1] - ra[0])]
+    return {"exceedances_per_day_before_range": rb, "exceedances_per_day_after_range": ra,
+            "exceedances_removed_per_day_range": removed,
+            "benefit": "certain" if removed[0] > 0 else "uncertain" if removed[1] > 0 else "none"}
 
 
 def _mm(state):
@@ -536,7 +593,12 @@ def passage_rows(line: Line, results: dict) -> list[dict]:
                                  "speed_kmh": key[1], "receiver": r.name, "ppv_mm_s": m["ppv_mm_s"],
                                  "dominant_frequency_hz": m["dominant_frequency_hz"], "limit_mm_s": lim,
                                  "exceeded": over, "kb_fmax": m["kb_fmax"], "passages_day": n["day"].get(key, 0.0),
-                                 "passages_night": n["night"].get(key, 0.0)})
+                                 "passages_night": n["night"].get(key, 0.0),
+                                 **({"ppv_mm_s_low": m["ppv_mm_s_low"], "ppv_mm_s_high": m["ppv_mm_s_high"],
+                                     "kb_fmax_low": m["kb_fmax_low"], "kb_fmax_high": m["kb_fmax_high"],
+                                     "exceeded_share": exceedance_share(m["samples"], ls.site.line, r.location,
+                                                                        line.duration)}
+                                    if "samples" in m else {})})
     return rows
 
 
@@ -564,7 +626,10 @@ def _cells(r) -> list[str]:
         met.setdefault(c["receiver"], []).append(c["period"])
     return [str(r["rank"]), r["site"], _defect_text(r), f"{r['repair']['label']} → {r['repair']['defect_after']}",
             r["worst_receiver"],
-            f"{r['exceedances_per_day_before']:.1f} → {r['exceedances_per_day_after']:.1f}",
+            f"{r['exceedances_per_day_before']:.1f} → {r['exceedances_per_day_after']:.1f}"
+            + ("" if r.get("benefit") in (None, "none") and not r["exceedances_removed_per_day"] else
+               f" ({r['benefit']}: {_span(r['exceedances_removed_per_day_range'], '.1f')} removed)"
+               if "benefit" in r else ""),
             f"{r['kb_ftr_day_before']:.3f} → {r['kb_ftr_day_after']:.3f}",
             f"{r['kb_ftr_night_before']:.3f} → {r['kb_ftr_night_after']:.3f}",
             "; ".join(f"{k} ({', '.join(v)})" for k, v in met.items()) or "-"]
@@ -597,7 +662,8 @@ _CSV_KEYS = ("rank", "site", "defect_type", "height_mm", "height_mm_low", "heigh
              "repair", "residual_mm", "worst_receiver", "exceedances_per_day_before", "exceedances_per_day_after",
              "exceedances_removed_per_day", "kb_ftr_day_before", "kb_ftr_day_after", "kb_ftr_night_before",
              "kb_ftr_night_after", "kb_ftr_reduction_day", "kb_ftr_reduction_night", "din4150_2_day_before",
-             "din4150_2_day_after", "din4150_2_night_before", "din4150_2_night_after", "now_met")
+             "din4150_2_day_after", "din4150_2_night_before", "din4150_2_night_after", "now_met",
+             "exceedances_removed_per_day_low", "exceedances_removed_per_day_high", "benefit")
 
 
 def write_outputs(rows: list[dict], passages: list[dict], out_dir) -> list[pathlib.Path]:
@@ -617,6 +683,9 @@ def write_outputs(rows: list[dict], passages: list[dict], out_dir) -> list[pathl
                     "height_mm_high": d["height_mm_high"], "defect_source": d["source"],
                     "repair": r["repair"]["label"], "residual_mm": r["repair"]["residual_mm"],
                     "now_met": "; ".join(f"{c['receiver']} {c['period']}" for c in r["now_met"])}
+            rr = r.get("exceedances_removed_per_day_range") or [None, None]
+            flat.update(exceedances_removed_per_day_low=rr[0], exceedances_removed_per_day_high=rr[1],
+                        benefit=r.get("benefit"))
             w.writerow([fmt(flat[k]) for k in _CSV_KEYS])
     keys = list(passages[0]) if passages else []
     with open(out / "passages.csv", "w", newline="") as fh:

@@ -311,7 +311,8 @@ def propagate(ens: ForceEnsemble, mob, confidence: float = DEFAULT_CONFIDENCE, *
         util = np.array([din4150_3.assess(x.ppv_mm_s, x.dominant_frequency_hz if math.isfinite(x.dominant_frequency_hz)
                                           else 1.0, line, location).utilisation for x in rows])
         samples[r] = {"ppv_mm_s": ppv, "kb_fmax": np.array([x.kb_fmax for x in rows]),
-                      "vdb_max": np.array([x.vdb_max for x in rows]), "din4150_3_utilisation": util}
+                      "vdb_max": np.array([x.vdb_max for x in rows]), "din4150_3_utilisation": util,
+                      "dominant_frequency_hz": np.array([x.dominant_frequency_hz for x in rows])}
         s = {}
         draws = [(inp.label, ens.u[:, k]) for k, inp in enumerate(ens.inputs)]
         if mobility_uncertain:
