@@ -142,7 +142,8 @@ def report(ros_env, tmp_path_factory):
     if "html" not in _CACHE:
         out = tmp_path_factory.mktemp("report")
         pdf = ["--pdf", out / "report.pdf"] if chromium_path() else []
-        r = railvib_many(report=["report", bag, "--out", out / "report.html", "--worst", 2, "--site", SITE, *pdf],
+        r = railvib_many(report=["report", bag, "--out", out / "report.html", "--worst", 2, "--site", SITE,
+                                 "--samples", 16, *pdf],
                          day=["analyze", bag, "--json"], night=["analyze", bag, "--period", "night", "--json"],
                          site=["analyze", bag, "--site", SITE, "--json"])
         assert all(x.returncode == 0 for x in r.values()), {k: x.stderr[-2000:] for k, x in r.items() if x.returncode}
@@ -256,6 +257,10 @@ def test_report_with_site_draws_the_predicted_history_of_analyze_site(ros_env, t
         assert v.get("worst", "predicted_kb_fmax", passage_id=pid, channel=name) == [r["predicted"]["kb_fmax"]]
         assert f"forces of passage {pid} recorded on /railvib/forces through site seed001_like's mobility of " \
                f"receiver {name}" in text
+        # its interval (16 draws), shaded on the history and in the caption; it holds the drawn history's PPV
+        # only approximately (the central inputs are not a draw), so only its order is asserted
+        (iv,) = v.get("worst", "predicted_ppv_mm_s_interval", passage_id=pid, channel=name)
+        assert 0 < iv[0] < iv[1]
     # a worst passage without recorded forces says so in one sentence
     for pid in worst:
         if pid not in comp:

@@ -28,6 +28,11 @@ def build_parser():
                     help="a site file (config/sites/*.yaml): the worst passages' recorded /railvib/forces through "
                          "its mobilities give their predicted velocity and KB_F(t) beside the measured ones at each "
                          "receiver, as railvib analyze BAG --site (default: none, no predicted histories)")
+    ap.add_argument("--samples", type=number(10, 5000, lo_open=False, integer=True), default=96,
+                    help="with --site: Monte Carlo samples of each worst passage's predicted interval, shaded on its "
+                         "history (default 96; railvib.prediction.uncertainty)")
+    ap.add_argument("--no-interval", action="store_true", help="with --site: the predicted histories without their "
+                    "interval")
     ap.add_argument("--periods", default="day,night",
                     help="DIN 4150-2 periods judged, comma-separated: day, night or both (default day,night; the "
                          "first is the main analysis, whose alarms and passages are shown)")
@@ -67,7 +72,8 @@ def main(argv=None) -> int:
         base = analyze.build_parser().parse_args([str(args.input)])
         for dest in ANALYSIS_OPTIONS:
             setattr(base, dest, getattr(args, dest))
-        rep = collect(args.input, base, periods, args.worst, site=site)
+        rep = collect(args.input, base, periods, args.worst, site=site,
+                      interval_samples=0 if args.no_interval else args.samples)
         text = render(rep)
         args.out.write_text(text, encoding="utf-8")
         print(f"railvib report: {args.out} ({len(text.encode()) / 1e6:.2f} MB, {len(rep['bags'])} bag"

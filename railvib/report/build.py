@@ -108,7 +108,9 @@ def recorded_messages(bag, info, dec) -> tuple[dict, list, list]:
         if topic == PASSAGES:
             sensors = [{"sensor_id": s.sensor_id, "axis": s.axis, "measured_ppv_mm_s": _num(s.measured_ppv, 1e3),
                         "predicted_ppv_mm_s": _num(s.predicted_ppv, 1e3), "measured_kb_fmax": _num(s.measured_kb_fmax),
-                        "predicted_kb_fmax": _num(s.predicted_kb_fmax), "ppv_error_db": _num(s.ppv_error_db)}
+                        "predicted_kb_fmax": _num(s.predicted_kb_fmax), "ppv_error_db": _num(s.ppv_error_db),
+                        # the live prediction's interval (older bags: None)
+                        "predicted_ppv_mm_s_interval": _interval_of(s)}
                        for s in m.sensors]
             old = passages.get(m.passage_id)
             new = {"passage_id": m.passage_id, "t_start_s": _stamp(m.start), "t_end_s": _stamp(m.end),
@@ -211,9 +213,11 @@ def figure_uri(fig_writer, suffix=".png") -> str:
         return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode()
 
 
-def din4150_3_figure(title, channels: dict, passage_points: dict, location, duration) -> str:
+def din4150_3_figure(title, channels: dict, passage_points: dict, location, duration, predicted=None) -> str:
     """The DIN 4150-3 chart of one sensor (PNG data URI): the guideline lines, each channel's record
-    maximum (large markers, railvib.plots.din4150_3_chart) and every passage (small markers)."""
+    maximum (large markers, railvib.plots.din4150_3_chart), every passage (small markers) and, in
+    ``predicted`` ({channel: [(frequency [Hz], predicted PPV [mm/s], [low, high] or None)]}), the
+    passages' predicted PPV with its interval as a vertical bar."""
     from railvib.plots import _plt, din4150_3_chart
     plt = _plt()
 
@@ -225,6 +229,19 @@ def din4150_3_figure(title, channels: dict, passage_points: dict, location, dura
             pts = [(f, p) for f, p in pts if f is not None and p is not None and math.isfinite(f) and p > 0]
             if pts:
                 ax.plot([f for f, _ in pts], [p for _, p in pts], "x", ms=7, mew=1.4, label=f"{n}: passages ({len(pts)})")
+        for n, pts in (predicted or {}).items():
+            pts = [(f, p, iv) for f, p, iv in pts if f is not None and p is not None and math.isfinite(f) and p > 0]
+            if not pts:
+                continue
+            f = np.array([x[0] for x in pts])
+            c = np.array([x[1] for x in pts])
+            with_iv = [(fi, ci, iv) for fi, ci, iv in pts if iv is not None and None not in iv]
+            line, = ax.plot(f, c, "o", ms=4, mfc="none", label=f"{n}: predicted"
+                            + (", with its interval" if with_iv else "") + f" ({len(pts)})")
+            if with_iv:
+                ax.errorbar([x[0] for x in with_iv], [x[1] for x in with_iv],
+                            yerr=[[max(x[1] - x[2][0], 0.0) for x in with_iv], [max(x[2][1] - x[1], 0.0) for x in with_iv]],
+                            fmt="none", ecolor=line.get_color(), elinewidth=1.0, capsize=3, alpha=0.8)
         ax.set_ylim(top=max(100.0, ax.get_ylim()[1]))
         ax.legend(fontsize=7)
         ax.set_title(f"{title} — {ax.get_title()}", fontsize=10)
@@ -234,11 +251,20 @@ def din4150_3_figure(title, channels: dict, passage_points: dict, location, dura
     return figure_uri(write)
 
 
-def predicted_histories(bag, info, dec, site, pids) -> dict:
+def _interval_of(s):
+    """[low, high] [mm/s] of a SensorPassageResult's predicted PPV interval, or None (none recorded)."""
+    lo, hi = (_num(getattr(s, k, math.nan), 1e3) for k in ("predicted_ppv_low", "predicted_ppv_high"))
+    conf = getattr(s, "interval_confidence", math.nan)
+    return [lo, hi] if lo is not None and hi is not None and math.isfinite(conf) and conf > 0 else None
+
+
+def predicted_histories(bag, info, dec, site, pids, samples: int = 0, confidence: float = 0.9) -> dict:
     """{passage_id: (time [s] (epoch), velocity [m/s] [n_mobility_receivers, n], fs [Hz], mobility
-    receiver names)} of the passages ``pids`` that have recorded /railvib/forces: the first message
-    of each through ``site``'s mobilities, exactly as ``railvib analyze BAG --site``
-    (railvib.analyze.bag_comparison → passage_compare.predicted_of_forces → predicted_velocity)."""
+    receiver names, {receiver: ReceiverInterval} or {})} of the passages ``pids`` that have recorded
+    /railvib/forces: the first message of each through ``site``'s mobilities, exactly as ``railvib
+    analyze BAG --site`` (railvib.analyze.bag_comparison → passage_compare.predicted_of_forces →
+    predicted_velocity); with ``samples`` > 0 its interval (railvib.prediction.uncertainty
+    .passage_intervals: the vehicle, track, speed and its uncertainty, and the defect the forces name)."""
     from railvib.analyze import iter_forces
     from railvib.monitoring.passage_compare import force_record_of_msg, predicted_velocity
     from railvib.topics import FORCES
@@ -250,13 +276,24 @@ def predicted_histories(bag, info, dec, site, pids) -> dict:
         if m.passage_id not in pids or m.passage_id in out:
             continue
         t, v, fs = predicted_velocity(force_record_of_msg(m), site.prediction_mobility)
-        out[m.passage_id] = (t, v, fs, list(site.prediction_mobility.receivers))
+        intervals = {}
+        if samples:
+            from railvib.physics import Defect
+            from railvib.prediction.uncertainty import passage_intervals
+            d = m.defect
+            intervals = passage_intervals(m.vehicle, getattr(m, "track", "") or "ballasted",
+                                          Defect(d.type, d.height, d.length, rails=d.rails or "both"), m.speed,
+                                          getattr(m, "speed_uncertainty", math.nan), site.prediction_mobility,
+                                          list(site.prediction_mobility.receivers), samples, confidence, fs,
+                                          seed_text=m.passage_id)
+        out[m.passage_id] = (t, v, fs, list(site.prediction_mobility.receivers), intervals)
     return out
 
 
-def predicted_history_figure(name, t_meas, v_meas, fs_meas, t_pred, v_pred, fs_pred) -> str:
+def predicted_history_figure(name, t_meas, v_meas, fs_meas, t_pred, v_pred, fs_pred, interval=None) -> str:
     """Measured and predicted velocity [m/s] at one receiver, and their KB_F(t) (railvib.signal
-    .meter.kb_f_series), over time from the passage's start [s] (PNG data URI)."""
+    .meter.kb_f_series), over time from the passage's start [s] (PNG data URI); ``interval``
+    (a ReceiverInterval): the bands where the predicted PPV (±) and KB_Fmax may lie."""
     from railvib.plots import _plt
     from railvib.signal.meter import kb_f_series
     plt = _plt()
@@ -267,6 +304,15 @@ def predicted_history_figure(name, t_meas, v_meas, fs_meas, t_pred, v_pred, fs_p
                                        (t_pred, v_pred, fs_pred, "predicted", "-")):
             axes[0].plot(t, v * 1e3, style, lw=0.6, label=f"{name} {label}")
             axes[1].plot(t, kb_f_series(v[None, :], fs)[0], style, lw=0.8, label=f"{name} {label}")
+        if interval is not None and all(x is not None and math.isfinite(x) for x in interval.ppv_m_s):
+            lo, hi = (x * 1e3 for x in interval.ppv_m_s)
+            pct = f"{interval.confidence * 100:.0f} %"
+            axes[0].axhspan(lo, hi, color="C1", alpha=0.18, lw=0,
+                            label=f"predicted PPV, {pct}: {lo:.3g}–{hi:.3g} mm/s (mostly {interval.largest_source})")
+            axes[0].axhspan(-hi, -lo, color="C1", alpha=0.18, lw=0)
+            klo, khi = interval.kb_fmax
+            if klo is not None and khi is not None:
+                axes[1].axhspan(klo, khi, color="C1", alpha=0.18, lw=0, label=f"predicted KB_Fmax, {pct}")
         axes[0].set(xlabel="time from the passage's start [s]", ylabel="velocity [mm/s]",
                     title=f"{name}: measured and predicted velocity")
         axes[1].set(xlabel="time from the passage's start [s]", ylabel="KB_F [-]", title=f"{name}: KB_F(t)")
@@ -290,7 +336,7 @@ def prediction_panels(site, worst, passages, measured, predicted) -> dict:
     for pid in worst:
         if pid not in predicted:
             continue
-        t, v, fs, mob_names = predicted[pid]
+        t, v, fs, mob_names, intervals = predicted[pid]
         p = by_id[pid]
         chans = [f"{s}/{a}" for s, a, _ppv, _kb in p["sensors"]]
         panels = []
@@ -301,9 +347,13 @@ def prediction_panels(site, worst, passages, measured, predicted) -> dict:
             if v_m is None:
                 continue
             t_m = -PRE_S + np.arange(v_m.size) / fs_m
+            iv = intervals.get(n)
             panels.append({"receiver": n, "predicted_ppv_mm_s": _num(met["ppv"], 1e3),
                            "predicted_kb_fmax": _num(met["kb_fmax"]),
-                           "uri": predicted_history_figure(n, t_m, v_m, fs_m, t - p["t_start_s"], row, fs)})
+                           "predicted_ppv_mm_s_interval": None if iv is None else [_num(x, 1e3) for x in iv.ppv_m_s],
+                           "predicted_kb_fmax_interval": None if iv is None else list(iv.kb_fmax),
+                           "interval_largest_source": None if iv is None else iv.largest_source,
+                           "uri": predicted_history_figure(n, t_m, v_m, fs_m, t - p["t_start_s"], row, fs, iv)})
         out[pid] = panels
     return out
 
@@ -314,11 +364,14 @@ def _analyze_args(base, bag, period):
     return ns
 
 
-def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, progress="stderr", site=None) -> dict:
+def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, progress="stderr", site=None,
+            interval_samples: int = 0, confidence: float = 0.9) -> dict:
     """Everything the report shows for a bag or a folder of bags. ``analyze_args``: the namespace of
     ``railvib analyze``'s parser (its evaluation options); ``periods``: the DIN 4150-2 periods judged
     (the first is the main analysis); ``worst_n``: passages shown with their time histories; ``site``
-    (railvib.prediction.site.Site or None): their predicted histories from the recorded forces."""
+    (railvib.prediction.site.Site or None): their predicted histories from the recorded forces, with
+    their interval when ``interval_samples`` > 0; the DIN 4150-3 chart shows the predicted PPV of every
+    passage with its interval where the live comparator recorded one."""
     from railvib import analyze
     from railvib.io.bags import Decoder, bag_info
     from railvib.progress import progress_line
@@ -384,7 +437,8 @@ def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, prog
                          "uri": figure_uri(lambda p: analyze_figure(p, rec, rep, es))})
         instruments = scan_chunks(bag, info, dec, windows, on_close)
         predicted = prediction_panels(site, worst, passages, measured,
-                                      predicted_histories(bag, info, dec, site, set(worst))) if site else {}
+                                      predicted_histories(bag, info, dec, site, set(worst), interval_samples,
+                                                          confidence)) if site else {}
         step()
         for p in passages:
             p["frequency_hz"] = {f"{r[0]}/{r[1]}": freq.get((p["passage_id"], f"{r[0]}/{r[1]}")) for r in p["sensors"]}
@@ -397,8 +451,13 @@ def collect(path, analyze_args, periods=("day", "night"), worst_n: int = 3, prog
                 continue
             pts = {n: [(p["frequency_hz"].get(n), r[2] * 1e3 if r[2] is not None else None)
                        for p in passages for r in p["sensors"] if f"{r[0]}/{r[1]}" == n] for n in chans}
+            # the live prediction of each passage with its interval, at the measured dominant frequency
+            pred = {n: [(p["frequency_hz"].get(n), s["predicted_ppv_mm_s"], s["predicted_ppv_mm_s_interval"])
+                        for p in passages if p["recorded"] for s in p["recorded"]["sensors"]
+                        if f"{s['sensor_id']}/{s['axis']}" == n and s["predicted_ppv_mm_s"] is not None]
+                    for n in chans}
             loc, dur = ev[next(iter(chans))]
-            charts[sid] = din4150_3_figure(sid, chans, pts, loc, dur)
+            charts[sid] = din4150_3_figure(sid, chans, pts, loc, dur, pred)
         out["bags"].append({"path": str(bag), "info": info, "analysis": runs, "instruments": instruments,
                             "passages": passages, "only_recorded": only_recorded, "recorded_alarms": alarms,
                             "has_alarm_topic": any(t.endswith("/alarms") for t in info.topics),

@@ -230,13 +230,14 @@ def passages(rep) -> str:
                 rows.append(f'<tr data-bag="{i}" data-passage-id="{e(p["passage_id"])}" data-channel="{e(name)}">'
                             f"{head}<td>{e(name)}</td>{cell('ppv_mm_s', ppv_mm, 3)}"
                             f"{cell('frequency_hz', p['frequency_hz'].get(name), 1)}"
-                            f"{cell('predicted_ppv_mm_s', pr.get('predicted_ppv_mm_s'), 3)}{cell('kb_fmax', kb, 3)}"
+                            f"{cell('predicted_ppv_mm_s', pr.get('predicted_ppv_mm_s'), 3)}"
+                            f"{_interval_cell(pr.get('predicted_ppv_mm_s_interval'))}{cell('kb_fmax', kb, 3)}"
                             f"{cell('predicted_kb_fmax', pr.get('predicted_kb_fmax'), 3)}"
                             f"{cell('ppv_error_db', pr.get('ppv_error_db'), 1)}</tr>")
         for r in b["only_recorded"]:
             rows.append(f'<tr data-bag="{i}" data-recorded-only="{e(r["passage_id"])}"><td>{e(r["passage_id"])}<br>'
                         f"{e(utc(r['t_start_s']))}</td><td>{e(r['vehicle'] or '–')}</td><td>{_speed_text(r)}</td>"
-                        "<td colspan='7'>published live on /railvib/passages, not found again by the offline "
+                        "<td colspan='8'>published live on /railvib/passages, not found again by the offline "
                         "analysis (e.g. cut at the end of the recording)</td></tr>")
     live = any(p.get("recorded") for b in rep["bags"] for p in b["passages"])
     return (f'<p>{n} passage{"s" if n != 1 else ""} found by the analysis '
@@ -244,7 +245,16 @@ def passages(rep) -> str:
             "(the live comparator's core). Predicted values: as published live on /railvib/passages"
             + ("" if live else " (none recorded in this campaign)") + ".</p>" +
             table(["passage", "vehicle", "speed (how obtained)", "channel", "PPV [mm/s]", "f [Hz]",
-                   "predicted PPV [mm/s]", "KB_Fmax", "predicted KB_Fmax", "PPV error [dB]"], rows, "small"))
+                   "predicted PPV [mm/s]", "its interval [mm/s]", "KB_Fmax", "predicted KB_Fmax", "PPV error [dB]"],
+                  rows, "small"))
+
+
+def _interval_cell(iv) -> str:
+    """A table cell with the live prediction's PPV interval [mm/s] ('–' without one)."""
+    if not iv or None in iv:
+        return "<td data-key='predicted_ppv_mm_s_interval' data-value='null'>–</td>"
+    return (f"<td data-key='predicted_ppv_mm_s_interval' data-value=\"{e(json.dumps(iv))}\">"
+            f"{fmt(iv[0], 3)}–{fmt(iv[1], 3)}</td>")
 
 
 def _predicted(rep, b, pid) -> str:
@@ -269,9 +279,22 @@ def _predicted(rep, b, pid) -> str:
         f"predicted PPV <span data-key='predicted_ppv_mm_s' data-value=\"{e(json.dumps(h['predicted_ppv_mm_s']))}\">"
         f"{fmt(h['predicted_ppv_mm_s'], 3)}</span> mm/s, predicted KB_Fmax <span data-key='predicted_kb_fmax' "
         f"data-value=\"{e(json.dumps(h['predicted_kb_fmax']))}\">{fmt(h['predicted_kb_fmax'], 3)}</span>. "
+        + _interval_text(h) +
         "The predicted history starts at the forces' stamp (the passage's start) and includes the simulated "
         "run-up to the defect, so its impacts are not aligned with the measured ones."
         "</figcaption></figure>" for h in panels)
+
+
+def _interval_text(h) -> str:
+    """The caption's sentence on a predicted panel's interval (shaded in the figure)."""
+    iv = h.get("predicted_ppv_mm_s_interval")
+    if not iv or None in iv:
+        return ""
+    return (f"Its interval (shaded; every assumed vehicle and track value, the Hertz constant, the speed's "
+            f"uncertainty and the mobility's random error drawn, railvib.prediction.uncertainty): PPV "
+            f"<span data-key='predicted_ppv_mm_s_interval' data-value=\"{e(json.dumps(iv))}\">{fmt(iv[0], 3)}–"
+            f"{fmt(iv[1], 3)}</span> mm/s, mostly <span data-key='interval_largest_source'>"
+            f"{e(h.get('interval_largest_source') or '')}</span>. ")
 
 
 def worst(rep) -> str:
