@@ -81,12 +81,35 @@ def main():
     print("\n".join("  " + line for line in error_table(loop["error_stats"])))
     print(f"inversion from {est.passages} passages: {est.height_m * 1e3:.3f} mm ({est.low_m * 1e3:.3f}–"
           f"{est.high_m * 1e3:.3f}) vs {true_h:g} mm true: {inv_err:.1f} %, in {t_inv:.1f} s")
+    green = green_run(cfg, args, mob)
     cov = coverage_run(cfg, args, mob) if args.coverage_seconds > 0 else {}
-    print(json.dumps({**cov, "passages_per_s": round(len(compared) / t_loop, 3),
+    print(json.dumps({**cov, **green, "passages_per_s": round(len(compared) / t_loop, 3),
                       "speed_error_pct_p95": round(float(np.percentile(errs, 95)), 3),
                       "inversion_error_pct": round(inv_err, 2), "passages": len(compared),
                       "inversion_s": round(t_inv, 2), "loop_s": round(t_loop, 2),
                       "ppv_error_db": {r: s["ppv"] for r, s in loop["error_stats"].items()}}))
+
+
+def green_run(cfg, args, mob) -> dict:
+    """The same world (seed, timetable, ground, instruments) with its wheel/rail forces from the moving
+    Green's function on the analytic track (line.force_model: green, railvib.world.green_forces)
+    instead of the predictor's own model: the loop's dB errors both ways."""
+    import dataclasses
+    from railvib.io.tabular import read_csv
+    from railvib.physics import Defect
+    from railvib.prediction.loop import compare_record, error_table
+    from railvib.world import World
+    tmp = tempfile.mkdtemp(prefix="railvib-green-")
+    path = os.path.join(tmp, "rec.csv")
+    t = time.perf_counter()
+    World(dataclasses.replace(cfg, force_model="green"), seed=args.seed).write_record_csv(path, args.seconds)
+    t_world = time.perf_counter() - t
+    loop = compare_record(read_csv(path), mob, Defect(cfg.defect.kind, 1e-3), vehicles=["t2006", "am96"])
+    print(f"the same world with its forces from the Green's function model (made in {t_world:.0f} s): "
+          "PPV error predicted vs measured [dB] per receiver:")
+    print("\n".join("  " + line for line in error_table(loop["error_stats"])))
+    return {"ppv_error_db_green_forces": {r: s["ppv"] for r, s in loop["error_stats"].items()},
+            "green_world_s": round(t_world, 1)}
 
 
 def coverage_run(cfg, args, mob) -> dict:

@@ -48,6 +48,9 @@ CAMPAIGN_S = 330.0     # world time of the "recorded campaign" part: eight trams
 ASSUMED_DEFECT = {"type": "step_up", "height_mm": 1.5}
 DRIVER = "daq1"        # the live campaign's sensor driver
 DEFECT_WATCH_PASSAGES = 2
+#: the live prediction's interval: 48 draws a passage (about 5 s in the comparator's own process), enough for
+#: its 90 % (Wilks: the 2nd smallest and largest, holding a next draw with probability 45/49)
+INTERVAL_SAMPLES = 48
 
 
 def site_survey(out: pathlib.Path, cfg) -> dict:
@@ -106,7 +109,7 @@ nodes:
   - {{name: recorder, node: recorder, params: {{campaign: demo, bags_dir: {out}}}}}
   - {{name: {DRIVER}, node: sensor_driver, params: {{sensors_file: sensors.yaml}}}}
   - {{name: comparator, node: comparator, params: {{line: 2, location: foundation, area: residential,
-     period: day, source: surface_tram, campaign: demo, site_file: site.yaml,
+     period: day, source: surface_tram, campaign: demo, site_file: site.yaml, interval_samples: {INTERVAL_SAMPLES},
      defect_watch_passages: {DEFECT_WATCH_PASSAGES}, defect_state_path: {out / 'defect_estimates.jsonl'}}}}}
   - {{name: simulator, node: simulator, params: {{vehicle: t2006, track: ballasted, speed_kmh: 30.0,
      defect_type: step_up, defect_height_mm: {ASSUMED_DEFECT['height_mm']}}}}}
@@ -154,7 +157,8 @@ nodes:
 
 def live_work_done(alarms_path: pathlib.Path, out: pathlib.Path) -> bool:
     """Whether every passage of the world's truth (complete once the driver finished) has its
-    /railvib/forces and, after them, its compared /railvib/passages message, and the defect watch
+    /railvib/forces and, after them, its compared /railvib/passages message with the prediction's
+    interval, and the defect watch
     (every DEFECT_WATCH_PASSAGES) has written its estimates."""
     truth_path = out / "live_truth.jsonl"
     try:
@@ -174,8 +178,9 @@ def live_work_done(alarms_path: pathlib.Path, out: pathlib.Path) -> bool:
         pid = e.get("msg", {}).get("passage_id")
         if e.get("topic") == "/railvib/forces":
             forced.add(pid)
-        elif e.get("topic") == "/railvib/passages" and pid in forced:
-            compared.add(pid)
+        elif e.get("topic") == "/railvib/passages" and pid in forced and any(
+                s.get("interval_confidence") is not None for s in e["msg"].get("sensors", [])):
+            compared.add(pid)            # predicted with its interval
     return n > 0 and len(compared) >= n and len([x for x in estimates if x.strip()]) >= n // DEFECT_WATCH_PASSAGES
 
 
@@ -198,6 +203,9 @@ def show_live(events, truth_path: pathlib.Path):
         else:
             rows = "; ".join(f"{s['sensor_id']}/{s['axis']} {_mm(s['measured_ppv'])} measured / "
                              f"{_mm(s['predicted_ppv'])} predicted"
+                             + ("" if s.get("interval_confidence") is None else
+                                f" ({s['interval_confidence'] * 100:.0f} %: {_mm(s['predicted_ppv_low'])}–"
+                                f"{_mm(s['predicted_ppv_high'])}, mostly {s['interval_largest_source']})")
                              + ("" if s.get("ppv_error_db") is None else f" ({s['ppv_error_db']:+.1f} dB)")
                              for s in m["sensors"])
             print(f"  PASSAGE {m['passage_id']}: {m['vehicle'] or '?'} at {m['speed'] * 3.6:.1f} km/h "

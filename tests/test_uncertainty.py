@@ -80,14 +80,14 @@ def test_each_provenance_key_is_one_input_setting_all_its_fields():
 def test_mobility_interval_holds_the_true_mobility_in_90_percent_of_drop_tests():
     """150 drop tests (8 hits, white velocity noise: γ² down to the 0.9 threshold in the band) on an
     SDOF whose mobility is known; forces of a T2006 passage. The interval of each test's mobility
-    (forces fixed) holds the PPV through the true mobility in 0.88 of the tests (measured; 300 tests:
-    0.883), within the binomial spread of 0.90 (3 s.d. = 0.07). Without the mobility's error the
+    (forces fixed, 48 draws) holds the PPV through the true mobility in 0.87 of the tests (measured; with
+    96 draws 0.88, and 0.883 over 300 tests), within the binomial spread of 0.90 (3 s.d. = 0.07). Without the mobility's error the
     interval is one value and holds it in none; with ε halved, in about 0.6."""
     rec = force_record(simulate_passage("t2006", "ballasted", Defect("step_up", 1e-3, 5e-3), 30 / 3.6), FS)
     modes = sdof_modes(400.0, 30.0, 0.08)
     times = 0.5 + 1.2 * np.arange(8)
     pulses = [(t, 20e3, T_PULSE) for t in times]
-    ens = unc.fixed_force_ensemble(rec, 96)
+    ens = unc.fixed_force_ensemble(rec, 48)    # Wilks at 48: the 2nd smallest and largest, 45/49 ≥ 0.9
     hits, widths, tests = 0, [], 150
     for seed in range(tests):
         rng = np.random.default_rng(5000 + seed)

@@ -163,8 +163,8 @@ def _passage_parser_args(ap):
     u.add_argument("--confidence", type=number(0, 1, hi_open=True), default=0.9,
                    help="the interval's confidence [-] (default 0.9: from the 5 %% to the 95 %% quantile)")
     u.add_argument("--samples", type=number(10, 5000, lo_open=False, integer=True), default=None,
-                   help="Monte Carlo samples (default 96)")
-    u.add_argument("--seed", type=number(0, lo_open=False, integer=True), default=0, help="the draws' seed (default 0)")
+                   help="Monte Carlo samples [-] (default 96)")
+    u.add_argument("--seed", type=number(0, lo_open=False, integer=True), default=0, help="the draws' seed [-] (default 0)")
     u.add_argument("--speed-sd-kmh", type=number(0, 100, lo_open=False), default=0.0,
                    help="standard deviation of the speed [km/h] (a speed estimated from the axle impacts; default 0)")
     u.add_argument("--height-range-mm", default=None, help="LOW,HIGH [mm]: the defect height's interval "

@@ -22,7 +22,7 @@ def build_parser() -> Parser:
                     "repairs.md (created)")
     ap.add_argument("--workers", type=positive_int, default=None, help="processes [-] (default: one per core)")
     ap.add_argument("--samples", type=number(10, 5000, lo_open=False, integer=True), default=32,
-                    help="Monte Carlo draws of each passage class's interval (default 32: at 90 %% its extremes, "
+                    help="Monte Carlo draws of each passage class's interval [-] (default 32: at 90 %% its extremes, "
                     "which hold a next draw with probability 31/33; every assumed vehicle and track value, the "
                     "Hertz constant and the mobility's random error drawn)")
     ap.add_argument("--confidence", type=number(0, 1, hi_open=True), default=0.9,

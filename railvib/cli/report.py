@@ -29,7 +29,7 @@ def build_parser():
                          "its mobilities give their predicted velocity and KB_F(t) beside the measured ones at each "
                          "receiver, as railvib analyze BAG --site (default: none, no predicted histories)")
     ap.add_argument("--samples", type=number(10, 5000, lo_open=False, integer=True), default=96,
-                    help="with --site: Monte Carlo samples of each worst passage's predicted interval, shaded on its "
+                    help="with --site: Monte Carlo samples [-] of each worst passage's predicted interval, shaded on its "
                          "history (default 96; railvib.prediction.uncertainty)")
     ap.add_argument("--no-interval", action="store_true", help="with --site: the predicted histories without their "
                     "interval")

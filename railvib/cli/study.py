@@ -37,7 +37,7 @@ def build_parser() -> Parser:
     dask.add_argument("--dask", action="store_true", help="on a Dask cluster of this machine's cores "
                       "(dask.distributed.LocalCluster)")
     ap.add_argument("--samples", type=number(10, 5000, lo_open=False, integer=True), default=96,
-                    help="Monte Carlo samples of each passage's interval (default 96; every assumed vehicle and track "
+                    help="Monte Carlo samples of each passage's interval [-] (default 96; every assumed vehicle and track "
                     "value, the Hertz constant and the mobility's random error drawn)")
     ap.add_argument("--confidence", type=number(0, 1, hi_open=True), default=0.9, help="the interval's confidence [-] "
                     "(default 0.9)")

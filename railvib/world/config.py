@@ -151,6 +151,9 @@ class WorldConfig:
             self.shear_wave_speed_m_s / (4 * self.layer_thickness_m)
     # each passage's vehicle and track drawn from their provenance ranges (railvib.physics.draws)
     draw_model: bool = False
+    # the wheel/rail forces: "physics" (railvib.physics, the predictor's model) or "green" (the
+    # moving Green's function on the analytic track, railvib.world.green_forces: a model of its own)
+    force_model: str = "physics"
 
 
 def _range(f: Fields, key, default=None, *, positive=False, nonnegative=False, scale=1.0) -> tuple:
@@ -193,6 +196,9 @@ _TOP = ("name", "description", "sample_rate_hz", "start_epoch_s", "truth_log", "
         "building", "receivers", "noise", "instrument", "drop_test")
 
 
+FORCE_MODELS = ("physics", "green")
+
+
 def load_world(path) -> WorldConfig:
     """Read and validate a world file; ConfigError naming the file and the field."""
     from railvib.physics import DEFECT_TYPES, load_track, load_vehicle
@@ -202,7 +208,7 @@ def load_world(path) -> WorldConfig:
     fs = top.number("sample_rate_hz", 1024.0, minimum=200.0, maximum=20000.0)
 
     line = top.mapping("line")
-    line.reject_unknown(("track", "gauge_m", "defect", "irregularity_class"))
+    line.reject_unknown(("track", "gauge_m", "defect", "irregularity_class", "force_model"))
     track = line.string("track")
     if not config_path("tracks", track).is_file():
         raise ConfigError(path, line.name("track"), "a track in config/tracks (" + ", ".join(available("tracks"))
@@ -324,6 +330,7 @@ def load_world(path) -> WorldConfig:
         start_epoch_s=top.number("start_epoch_s", 0.0, nonnegative=True), truth_log=top.boolean("truth_log", False),
         track=track, gauge_m=gauge, defect=defect,
         irregularity_class=irr, vehicles=tuple(mix), speed_m_s=speed, interval_s=interval,
+        force_model=line.string("force_model", "physics", choices=FORCE_MODELS),
         first_passage_s=tr.number("first_passage_s", 10.0, nonnegative=True),
         draw_model=tr.boolean("draw_model", False),
         shear_wave_speed_m_s=g.number("shear_wave_speed_m_s", positive=True),

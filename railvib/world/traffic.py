@@ -122,6 +122,14 @@ def simulate(cfg: WorldConfig, passage: Passage, seed: int, *, with_defect: bool
         kw = dict(irregularity_class=irr, rng=np.random.default_rng([seed, STREAM_TRACK]), coarse_factor=16)
     defect = physics_defect(cfg) if with_defect else None
     veh, trk, _ = drawn_model(cfg, passage, seed)
+    if cfg.force_model == "green":
+        from railvib.physics.defects import aar_irregularity
+        from railvib.world.green_forces import green_passage
+        profile = None
+        if irr is not None:  # the same rail as railvib.physics draws (the profile is a function of x)
+            profile = lambda x: aar_irregularity(x, irr, np.random.default_rng([seed, STREAM_TRACK]))  # noqa: E731
+        return green_passage(loaded_vehicle(veh, passage.payload_kg), trk, defect, v, lead_in_s=lead, run_out_s=lead,
+                             irregularity=profile)
     return simulate_passage(loaded_vehicle(veh, passage.payload_kg), trk, defect, v,
                             lead_in_s=lead, run_out_s=lead, **kw)
 

@@ -105,6 +105,7 @@ class World:
         self._log({"kind": "world", "name": cfg.name, "file": cfg.path, "seed": self.seed,
                    "start_epoch_s": self.epoch_s, "sample_rate_hz": self.fs_hz, "channels": self.channels,
                    "defect": dataclasses.asdict(cfg.defect), "irregularity_class": cfg.irregularity_class,
+                   "force_model": cfg.force_model, "draw_model": cfg.draw_model,
                    "rayleigh_speed_m_s": cfg.rayleigh_speed_m_s,
                    "receivers": [dataclasses.asdict(r) for r in cfg.receivers]})
 
