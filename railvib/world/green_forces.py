@@ -107,6 +107,13 @@ def track_receptance(track: Track, f_hz) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=8)
+def _receptance_table(track: Track):
+    """α_r on 0–2 kHz (1 Hz steps to 400 Hz, 10 Hz above), for interpolation."""
+    f = np.concatenate([np.arange(0.0, COUPLED_BELOW_HZ, 1.0), np.arange(COUPLED_BELOW_HZ, 2000.0 + 1, 10.0)])
+    return f, track_receptance(track, f)
+
+
+@functools.lru_cache(maxsize=8)
 def track_green(track: Track, dt_s: float = DT_S, memory_s: float = TRACK_MEMORY_S) -> np.ndarray:
     """Weights w_k = dt · h(k dt) [m/N] of the rail's Green's function at the contact, k = 0..M−1:
     h(t) = (2/π) ∫₀^∞ Re α_r(ω) cos ωt dω for t > 0 (a causal response from its real part), on a
@@ -322,8 +329,10 @@ def green_passage(vehicle: Vehicle, track: Track, defect: Defect | None, speed_m
             keep = (t_out >= t_imp[0]) & (t_out <= t_imp[-1])
             rows[i, keep] += np.interp(t_out[keep], t_imp, dF)
         if irregularity is not None:
-            x_w = v * (t_out - impact_t[i])
-            rows[i] += rough_forces(c, track, irregularity(x_w), fs_out_hz, k_h)
+            # the profile's forces (wavelengths ≥ 1 m: below 30 Hz at 100 km/h) at 1 kHz, interpolated
+            t_r = np.arange(0.0, t_out[-1] + 1e-3, 1e-3)
+            f_r = rough_forces(c, track, irregularity(v * (t_r - impact_t[i])), 1000.0, k_h)
+            rows[i] += np.interp(t_out, t_r, f_r)
     peak = rows.max(axis=1)
     return PassageResult(t_out, rows, impact_t, peak, np.array([c["static_load_n"] for c in chains]),
                          [c["name"] for c in chains], fs_out_hz, DT_S, v, vehicle.name + " (Green's function)",
@@ -341,7 +350,9 @@ def rough_forces(chain: dict, track: Track, r: np.ndarray, fs_hz: float, k_h: fl
     k_c = 1.5 * k_h ** (2.0 / 3.0) * p0 ** (1.0 / 3.0)
     a_w = chain_receptance(chain, w)
     a_w[0] = np.inf                       # the free vehicle follows a constant height
-    ar = track_receptance(track, np.minimum(f, 4000.0))
+    fg, ag = _receptance_table(track)
+    fc = np.minimum(f, fg[-1])
+    ar = np.interp(fc, fg, ag.real) + 1j * np.interp(fc, fg, ag.imag)
     with np.errstate(invalid="ignore"):
         gain = np.where(np.isfinite(a_w), 1.0 / (a_w + ar + 1.0 / k_c), 0.0)
     # the record padded by its last value, then a slow cosine back to its first: no step for the
