@@ -42,6 +42,8 @@ NODE_PARAMETERS = MappingProxyType({
         "working_range": (str, "railway", "DIN 45669-1 working range of the DIN 45672-2 values: railway (4-315 Hz, "
                                           "needs fs >= 630 Hz) | building (1-80 Hz)"),
         "indicative_kb": (bool, True, "below 200 Hz (>= 50 Hz) an indicative KB_F, flagged 'indicative (fs < 200 Hz)'"),
+        "indicative_kb_alarms": (bool, False, "an indicative KB_F raises DIN 4150-2 alarms too (default: it is "
+                                              "reported in metrics and passages, never alarmed)"),
         "preview": (bool, True, "publish VibrationPreview on /railvib/preview/<id> once per chunk"),
         "snapshot_pre_s": (float, 0.0, "event snapshots: seconds before an alarm or a passage onset (0 and "
                                        "snapshot_post_s 0: off)"),

@@ -158,7 +158,10 @@ def test_low_sample_rate_gives_an_indicative_kb_flagged_in_every_output():
     ripple = 1 + 1 / math.sqrt(1 + (2 * 2 * math.pi * 5.0 * 0.125) ** 2)   # 2f ripple of the running mean square
     assert kb == pytest.approx(1.0 / math.sqrt(2) / math.sqrt(1 + (5.6 / 5.0) ** 2) * math.sqrt(ripple), rel=0.02)
     assert all(m.kb_note == "indicative (fs < 200 Hz)" for m in metrics)
-    d2 = [a for a in alarms if a.standard == "DIN 4150-2"]
+    # KB 0.47 > A_u 0.225 (residential, day, surface tram): an indicative value raises no alarm unless asked
+    assert kb > 0.225 and not [a for a in alarms if a.standard == "DIN 4150-2"]
+    _c, asked, _m, _p = run(v, fs=fs, chunk_s=0.25, settings=ComparatorSettings(indicative_kb_alarms=True))
+    d2 = [a for a in asked if a.standard == "DIN 4150-2"]
     assert d2 and all("indicative (fs < 200 Hz)" in a.text for a in d2)
     assert len(passages) == 1 and passages[0].kb_note == "indicative (fs < 200 Hz)"
     assert passages[0].speed_dict()["kb_note"] == "indicative (fs < 200 Hz)"

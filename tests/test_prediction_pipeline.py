@@ -363,3 +363,28 @@ def test_site_with_a_drop_test_on_each_rail(tmp_path):
     (tmp_path / "bad.yaml").write_text(body + "mobility_files: {left: near.npz, right: other.npz}\n")
     with _pytest.raises(ConfigError, match="mobility_files"):
         load_site(tmp_path / "bad.yaml")
+
+
+def test_a_plain_drop_test_column_meets_the_sites_vertical_receiver(tmp_path, capsys):
+    """A drop test CSV `time,force,geo` gives a mobility receiver `geo`; a record's plain column `geo`
+    is the vertical axis `geo/z`; a site naming {sensor_id: geo, axis: z} takes the one for the other
+    (issue 23 item 13), in the site and so in predict --site, analyze --site and report --site. A
+    horizontal axis or another sensor still fails, naming the file's receivers."""
+    import pytest as _pytest
+    from railvib.cli.predict import predict_main
+    from railvib.config import ConfigError
+    from railvib.prediction.site import load_site
+    from railvib.prediction.synthetic_site import seed_like_site_mobility
+    seed_like_site_mobility({"geo": 8.0}).save(tmp_path / "m.npz")
+    body = "site: s\ndefect: {type: step_up, height_mm: 1}\nmobility_file: m.npz\nreceivers:\n"
+    (tmp_path / "s.yaml").write_text(body + "  - {sensor_id: geo, axis: z}\n")
+    site = load_site(tmp_path / "s.yaml")
+    assert site.mobility.receivers == ["geo/z"] and site.receivers[0].name == "geo/z"
+    assert site.mobility_rows() == [0]
+    assert predict_main(["--vehicle", "t2006", "--defect", "step_up", "--speed-kmh", "30",
+                         "--site", str(tmp_path / "s.yaml"), "--no-interval"]) == 0
+    assert capsys.readouterr().out.startswith("geo/z: predicted PPV")
+    for axis, sid in (("x", "geo"), ("z", "other")):
+        (tmp_path / "bad.yaml").write_text(body + f"  - {{sensor_id: {sid}, axis: {axis}}}\n")
+        with _pytest.raises(ConfigError, match=r"a receiver of m\.npz \(geo\)"):
+            load_site(tmp_path / "bad.yaml")

@@ -269,6 +269,7 @@ class ComparatorSettings:
     working_range: str = "railway"         # DIN 45669-1 working range of the DIN 45672-2 values
     interval_s: float = 60.0               # interval records (online) [s], 5 s to 20 min
     indicative_kb: bool = True             # 50-200 Hz: an indicative KB_F (flagged) instead of none
+    indicative_kb_alarms: bool = False     # an indicative KB_F raises DIN 4150-2 alarms only when asked
 
     def __post_init__(self):
         periods.zone(self.time_zone)     # ValueError naming the zone
@@ -870,8 +871,8 @@ class Comparator:
                     ss.open3[axis] = (value, n - 1 - k_pk)
                 for e in ss.ep3[axis].update(c.t0_s, t_end, value, limit, f, first_above):
                     out.append(self._alarm(e, "DIN 4150-3", ev.din4150_3_class, ss, axis, "ppv", ""))
-        if kb is not None and (kb.max() > self.s.warning_fraction * ss.kb_warn
-                               or any(e.level for e in ss.ep2.values())):
+        judge2 = kb is not None and (self.s.indicative_kb_alarms or not ss.meter.kb_indicative)
+        if judge2 and (kb.max() > self.s.warning_fraction * ss.kb_warn or any(e.level for e in ss.ep2.values())):
             for i, axis in enumerate(ss.axes):
                 for e in ss.ep2[axis].update(c.t0_s, t_end, float(kb[i]), ss.lim2_value, math.nan):
                     out.append(self._alarm(e, "DIN 4150-2", ev.din4150_2_class, ss, axis, "kb_f", "",

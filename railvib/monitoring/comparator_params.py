@@ -101,4 +101,4 @@ def settings_from_params(p: dict) -> ComparatorSettings:
                               period_mode="clock" if period == "clock" else "fixed", time_zone=p["time_zone"],
                               holidays=tuple(p["holidays"]), din45672_2=p["din45672_2"],
                               working_range=p["working_range"], interval_s=p["interval_s"],
-                              indicative_kb=p["indicative_kb"])
+                              indicative_kb=p["indicative_kb"], indicative_kb_alarms=p["indicative_kb_alarms"])

@@ -48,6 +48,19 @@ class Site:
         return [self.mobility.receivers.index(r.name) for r in self.receivers]
 
 
+def plain_receiver(rec, names) -> str | None:
+    """The mobility receiver named by the sensor alone (a drop test's plain column ``geo``) that a
+    site's vertical receiver ``geo/z`` stands for, or None. A record's plain column ``geo`` is the
+    vertical axis ``geo/z`` (railvib.io.tabular), so the two meet only through this rule (as in
+    railvib.prediction.observations)."""
+    return rec.sensor_id if rec.axis == "z" and rec.sensor_id in names and "/" not in rec.sensor_id else None
+
+
+def _renamed(mob, old: str, new: str):
+    import dataclasses
+    return dataclasses.replace(mob, receivers=[new if n == old else n for n in mob.receivers])
+
+
 def load_site(path) -> Site:
     path = pathlib.Path(path)
     f = Fields(load_yaml(path), path)
@@ -101,7 +114,14 @@ def load_site(path) -> Site:
         rec = Receiver(r.string("sensor_id"), r.string("axis"),
                        r.string("location", "foundation", choices=("foundation", "top_floor", "floor_slab")))
         if rec.name not in mob.receivers:
-            raise ConfigError(path, r.name("sensor_id"), f"a receiver of {mf.name} ({', '.join(mob.receivers)})",
-                              rec.name, has_got=True)
+            plain = plain_receiver(rec, mob.receivers)
+            if plain is None:
+                raise ConfigError(path, r.name("sensor_id"), f"a receiver of {mf.name} ({', '.join(mob.receivers)})",
+                                  rec.name, has_got=True)
+            # the drop test's plain column 'geo' is the vertical axis a record's plain 'geo' becomes: 'geo/z'
+            mob = _renamed(mob, plain, rec.name)
+            if pair is not None:
+                from railvib.prediction.predict import RailMobilities
+                pair = RailMobilities(_renamed(pair.left, plain, rec.name), _renamed(pair.right, plain, rec.name))
         receivers.append(rec)
     return Site(str(path), f.string("site"), f.integer("din4150_3_line", 2), defect, mob, tuple(receivers), pair)

@@ -33,7 +33,9 @@ from railvib.acquisition.backends.base import GUARD_FIELDS, Backend, DeviceError
 MAX_NUMBER_CHARS = 24
 MAX_CHANNELS = 64
 MAX_RATE_HZ = 1e6
-MAX_COUNT = 2 ** 31
+MAX_COUNT = 2 ** 31 - 1
+#: smallest count (int32)
+MIN_COUNT = -2 ** 31
 MAX_INDEX = 2 ** 53
 
 
@@ -112,8 +114,8 @@ def parse_line(line: str, max_samples: int = 100_000):
         if (len(f) - 3) % n or (len(f) - 3) // n > MAX_CHANNELS:
             raise LineError(f"{len(f) - 3} values is not a multiple of n = {n} (at most {MAX_CHANNELS} channels)")
         vals = np.array([_number(x, int) for x in f[3:]], dtype=np.float64)
-        if np.any(np.abs(vals) > MAX_COUNT):
-            raise LineError("a count beyond ±2^31")
+        if np.any((vals > MAX_COUNT) | (vals < MIN_COUNT)):
+            raise LineError("a count beyond int32 (-2^31 .. 2^31 - 1)")
         return "D", (first, vals.reshape(-1, n))
     raise LineError(f"unknown record {f[0][:10]!r} or wrong field count")
 

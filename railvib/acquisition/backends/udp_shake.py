@@ -33,8 +33,10 @@ from railvib.acquisition.backends.base import GUARD_FIELDS, Backend, DeviceError
 #: longest number a datagram may carry (characters): an int32 count has at most 11, an epoch
 #: time with microseconds 17
 MAX_NUMBER_CHARS = 24
-#: largest count (a 32-bit ADC)
-MAX_COUNT = 2 ** 31
+#: largest count (a 32-bit ADC: int32)
+MAX_COUNT = 2 ** 31 - 1
+#: smallest count (int32)
+MIN_COUNT = -2 ** 31
 #: Linux SO_RXQ_OVFL (socket option 40): recvmsg carries the kernel's cumulative drop count
 SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40)
 
@@ -64,7 +66,7 @@ def parse_datagram(data: bytes, max_samples: int = 1000) -> tuple[str, float, np
     m = _PLAIN.fullmatch(data.strip())
     if m is not None:
         counts = np.array(list(map(int, m[4].split(b","))), dtype=np.float64)  # exact below 2^53
-        if counts.size <= max_samples and not np.any(np.abs(counts) > MAX_COUNT):
+        if counts.size <= max_samples and not np.any((counts > MAX_COUNT) | (counts < MIN_COUNT)):
             return m[2].decode("ascii"), float(m[3]), counts
     return _parse_checked(data, max_samples)
 
@@ -96,8 +98,8 @@ def _parse_checked(data: bytes, max_samples: int) -> tuple[str, float, np.ndarra
     if not np.isfinite(t0):
         raise DatagramError("time is not finite")
     counts = np.array(ints, dtype=np.float64)
-    if np.any(np.abs(counts) > MAX_COUNT):
-        raise DatagramError(f"a count beyond ±2^31")
+    if np.any((counts > MAX_COUNT) | (counts < MIN_COUNT)):
+        raise DatagramError("a count beyond int32 (-2^31 .. 2^31 - 1)")
     return ch[1:-1], t0, counts
 
 
