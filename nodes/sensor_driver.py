@@ -101,7 +101,8 @@ class SensorDriver(Node):
                               silent_s=h.silent_s, rate_changes=h.rate_changes,
                               late_samples_dropped=h.late_samples_dropped))
         c = self.acq.backend.counters
-        level = WARN if (c.malformed or c.unknown_channel or self.acq.unknown_channels or c.dropped) else OK
+        level = WARN if (c.malformed or c.unknown_channel or self.acq.unknown_channels or c.dropped
+                         or c.notes.get("file_problems")) else OK
         if c.notes.get("connected") is False:   # a SeedLink server or audio device that is gone
             level = ERROR
         msg = c.last_error or (f"data of channels not in the sensors file ignored: {sorted(self.acq.unknown_channels)}"

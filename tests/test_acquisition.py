@@ -165,3 +165,23 @@ def test_sensors_file_errors_name_the_field(tmp_path):
         load_device_config(p)
 
 
+
+
+def test_a_cut_wav_replayed_by_the_file_backend_says_so(tmp_path):
+    """A WAV whose header states 10 s and whose file holds 0.98 s (cut, or still being written):
+    the file backend replays the 0.98 s and puts the cut in its notes (/diagnostics: WARN), instead
+    of reading it silently (issue 23 item 10)."""
+    from scipy.io import wavfile
+    path = tmp_path / "cut.wav"
+    wavfile.write(path, 1000, (1000 * np.sin(np.arange(10000) / 10)).astype(np.int16))
+    data = path.read_bytes()
+    path.write_bytes(data[:44 + 2 * 980])
+    b = FileBackend(path, pace="fast")
+    b.start()
+    assert "ends early" in b.counters.notes["file_problems"] and "0.98 s of 10 s" in b.counters.notes["file_problems"]
+    assert b.counters.last_error.startswith(str(path))
+    whole = tmp_path / "whole.wav"
+    wavfile.write(whole, 1000, np.zeros(1000, dtype=np.int16))
+    ok = FileBackend(whole, pace="fast")
+    ok.start()
+    assert "file_problems" not in ok.counters.notes and ok.counters.last_error == ""

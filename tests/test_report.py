@@ -324,3 +324,18 @@ def test_bad_output_names_and_missing_chromium(tmp_path):
                        capture_output=True, text=True, cwd=ROOT, env=env)
     assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
     assert "install the Debian package 'chromium'" in r.stderr
+
+
+def test_find_bags_takes_every_depth(tmp_path):
+    """A folder with a bag of its own beside a campaign folder of stamped bags: every bag, at each
+    depth (issue 23 item 10: `analyze bags/ --workers 2` said 1/1 and skipped the deeper one); a
+    bag's own sub-folders are not searched."""
+    from railvib.report.build import find_bags
+    for d in ("bags/loose", "bags/camp/20261225T100000Z", "bags/camp/20261225T110000Z", "bags/a/b/c",
+              "bags/loose/inner"):
+        (tmp_path / d).mkdir(parents=True)
+    for d in ("bags/loose", "bags/camp/20261225T100000Z", "bags/camp/20261225T110000Z", "bags/a/b/c",
+              "bags/loose/inner"):
+        (tmp_path / d / "x_0.mcap").write_bytes(b"")
+    got = [str(b.relative_to(tmp_path / "bags")) for b in find_bags(tmp_path / "bags")]
+    assert got == ["a/b/c", "camp/20261225T100000Z", "camp/20261225T110000Z", "loose"]

@@ -208,10 +208,11 @@ def _npz_columns(path: pathlib.Path) -> tuple[np.ndarray, list, np.ndarray]:
     return t, names, np.array([arrays[k] for k in names])
 
 
-def read_columns(path) -> tuple[np.ndarray, list, np.ndarray]:
+def read_columns(path, problems: list | None = None) -> tuple[np.ndarray, list, np.ndarray]:
     """(time [s], channel names, values [n_channels, n]) of a CSV, WAV or NPZ file, as recorded:
     CSV and NPZ values as written, WAV values in full-scale units (±1, names ch0, ch1, ...).
-    Times are finite but not checked for regularity (see :func:`regular_sample_rate`)."""
+    Times are finite but not checked for regularity (see :func:`regular_sample_rate`). ``problems``:
+    a list that gets one line per thing read but not as the file says (a WAV cut short)."""
     path = pathlib.Path(path)
     if not path.is_file():
         raise RecordError(f"{path}: no such file")
@@ -219,7 +220,7 @@ def read_columns(path) -> tuple[np.ndarray, list, np.ndarray]:
     if suffix == ".csv":
         return _csv_columns(path)
     if suffix == ".wav":
-        fs, v = _wav_columns(path)
+        fs, v = _wav_columns(path, problems)
         return np.arange(v.shape[1]) / fs, [f"ch{i}" for i in range(v.shape[0])], v
     if suffix == ".npz":
         return _npz_columns(path)

@@ -35,9 +35,15 @@ def is_bag(path: pathlib.Path) -> bool:
                               or any(path.glob("*.mcap.zstd")) or any(path.glob("*.db3")))
 
 
+#: how deep find_bags looks below the folder it is given (the recorder's bags_dir/<campaign>/<stamp>/,
+#: and one more level for a folder of such folders)
+MAX_BAG_DEPTH = 3
+
+
 def find_bags(path) -> list[pathlib.Path]:
-    """The bag ``path``, or the bags in the folder ``path`` (its sub-folders, then theirs: the
-    recorder's ``bags_dir/<campaign>/<stamp>/``), sorted by name. RecordError if there is none."""
+    """The bag ``path``, or every bag in the folder ``path`` down to MAX_BAG_DEPTH levels (the
+    recorder's ``bags_dir/<campaign>/<stamp>/``; a bag's own folders are not searched), sorted by
+    path, those at different depths alike. RecordError if there is none."""
     p = pathlib.Path(path)
     if not p.exists():
         raise RecordError(f"{p}: no such file or directory: expected a bag or a folder of bags")
@@ -45,13 +51,17 @@ def find_bags(path) -> list[pathlib.Path]:
         raise RecordError(f"{p}: not a directory: expected a bag or a folder of bags")
     if is_bag(p):
         return [p]
-    bags = sorted(d for d in p.iterdir() if is_bag(d))
-    if not bags:
-        bags = sorted(d for sub in p.iterdir() if sub.is_dir() for d in sub.iterdir() if is_bag(d))
+    bags, level = [], [p]
+    for _ in range(MAX_BAG_DEPTH):
+        nxt = []
+        for d in level:
+            for sub in sorted(x for x in d.iterdir() if x.is_dir()):
+                (bags if is_bag(sub) else nxt).append(sub)
+        level = nxt
     if not bags:
         raise RecordError(f"{p}: no bag in this folder (expected metadata.yaml or .mcap/.db3 files in it or in "
-                          "its sub-folders)")
-    return bags
+                          f"its sub-folders, down to {MAX_BAG_DEPTH} levels)")
+    return sorted(bags)
 
 
 def software_version() -> str:

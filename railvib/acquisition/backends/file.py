@@ -31,10 +31,11 @@ from railvib.acquisition.backends.base import Backend, RawBlock
 from railvib.io.tabular import SEISMIC_SUFFIXES, RecordError, read_columns, read_seismic
 
 
-def load_table(path) -> tuple[np.ndarray, dict]:
+def load_table(path, problems: list | None = None) -> tuple[np.ndarray, dict]:
     """(time [s], {channel: values}) of a CSV, WAV or NPZ file (the validated reader
-    :func:`railvib.io.tabular.read_columns`); RecordError naming the problem."""
-    t, names, values = read_columns(path)
+    :func:`railvib.io.tabular.read_columns`); RecordError naming the problem; ``problems`` gets what
+    was read but not as the file says (a WAV cut short)."""
+    t, names, values = read_columns(path, problems)
     return t, dict(zip(names, values))
 
 
@@ -96,9 +97,12 @@ class FileBackend(Backend):
         if self.path.suffix.lower() in SEISMIC_SUFFIXES:
             self._start_seismic()
         else:
-            t, ch = load_table(self.path)
+            t, ch = load_table(self.path, self.problems)
             self.fs_hz, segments, notes = regularise(t, ch, self.gap_factor, source=str(self.path))
             self.counters.notes.update(notes)
+            if self.problems:   # a WAV cut short: on /diagnostics (WARN) and in the log
+                self.counters.notes["file_problems"] = "; ".join(self.problems[:4])
+                self.counters.last_error = self.problems[0]
             self._streams = {k: [(t0, self.fs_hz, data[k]) for t0, data in segments] for k in sorted(ch)}
             self._offset = self.epoch_s
         self.channels = sorted(self._streams)
