@@ -23,6 +23,32 @@ def _short(x: float) -> str:
     return f"{x:.3g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
 
 
+def verdict_differences(channels: dict, periods: list, settings) -> list[str]:
+    """Why a channel's DIN 4150-2 verdict in the table differs from its period line's (the same
+    period): the table takes the record for the whole reference period (KB_FTr over T_r with the
+    record's cycles repeated, unless trains_per_hour says how many), the period line judges the
+    cycles of the sample clock's period so far over the same T_r. One sentence per difference."""
+    out = []
+    for pv in periods:
+        if pv.get("period") != settings.period:
+            continue
+        for axis, x in pv.get("axes", {}).items():
+            name = f"{pv['sensor_id']}/{axis}"
+            c = channels.get(name)
+            if c is None or c["din4150_2"].get("verdict") in (None, "not evaluated") or x.get("verdict") is None:
+                continue
+            if c["din4150_2"]["verdict"] == x["verdict"]:
+                continue
+            basis = ("the record's cycles repeated over the whole reference period" if settings.trains_per_hour is None
+                     else f"{settings.trains_per_hour:g} trains per hour")
+            out.append(f"{name}: DIN 4150-2 {c['din4150_2']['verdict']!r} in the table, {x['verdict']!r} in the "
+                       f"{pv['period']} line of {pv['date']}: the table judges KB_FTr "
+                       f"{c['din4150_2']['kb_ftr']:.3f} from {basis} (give --trains-per-hour for the line's traffic), "
+                       f"the line KB_FTr {x['kb_ftr']:.3f} from the period's cycles so far "
+                       f"(coverage {pv['coverage']:.0%}{', not ended' if not pv.get('complete') else ''})")
+    return out
+
+
 def plausibility_warnings(channels: dict, source: str, hint: str = "",
                           question: str = "is the file a velocity in m/s?") -> list[str]:
     """Warnings for physically absurd values in a report's channels (name → the dict of
@@ -182,6 +208,7 @@ def analyze_chunks(chunks, settings: EvaluationSettings, source: str, problems=(
     return {"input": source, "sample_rate_hz": fs, "duration_s": dur,
             "settings": settings_dict(settings), "channels": channels,
             "worst": worst(judged) if judged else {}, "periods": periods,
+            "din4150_2_verdict_notes": verdict_differences(channels, periods, settings),
             "peak_vector_sum_mm_s": pvs, "alarms": [asdict(a) for a in alarms],
             "passages": [p.speed_dict() for p in passages],
             "din45672_2_classes": passage_class_averages([p.speed_dict() for p in passages]),

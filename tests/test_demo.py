@@ -68,6 +68,11 @@ def test_railvib_demo_end_to_end(ros_env, tmp_path):
     bag = next((d / "demo").iterdir())
     offline = analyze_bag(bag, EvaluationSettings())
     assert [p["passage_id"] for p in offline["passages"]] == [p["passage_id"] for p in passages]
+    # a receiver whose table verdict differs from its day line's has a note saying why (issue 23 item 12)
+    day = {f"{pv['sensor_id']}/{a}": x["verdict"] for pv in offline["periods"] if pv["period"] == "day"
+           for a, x in pv["axes"].items()}
+    differ = sorted(n for n, c in offline["channels"].items() if n in day and c["din4150_2"]["verdict"] != day[n])
+    assert sorted(x.split(":")[0] for x in offline["din4150_2_verdict_notes"]) == differ
     live_rows = {(s["sensor_id"], s["axis"]): s["measured_ppv"] for s in passages[0]["sensors"]}
     for sid, axis, ppv, _kb in offline["passages"][0]["sensors"]:
         assert ppv == pytest.approx(live_rows[(sid, axis)], rel=1e-9)

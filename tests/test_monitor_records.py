@@ -266,3 +266,26 @@ def test_preview_joins_short_chunks_to_stay_at_or_below_60_hz():
     _sid, t_end, interval, peak, last, _kb = pv[7]
     assert t_end == pytest.approx(0.16) and interval == pytest.approx(0.02)
     assert peak[0] == pytest.approx(np.max(np.abs(v[0, 140:160]))) and last[0] == v[0, 159]
+
+
+def test_a_table_verdict_that_differs_from_its_period_line_says_why():
+    """Issue 23 item 12: the table's DIN 4150-2 verdict takes the record for the whole period, the period
+    line judges the period's cycles so far; where the two differ for a receiver, one note says why
+    (and only there)."""
+    from railvib.analyze import verdict_differences
+    from railvib.evaluation import EvaluationSettings
+    channels = {"edge/z": {"din4150_2": {"verdict": "not met", "kb_ftr": 1.555}},
+                "far/z": {"din4150_2": {"verdict": "met", "kb_ftr": 0.1}}}
+    periods = [{"period": "day", "date": "2026-12-25", "sensor_id": "edge", "coverage": 0.004, "complete": False,
+                "axes": {"z": {"verdict": "met", "kb_ftr": 0.035}}},
+               {"period": "day", "date": "2026-12-25", "sensor_id": "far", "coverage": 0.004, "complete": False,
+                "axes": {"z": {"verdict": "met", "kb_ftr": 0.004}}},
+               {"period": "night", "date": "2026-12-25", "sensor_id": "edge", "coverage": 0.0, "complete": False,
+                "axes": {"z": {"verdict": "not met", "kb_ftr": 0.2}}}]
+    (note,) = verdict_differences(channels, periods, EvaluationSettings(period="day"))
+    assert note.startswith("edge/z: DIN 4150-2 'not met' in the table, 'met' in the day line of 2026-12-25")
+    assert "KB_FTr 1.555 from the record's cycles repeated over the whole reference period" in note
+    assert "KB_FTr 0.035 from the period's cycles so far (coverage 0%, not ended)" in note
+    assert verdict_differences(channels, periods[1:2], EvaluationSettings(period="day")) == []
+    two = verdict_differences(channels, periods, EvaluationSettings(period="day", trains_per_hour=6, cycles="passage"))
+    assert "from 6 trains per hour" in two[0]

@@ -127,6 +127,8 @@ def print_table(report, out=None):
         print(f"DIN 4150-2 {pv['period']:<5} {pv['date']} {pv['sensor_id']}: {pv['overall']}"
               f"{'' if pv['complete'] else ' (period not ended)'}, coverage {pv['coverage']:.0%}; {axes}"
               f"{'; KB ' + pv['kb_note'] if pv.get('kb_note') else ''}", file=out)
+    for n in report.get("din4150_2_verdict_notes", []):
+        print(f"note {n}", file=out)
     for a in report.get("alarms", []):
         print(f"{_when(a['t_s'])}  {a['text']}", file=out)
     for p in report.get("passages", []):
