@@ -42,7 +42,7 @@ from railvib_msgs.msg import VibrationAlarm, VibrationChunk
 
 from railvib import topics
 from railvib.io.bag_writer import BagWriter, qos_to_dict
-from railvib.io.bags import BagError, resume_state
+from railvib.io.bags import BagError, recover, resume_state
 from railvib.monitoring.continuity import StreamContinuity
 from railvib.node_specs import NODE_PARAMETERS
 from nodes import qos
@@ -145,8 +145,28 @@ class Recorder(Node):
         self.get_logger().info(("continuing " if self.resume_from else "recording to ") + str(self.bag_dir))
         return True
 
+    def _repair(self, bag: pathlib.Path, why: str) -> dict | None:
+        """Rewrite the bag's cut MCAP files from their complete records (railvib.io.bags.recover: the
+        originals kept as ``.mcap.damaged``), so that every reader (rosbags, mcap) opens the bag with
+        no manual step; the report, or None when it could not (the bag then stays as it is)."""
+        try:
+            rep = recover(bag, by="railvib recorder")
+        except BagError as exc:
+            self.get_logger().warn(f"{bag}: the cut files left {why} could not be rewritten ({exc}); "
+                                   "`railvib bag recover` can be run later")
+            return None
+        if not rep["healthy"]:
+            cut = {k: v for k, v in rep["files"].items() if v["damage"]}
+            self.get_logger().info(f"{bag}: rewrote the files cut {why} from their complete records "
+                                   f"({', '.join(k + ': ' + str(v['messages']) + ' messages' for k, v in cut.items())}; "
+                                   "the originals kept as .mcap.damaged)")
+        return rep
+
     def _resume(self, bag: pathlib.Path) -> BagWriter:
         st = resume_state(bag)
+        cut = sorted(set(p.split(":")[0] for p in st["damaged"]))
+        if cut and self._repair(bag, "by the recorder run that stopped") is not None:
+            st = resume_state(bag)
         for rec in st["records"]:   # what earlier recorder runs wrote (held), dropped, and counted
             for topic, v in rec.items():
                 if topic == "_recorder" and isinstance(v, dict):
@@ -165,8 +185,8 @@ class Recorder(Node):
         stamps = json.loads(custom.get("resumed_at", "[]") or "[]")
         stamps.append(_utc())
         custom.update({"resumed_count": str(len(stamps)), "resumed_at": json.dumps(stamps), "closed": "false"})
-        if st["damaged"]:
-            custom["cut_files"] = json.dumps(sorted(set(p.split(":")[0] for p in st["damaged"])))
+        if cut:
+            custom["cut_files"] = json.dumps(cut)
         return BagWriter(bag, files=st["files"], topics=st["topics"], custom_data=custom, **self._writer_args())
 
     def record(self) -> dict:
@@ -343,6 +363,12 @@ class Recorder(Node):
                 w.close()
             except OSError as exc:
                 self.get_logger().error(f"closing the bag failed: {exc}")
+            else:   # a file cut by a full disk while recording: rewritten, so that every reader opens the bag
+                try:
+                    if resume_state(self.bag_dir, tail_chunks=0)["damaged"]:
+                        self._repair(self.bag_dir, "by the full disk")
+                except (BagError, OSError) as exc:
+                    self.get_logger().warn(f"{self.bag_dir}: could not check its files ({exc})")
         self.get_logger().info(f"bag closed: {self.bag_dir} ({self.received} messages, {self.dropped} dropped)")
 
 

@@ -97,6 +97,18 @@ def test_recorder_sigkilled_and_restarted_continues_its_bag(ros_env, tmp_path):
     dev = max(abs((lt - chunks[0][3]) - (st - chunks[0][2])) for _, _, st, lt in chunks)
     assert dev < 0.5, f"log time off the sample clock by {dev:.2f} s"
     assert "continuing" in err
+    # the file the SIGKILL cut was rewritten when the recorder resumed: every reader opens the bag with no
+    # manual step (issue 23 item 3), rosbags and the mcap library alike; the cut original is kept
+    assert md["custom_data"]["recovered_by"] == "railvib recorder" and list(bag.glob("*.mcap.damaged"))
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    n_mcap = 0
+    for f in md["relative_file_paths"]:
+        with open(bag / f, "rb") as fh:
+            n_mcap += sum(1 for _ in make_reader(fh).iter_messages())
+    with AnyReader([bag]) as r:
+        n_rosbags = sum(1 for _ in r.messages())
+    assert n_rosbags == n_mcap == md["message_count"] and n_mcap >= len(seqs)
 
 
 def test_driver_restart_loss_counted_by_the_bag_and_the_comparator(ros_env, tmp_path):

@@ -637,7 +637,7 @@ class Decoder:
         return self.ts.deserialize_cdr(data, type_name)
 
 
-def recover(path, progress=None) -> dict:
+def recover(path, progress=None, by: str = "railvib bag recover") -> dict:
     """Rewrite each damaged MCAP file from its complete records (the original kept as
     ``<name>.mcap.damaged``, the rewritten file under the original name; a file with nothing valid
     is only renamed) and rewrite ``metadata.yaml``. A bag whose files are all intact is left as it
@@ -722,7 +722,7 @@ def recover(path, progress=None) -> dict:
             f.rename(kept)
             if f in rewritten:
                 rewritten[f].rename(f)
-        _rewrite_metadata(bag, custom)
+        _rewrite_metadata(bag, custom, by)
     except OSError as exc:
         raise BagError(f"{bag}: recovery failed ({exc}); the bag is as it was"
                        if not any(f.with_name(f.name + ".damaged").exists() for f in damaged) else
@@ -732,12 +732,12 @@ def recover(path, progress=None) -> dict:
     return report
 
 
-def _rewrite_metadata(bag: pathlib.Path, custom: dict) -> None:
-    """metadata.yaml from what the files hold now (the recorder's records kept)."""
+def _rewrite_metadata(bag: pathlib.Path, custom: dict, by: str = "railvib bag recover") -> None:
+    """metadata.yaml from what the files hold now (the recorder's records kept); ``by``: who recovered."""
     import datetime
     state = resume_state(bag, tail_chunks=0)
     custom = {k: v for k, v in custom.items()}
-    custom["recovered_by"] = "railvib bag recover"
+    custom["recovered_by"] = by
     custom["recovered_at"] = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     w = BagWriter(bag, files=state["files"], topics=state["topics"], custom_data=custom, open_file=False)
     w.completeness = _loads(custom.get("railvib_completeness", "{}")) or next(
