@@ -102,7 +102,7 @@ class SensorDriver(Node):
                               late_samples_dropped=h.late_samples_dropped))
         c = self.acq.backend.counters
         level = WARN if (c.malformed or c.unknown_channel or self.acq.unknown_channels or c.dropped
-                         or c.notes.get("file_problems")) else OK
+                         or c.notes.get("file_problems") or c.clock_jumps) else OK
         if c.notes.get("connected") is False:   # a SeedLink server or audio device that is gone
             level = ERROR
         msg = c.last_error or (f"data of channels not in the sensors file ignored: {sorted(self.acq.unknown_channels)}"
@@ -118,7 +118,7 @@ class SensorDriver(Node):
         sts.append(status(f"railvib device {self.cfg.device}", level, msg, hardware_id=self.cfg.device, backend=self.cfg.backend["type"],
                           packets=c.packets, malformed=c.malformed,
                           unknown_channel=c.unknown_channel + sum(self.acq.unknown_channels.values()),
-                          os_dropped_datagrams=c.os_dropped, **extra,
+                          os_dropped_datagrams=c.os_dropped, sender_clock_jumps=c.clock_jumps, **extra,
                           **{k: v for k, v in c.notes.items()}))
         self.diag_pub.publish(diagnostic_array(self, sts))
 

@@ -508,3 +508,52 @@ def test_a_campaign_passes_state_path_to_the_driver(tmp_path):
                     f"    params: {{sensors_file: {sens.name}, state_path: 3}}\n")
     with pytest.raises(ConfigError, match="state_path"):
         load_campaign(camp)
+
+
+def _stream(guard, clock, blocks):
+    """Feed (host time, block) pairs; the blocks that passed."""
+    out = []
+    for host, blk in blocks:
+        clock[0] = host
+        out += guard.check(blk)
+    return out
+
+
+def test_a_jump_of_the_senders_clock_is_re_stamped_and_flagged_not_lost():
+    """Issue 23 item 6: a Shake's 0.25 s blocks arriving in real time; its clock steps +5 s for 10 s (40
+    blocks) and back. Every block is kept, on the stream's own clock (continuous stamps), and the jump
+    counted (clock_jumps 1, WARN); before, the 40 were kept 5 s wrong and the next 20 good ones dropped."""
+    from railvib.acquisition.backends.base import BackendCounters, RawBlock, TimeGuard
+    clock = [0.0]
+    cnt = BackendCounters()
+    g = TimeGuard(cnt, max_future_s=60.0, host_clock=lambda: clock[0])
+    t0, d = 1000.0, 0.25
+    blocks = []
+    for k in range(120):
+        offset = 5.0 if 40 <= k < 80 else 0.0
+        blocks.append((t0 + (k + 1) * d + 0.01, RawBlock("EHZ", t0 + k * d + offset, 100.0, np.full(25, float(k)))))
+    passed = _stream(g, clock, blocks)
+    assert [b.values[0] for b in passed] == list(range(120))                # every block, in order
+    assert [b.t0_s for b in passed] == pytest.approx([t0 + k * d for k in range(120)])
+    assert cnt.clock_jumps == 1 and not cnt.dropped
+    assert "sender's clock is back" in cnt.last_error or "jumped by +5.000 s" in cnt.last_error
+
+
+def test_a_real_gap_stays_a_gap_and_a_fast_replay_is_not_judged_by_the_host_clock():
+    from railvib.acquisition.backends.base import BackendCounters, RawBlock, TimeGuard
+    t0, d = 1000.0, 0.25
+    # 2 s of datagrams lost in transport, the host clock advancing with them: the gap is kept
+    clock = [0.0]
+    cnt = BackendCounters()
+    g = TimeGuard(cnt, host_clock=lambda: clock[0])
+    ks = [k for k in range(60) if not 20 <= k < 28]
+    passed = _stream(g, clock, [(t0 + (k + 1) * d + 0.01, RawBlock("EHZ", t0 + k * d, 100.0, np.zeros(25)))
+                                for k in ks])
+    assert [b.t0_s for b in passed] == pytest.approx([t0 + k * d for k in ks]) and cnt.clock_jumps == 0
+    # a replay far faster than real time (the host clock nearly still): a jump is the data's, not a clock's
+    clock = [5000.0]
+    cnt = BackendCounters()
+    g = TimeGuard(cnt, host_clock=lambda: clock[0])
+    passed = _stream(g, clock, [(5000.0 + 1e-4 * k, RawBlock("EHZ", t0 + k * d + (5.0 if k >= 30 else 0.0), 100.0,
+                                                               np.zeros(25))) for k in range(60)])
+    assert cnt.clock_jumps == 0 and passed[-1].t0_s == pytest.approx(t0 + 59 * d + 5.0)

@@ -54,6 +54,7 @@ class BackendCounters:
     packets: int = 0
     malformed: int = 0
     unknown_channel: int = 0
+    clock_jumps: int = 0       # jumps of the sender's clock detected, its blocks re-stamped (TimeGuard)
     last_error: str = ""
     notes: dict = field(default_factory=dict)
     dropped: dict = field(default_factory=dict)
@@ -105,7 +106,18 @@ class TimeGuard:
       (samples lost in transport, its clock set) and both pass; a candidate the stream overtakes,
       or the oldest when there are too many, is dropped. The first block of a stream is held the
       same way, so a lone stray datagram can neither set the stream's origin nor push it ahead.
+
+    A confirmed jump that the host clock does not confirm is the **sender's clock** jumping (its NTP
+    stepping, a reboot's clock): the stamps moved by Δ while the host clock moved by e since the
+    stream's last block, |Δ − e| > :data:`CLOCK_JUMP_TOLERANCE_S`. Its blocks are then re-stamped onto
+    the stream's own clock (they continue it, at its rate) and so are the following ones while the
+    sender's offset lasts; when its stamps meet the stream again, the offset ends. Each jump counts in
+    ``counters.clock_jumps`` (a WARN on /diagnostics) with the offset in ``last_error``: the data is
+    kept, the wrong stamps flagged.
     """
+
+    #: a jump of the stamps this far from the host clock's advance is the sender's clock [s]
+    CLOCK_JUMP_TOLERANCE_S = 0.5
 
     MAX_HELD = 4
 
@@ -115,6 +127,10 @@ class TimeGuard:
         self.max_future_s, self.max_past_s = max_future_s, max_past_s
         self._next = {}   # channel → time just after the last passed sample [s]
         self._held = {}   # channel → candidate blocks that did not continue the stream
+        self._host = {}   # channel → host clock when its stream last advanced [s]
+        self._offset = {}  # channel → the sender clock's offset being corrected [s] (0: none)
+        self._origin = {}  # channel → (stream time, host time) of its first passed block [s]
+        self._held_at = {}  # id of a held block → the host clock at its arrival [s]
 
     @staticmethod
     def _end(blk: RawBlock) -> float:
@@ -134,9 +150,11 @@ class TimeGuard:
 
     def _advance(self, channel: str, t_next: float) -> None:
         self._next[channel] = t_next
+        self._host[channel] = self.host_clock()
         keep = []
         for h in self._held.get(channel, []):
             if h.t0_s < t_next:
+                self._held_at.pop(id(h), None)
                 self._drop_held(h)
             else:
                 keep.append(h)
@@ -159,18 +177,59 @@ class TimeGuard:
                                "already delivered; dropped")
             return []
         if nxt is not None and self._continues(nxt, blk):
+            if self._offset.get(blk.channel):
+                self._offset[blk.channel] = 0.0
+                self.counters.last_error = (f"{blk.channel}: the sender's clock is back on the stream's at "
+                                            f"t = {blk.t0_s!r} s")
             self._advance(blk.channel, self._end(blk))
             return [blk]
+        off = self._offset.get(blk.channel, 0.0)
+        if nxt is not None and off and self._continues(nxt, RawBlock(blk.channel, blk.t0_s - off, blk.fs_hz, blk.values)):
+            out = RawBlock(blk.channel, nxt, blk.fs_hz, blk.values)        # the sender's offset still on
+            self._advance(blk.channel, self._end(out))
+            return [out]
         held = self._held.setdefault(blk.channel, [])
         for h in held:
             if self._continues(self._end(h), blk):
                 held.remove(h)
                 for other in held:
+                    self._held_at.pop(id(other), None)
                     self._drop_held(other)
                 held.clear()
+                arrived = self._held_at.pop(id(h), now)
+                if nxt is not None and self._realtime(blk.channel, now):
+                    jump = h.t0_s - nxt
+                    # the host's time from the stream's last block to the candidate's arrival, less its
+                    # own length (it arrives once its samples are taken): what a real gap would be
+                    elapsed = arrived - self._host.get(blk.channel, arrived) - h.values.size / h.fs_hz
+                    if abs(jump - elapsed) > self.CLOCK_JUMP_TOLERANCE_S:
+                        # the stamps jumped, the host's time did not: the sender's clock; re-stamped
+                        self.counters.clock_jumps += 1
+                        self.counters.last_error = (
+                            f"{blk.channel}: the sender's clock jumped by {jump:+.3f} s at t = {nxt!r} s (the host's "
+                            f"advanced {elapsed:.3f} s): its blocks re-stamped on the stream's own clock")
+                        self._offset[blk.channel] = jump
+                        a = RawBlock(h.channel, nxt, h.fs_hz, h.values)
+                        b = RawBlock(blk.channel, self._end(a), blk.fs_hz, blk.values)
+                        self._advance(blk.channel, self._end(b))
+                        return [a, b]
                 self._next[blk.channel] = self._end(blk)
+                self._host[blk.channel] = now
+                self._origin.setdefault(blk.channel, (h.t0_s, arrived))
                 return [h, blk]
         held.append(blk)
+        self._held_at[id(blk)] = now
         if len(held) > self.MAX_HELD:
-            self._drop_held(held.pop(0))
+            old = held.pop(0)
+            self._held_at.pop(id(old), None)
+            self._drop_held(old)
         return []
+
+    def _realtime(self, channel: str, now: float) -> bool:
+        """Whether the stream has run at the host clock's pace since its start (a live device, not a
+        replay faster than real time), over at least 2 s: only then can the host clock judge its stamps."""
+        o = self._origin.get(channel)
+        if o is None:
+            return False
+        host = now - o[1]
+        return host > 2.0 and abs((self._next[channel] - o[0]) - host) < max(1.0, 0.1 * host)
