@@ -192,3 +192,32 @@ def test_sensor_driver_node_publishes_world_chunks_over_dds(ros_env, tmp_path):
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
     peak = max(np.abs(np.array(m["samples"])).max() for m in msgs)
     assert 1e-4 < peak < 13e-3                    # the passage at 1.5 s is in the 3 s
+
+
+def test_a_restarted_realtime_world_continues_its_clock():
+    """Issue 23 item 5: a sim driver (re)started 20 s after its world's epoch begins at the world's
+    sample of now, not at the epoch (which put sample time 19.3 s back after an `up` restart); the
+    20 s it was down are then a gap of the stream. An epoch older than the world's duration is
+    played from its start (a replay)."""
+    import time as _time
+    from railvib.acquisition.backends.sim_world import SimWorldBackend
+    wall = _time.time()
+    b = SimWorldBackend(WORLD, seed=1, pace="realtime", epoch_s=wall - 20.0, duration_s=60.0,
+                        wall_clock=lambda: wall)
+    b.start()
+    try:
+        assert b.counters.notes["started_at_world_s"] == pytest.approx(20.0, abs=0.06)
+        blocks = []
+        t_end = _time.monotonic() + 30
+        while not blocks and _time.monotonic() < t_end:
+            blocks = b.poll(0.05)
+        assert blocks and blocks[0].t0_s == pytest.approx(wall, abs=0.06)     # the clock goes on, not back
+    finally:
+        b.stop()
+    old = SimWorldBackend(WORLD, seed=1, pace="realtime", epoch_s=wall - 600.0, duration_s=60.0,
+                          wall_clock=lambda: wall)
+    old.start()
+    try:
+        assert "started_at_world_s" not in old.counters.notes and old._pos0 == 0
+    finally:
+        old.stop()

@@ -17,6 +17,13 @@ sensors file maps them to sensors and calibrates them like any geophone on a 24-
 - ``truth_path``: where the ground truth goes as JSON lines (default: when the world file says
   ``truth_log: true``, ``bags/sim_truth/<world>_seed<seed>.jsonl`` in the repository).
 
+In real-time pace the world keeps the wall clock's time: a driver that starts (or is restarted by
+``up``) after the world's epoch begins at the sample of now, the world's samples before it computed
+and passed over, so that a restarted stream continues its clock (the time it was down is then a
+gap, counted as lost across the restart) instead of starting the world again at its epoch. This
+applies when the epoch lies less than ``duration_s`` (or :data:`MAX_CATCH_UP_S`) in the past; a
+world whose epoch is older is played from its start (a replay of a past day).
+
 A passage's response is computed before the world clock reaches it (about one second of CPU for a
 tram). In real-time pace a producer thread keeps ``LOOKAHEAD_S`` of samples ready, so that the
 blocks keep arriving on time while it computes (the physics kernel holds the GIL for ~0.2 s of it).
@@ -33,13 +40,14 @@ from railvib.config import CONFIG_DIR
 
 
 LOOKAHEAD_S = 3.0      # real-time pace: samples generated this far ahead of the wall clock [s]
+MAX_CATCH_UP_S = 86400.0   # real-time pace: an epoch at most this far in the past is caught up to now [s]
 
 
 class SimWorldBackend(Backend):
     FIELDS = ("type", "world", "seed", "pace", "block_s", "epoch_s", "duration_s", "truth_path")
 
     def __init__(self, world, seed: int = 1, pace: str = "realtime", block_s: float = 0.05, epoch_s=None,
-                 duration_s=None, truth_path=None, channels=None, clock=time.monotonic):
+                 duration_s=None, truth_path=None, channels=None, clock=time.monotonic, wall_clock=time.time):
         super().__init__()
         if pace not in ("realtime", "fast"):
             raise ValueError(f"pace {pace!r}: expected realtime or fast")
@@ -47,7 +55,9 @@ class SimWorldBackend(Backend):
         self.epoch_s, self.duration_s, self.truth_path = epoch_s, duration_s, truth_path
         self.channels = None if channels is None else list(channels)
         self._clock = clock
+        self._wall_clock = wall_clock
         self.world = None
+        self._pos0 = 0
 
     def start(self):
         from railvib.world import World, load_world, resolve_world_path
@@ -64,7 +74,10 @@ class SimWorldBackend(Backend):
         self._n_end = None if self.duration_s is None else int(round(float(self.duration_s) * self.fs_hz))
         self.counters.notes.update({"world": cfg.name, "seed": self.seed, "sample_rate_hz": self.fs_hz,
                                     "truth_path": "" if truth is None else str(truth)})
+        if self.pace == "realtime":
+            self._catch_up()
         self._wall0 = self._clock()
+        self._pos0 = self.world.position
         self._queue = collections.deque()
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -74,11 +87,29 @@ class SimWorldBackend(Backend):
             self._thread = threading.Thread(target=self._produce, name="sim-world", daemon=True)
             self._thread.start()
 
+    def _catch_up(self) -> None:
+        """Real-time pace: pass over the world's samples from its epoch to now (wall clock), when the
+        epoch lies less than duration_s (or MAX_CATCH_UP_S) in the past (module docstring)."""
+        w = self.world
+        limit = MAX_CATCH_UP_S if self._n_end is None else self._n_end / self.fs_hz
+        behind = self._wall_clock() - w.epoch_s
+        if not 0 < behind <= limit:
+            return
+        step = int(10 * self.fs_hz)
+        while True:
+            target = int((self._wall_clock() - w.epoch_s) * self.fs_hz)
+            if self._n_end is not None:
+                target = min(target, self._n_end)
+            if target - w.position < self._n_block:
+                break
+            w.read(min(step, target - w.position))
+        self.counters.notes["started_at_world_s"] = round(w.position / self.fs_hz, 3)
+
     def _due(self) -> float:
-        """World samples that should have been delivered by now."""
+        """World samples (index) that should have been delivered by now."""
         if self.pace == "fast":
             return float("inf")
-        return (self._clock() - self._wall0) * self.fs_hz
+        return self._pos0 + (self._clock() - self._wall0) * self.fs_hz
 
     def _next_block(self):
         """The next block of the world (None at the end of duration_s)."""
