@@ -21,7 +21,7 @@ demo does not tell railvib about; its ground, building, loads and noise are not 
    waits for the world's real time), and shown after it.
 
 The live campaign ends as soon as the world has ended and every tram's forces, compared passage and
-the defect watch's estimate are in (at the latest after LIVE_S + 25 s).
+the defect watch's estimate and the live intervals are in (at the latest after LIVE_S + 45 s).
 
 Everything lands in ``bags/demo/``. No model of the site lives here: the world makes the data.
 """
@@ -121,7 +121,7 @@ nodes:
         sub = subprocess.Popen([sys.executable, "-m", "nodes.echo", "/railvib/alarms", "/railvib/passages",
                                 "/railvib/forces"], stdout=fh, cwd=ROOT, env=env)
         up = subprocess.Popen([sys.executable, "-m", "railvib.cli", "up", str(out / "campaign.yaml"),
-                               "--duration", f"{LIVE_S + 25:g}"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                               "--duration", f"{LIVE_S + 45:g}"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
                               text=True)
         driver_done = threading.Event()
 
@@ -136,7 +136,7 @@ nodes:
                           "last passages are compared", flush=True)
         relay_thread = threading.Thread(target=relay, daemon=True)
         relay_thread.start()
-        # up stops by itself after LIVE_S + 25 s; once the world has ended and every tram's forces, its
+        # up stops by itself after LIVE_S + 45 s; once the world has ended and every tram's forces, its
         # compared passage and the defect watch's estimate are in, it is stopped at once (Ctrl-C)
         while up.poll() is None:
             if driver_done.is_set() and live_work_done(alarms_path, out):
@@ -208,7 +208,8 @@ def show_live(events, truth_path: pathlib.Path):
                                 f"{_mm(s['predicted_ppv_high'])}, mostly {s['interval_largest_source']})")
                              + ("" if s.get("ppv_error_db") is None else f" ({s['ppv_error_db']:+.1f} dB)")
                              for s in m["sensors"])
-            print(f"  PASSAGE {m['passage_id']}: {m['vehicle'] or '?'} at {m['speed'] * 3.6:.1f} km/h "
+            speed = "?" if m.get("speed") is None else f"{m['speed'] * 3.6:.1f}"
+            print(f"  PASSAGE {m['passage_id']}: {m['vehicle'] or '?'} at {speed} km/h "
                   f"({m.get('speed_method') or m.get('speed_source')}); PPV mm/s {rows}")
     passages = {}
     for e in events:
@@ -217,6 +218,9 @@ def show_live(events, truth_path: pathlib.Path):
     if truth:
         print("\nrailvib demo: speed from the axle impacts beside the world's truth:")
         for p, t in zip(sorted(passages.values(), key=lambda m: m["start"]["sec"] + m["start"]["nanosec"] * 1e-9), truth):
+            if p.get("speed") is None:
+                print(f"  {p['passage_id']}: no speed estimated, {t['speed_kmh']:.2f} km/h true")
+                continue
             est = p["speed"] * 3.6
             print(f"  {p['passage_id']}: {p['vehicle'] or '?'} {est:.2f} km/h estimated, {t['speed_kmh']:.2f} km/h "
                   f"true ({100 * (est - t['speed_kmh']) / t['speed_kmh']:+.2f} %), payload {t['payload_kg'] / 1e3:.1f} t")

@@ -363,9 +363,10 @@ class Recorder(Node):
                 w.close()
             except OSError as exc:
                 self.get_logger().error(f"closing the bag failed: {exc}")
-            else:   # a file cut by a full disk while recording: rewritten, so that every reader opens the bag
+            else:   # a file cut by a full disk while recording, the disk writable again: rewritten, so that
+                    # every reader opens the bag (not while the disk still refuses: a rewrite needs room)
                 try:
-                    if resume_state(self.bag_dir, tail_chunks=0)["damaged"]:
+                    if self.failed is None and resume_state(self.bag_dir, tail_chunks=0)["damaged"]:
                         self._repair(self.bag_dir, "by the full disk")
                 except (BagError, OSError) as exc:
                     self.get_logger().warn(f"{self.bag_dir}: could not check its files ({exc})")

@@ -526,7 +526,7 @@ def test_a_jump_of_the_senders_clock_is_re_stamped_and_flagged_not_lost():
     from railvib.acquisition.backends.base import BackendCounters, RawBlock, TimeGuard
     clock = [0.0]
     cnt = BackendCounters()
-    g = TimeGuard(cnt, max_future_s=60.0, host_clock=lambda: clock[0])
+    g = TimeGuard(cnt, max_future_s=60.0, host_clock=lambda: clock[0], sender_clock=True)
     t0, d = 1000.0, 0.25
     blocks = []
     for k in range(120):
@@ -545,7 +545,7 @@ def test_a_real_gap_stays_a_gap_and_a_fast_replay_is_not_judged_by_the_host_cloc
     # 2 s of datagrams lost in transport, the host clock advancing with them: the gap is kept
     clock = [0.0]
     cnt = BackendCounters()
-    g = TimeGuard(cnt, host_clock=lambda: clock[0])
+    g = TimeGuard(cnt, host_clock=lambda: clock[0], sender_clock=True)
     ks = [k for k in range(60) if not 20 <= k < 28]
     passed = _stream(g, clock, [(t0 + (k + 1) * d + 0.01, RawBlock("EHZ", t0 + k * d, 100.0, np.zeros(25)))
                                 for k in ks])
@@ -553,7 +553,7 @@ def test_a_real_gap_stays_a_gap_and_a_fast_replay_is_not_judged_by_the_host_cloc
     # a replay far faster than real time (the host clock nearly still): a jump is the data's, not a clock's
     clock = [5000.0]
     cnt = BackendCounters()
-    g = TimeGuard(cnt, host_clock=lambda: clock[0])
+    g = TimeGuard(cnt, host_clock=lambda: clock[0], sender_clock=True)
     passed = _stream(g, clock, [(5000.0 + 1e-4 * k, RawBlock("EHZ", t0 + k * d + (5.0 if k >= 30 else 0.0), 100.0,
                                                                np.zeros(25))) for k in range(60)])
     assert cnt.clock_jumps == 0 and passed[-1].t0_s == pytest.approx(t0 + 59 * d + 5.0)

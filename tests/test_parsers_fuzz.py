@@ -72,7 +72,7 @@ def _check_datagram(data):
         ch, t0, counts = got
         assert isinstance(ch, str) and 1 <= len(ch) <= 32
         assert math.isfinite(t0)
-        assert 1 <= counts.size <= 100 and np.all(np.abs(counts) <= 2 ** 31)
+        assert 1 <= counts.size <= 100 and np.all((counts >= -2 ** 31) & (counts <= 2 ** 31 - 1))
 
 
 def test_fuzz_udp_datagram_parser():
@@ -82,7 +82,7 @@ def test_fuzz_udp_datagram_parser():
 @PROPS
 @given(ch=st.text(alphabet="ABCDEHNZ0123456789", min_size=1, max_size=8),
        t0_ms=st.integers(0, 4_102_444_800_000),
-       counts=st.lists(st.integers(-2 ** 31, 2 ** 31), min_size=1, max_size=100),
+       counts=st.lists(st.integers(-2 ** 31, 2 ** 31 - 1), min_size=1, max_size=100),
        quote=st.sampled_from("'\""), space=st.sampled_from(["", " ", "  "]))
 def test_datagram_round_trip(ch, t0_ms, counts, quote, space):
     text = f"{{{quote}{ch}{quote},{space}{t0_ms / 1000:.3f}" + "".join(f",{space}{c}" for c in counts) + "}"
@@ -119,7 +119,7 @@ def _check_line(line):
         else:
             first, counts = payload
             assert first >= 0 and counts.ndim == 2 and 1 <= counts.shape[1] <= 100
-            assert np.all(np.abs(counts) <= 2 ** 31)
+            assert np.all((counts >= -2 ** 31) & (counts <= 2 ** 31 - 1))
 
 
 def test_fuzz_serial_line_parser():
@@ -135,7 +135,7 @@ def test_serial_round_trip(fs, t0_us, names, first, data):
     kind, (got_fs, got_t0, got_names) = parse_line(header_line(float(fs), t0, names))
     assert kind == "H" and got_fs == fs and got_t0 == float(f"{t0:.6f}") and got_names == names
     n = data.draw(st.integers(1, 50))
-    counts = np.array(data.draw(st.lists(st.lists(st.integers(-2 ** 31, 2 ** 31), min_size=n, max_size=n),
+    counts = np.array(data.draw(st.lists(st.lists(st.integers(-2 ** 31, 2 ** 31 - 1), min_size=n, max_size=n),
                                          min_size=len(names), max_size=len(names))))
     kind, (got_first, got) = parse_line(data_line(first, counts), max_samples=50)
     assert kind == "D" and got_first == first and np.array_equal(got, counts)

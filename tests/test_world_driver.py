@@ -194,30 +194,43 @@ def test_sensor_driver_node_publishes_world_chunks_over_dds(ros_env, tmp_path):
     assert 1e-4 < peak < 13e-3                    # the passage at 1.5 s is in the 3 s
 
 
-def test_a_restarted_realtime_world_continues_its_clock():
-    """Issue 23 item 5: a sim driver (re)started 20 s after its world's epoch begins at the world's
-    sample of now, not at the epoch (which put sample time 19.3 s back after an `up` restart); the
-    20 s it was down are then a gap of the stream. An epoch older than the world's duration is
-    played from its start (a replay)."""
-    import time as _time
+def test_a_restarted_sim_driver_continues_its_world_where_it_stopped(tmp_path):
+    """Issue 23 item 5: with the driver's state_path, a sim driver restarted (by `up`) continues its
+    world at the saved position instead of starting it again at its epoch (which put sample time
+    19.3 s back): the same samples as the first run's, the stream's clock going on."""
     from railvib.acquisition.backends.sim_world import SimWorldBackend
-    wall = _time.time()
-    b = SimWorldBackend(WORLD, seed=1, pace="realtime", epoch_s=wall - 20.0, duration_s=60.0,
-                        wall_clock=lambda: wall)
-    b.start()
-    try:
-        assert b.counters.notes["started_at_world_s"] == pytest.approx(20.0, abs=0.06)
-        blocks = []
-        t_end = _time.monotonic() + 30
-        while not blocks and _time.monotonic() < t_end:
-            blocks = b.poll(0.05)
-        assert blocks and blocks[0].t0_s == pytest.approx(wall, abs=0.06)     # the clock goes on, not back
-    finally:
-        b.stop()
-    old = SimWorldBackend(WORLD, seed=1, pace="realtime", epoch_s=wall - 600.0, duration_s=60.0,
-                          wall_clock=lambda: wall)
-    old.start()
-    try:
-        assert "started_at_world_s" not in old.counters.notes and old._pos0 == 0
-    finally:
-        old.stop()
+    first = SimWorldBackend(WORLD, seed=1, pace="fast", duration_s=20.0)
+    first.start()
+    blocks = []
+    while not blocks or blocks[-1].t0_s < first.world.epoch_s + 6.0:
+        blocks += first.poll(0.0)
+    stamp = blocks[-1].t0_s                     # where the first run "stopped"
+    again = SimWorldBackend(WORLD, seed=1, pace="fast", duration_s=20.0)
+    again.start()
+    assert again.identity() == first.identity()
+    again.seek(stamp)
+    nxt = again.poll(0.0)
+    assert nxt[0].t0_s == pytest.approx(stamp) and again.counters.notes["resumed_at_world_s"] == pytest.approx(
+        stamp - first.world.epoch_s)
+    same = [b for b in blocks if b.t0_s == blocks[-1].t0_s and b.channel == nxt[0].channel]
+    assert np.array_equal(same[0].values, nxt[0].values)     # the same world, the same samples
+    # through the driver: the state file written by the first run makes the second resume there
+    from railvib.acquisition.driver import Acquisition
+    sens = sensors_file(tmp_path, WORLD, ", pace: fast, duration_s: 40.0")
+    cfg = load_device_config(sens)
+    state = tmp_path / "drv.json"
+    a1 = Acquisition(cfg, state_path=str(state))
+    a1.start()
+    a1.step(0.0)                                  # 10 s of world a poll (fast pace)
+    a1.step(0.0)                                  # the first call's chunks count as handed out now
+    a1.save_state()
+    saved = json.loads(state.read_text())["resume_stamp_s"]
+    a2 = Acquisition(load_device_config(sens), state_path=str(state))
+    a2.start()
+    assert a2.resumed_at_s == pytest.approx(saved) and saved > a2.backend.world.epoch_s + 3.9
+    later = []
+    for _ in range(5):
+        later += a2.step(0.0)
+        if later:
+            break
+    assert later and min(c.t0_s for c in later) == pytest.approx(saved, abs=1e-6)

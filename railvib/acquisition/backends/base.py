@@ -107,7 +107,8 @@ class TimeGuard:
       or the oldest when there are too many, is dropped. The first block of a stream is held the
       same way, so a lone stray datagram can neither set the stream's origin nor push it ahead.
 
-    A confirmed jump that the host clock does not confirm is the **sender's clock** jumping (its NTP
+    With ``sender_clock`` (stamps from the sender's wall clock: the UDP Shake, SeedLink), a confirmed
+    jump that the host clock does not confirm is the **sender's clock** jumping (its NTP
     stepping, a reboot's clock): the stamps moved by Δ while the host clock moved by e since the
     stream's last block, |Δ − e| > :data:`CLOCK_JUMP_TOLERANCE_S`. Its blocks are then re-stamped onto
     the stream's own clock (they continue it, at its rate) and so are the following ones while the
@@ -122,8 +123,11 @@ class TimeGuard:
     MAX_HELD = 4
 
     def __init__(self, counters: BackendCounters, max_future_s: float = 60.0, max_past_s: float = 0.0,
-                 host_clock=time.time):
+                 host_clock=time.time, sender_clock: bool = False):
         self.counters, self.host_clock = counters, host_clock
+        # the stamps are the sender's wall clock (a Shake's NTP time): its jumps are judged against the
+        # host's; False for a device that counts samples (a serial ADC's index: a jump is a real gap)
+        self.sender_clock = sender_clock
         self.max_future_s, self.max_past_s = max_future_s, max_past_s
         self._next = {}   # channel → time just after the last passed sample [s]
         self._held = {}   # channel → candidate blocks that did not continue the stream
@@ -197,7 +201,7 @@ class TimeGuard:
                     self._drop_held(other)
                 held.clear()
                 arrived = self._held_at.pop(id(h), now)
-                if nxt is not None and self._realtime(blk.channel, now):
+                if nxt is not None and self.sender_clock and self._realtime(blk.channel, now):
                     jump = h.t0_s - nxt
                     # the host's time from the stream's last block to the candidate's arrival, less its
                     # own length (it arrives once its samples are taken): what a real gap would be

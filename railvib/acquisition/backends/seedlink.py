@@ -76,7 +76,7 @@ class SeedLinkBackend(Backend):
         self.max_queue = int(max_queue_records)
         self._cal_cfg, self._cal_fields = calibrations or {}, calibration_fields or {}
         kw = {"host_clock": host_clock} if host_clock else {}
-        self.guard = TimeGuard(self.counters, max_future_s, max_past_s, **kw)
+        self.guard = TimeGuard(self.counters, max_future_s, max_past_s, sender_clock=True, **kw)
         self._queue = collections.deque()
         self._lock = threading.Lock()
         self._stop = threading.Event()

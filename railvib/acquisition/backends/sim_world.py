@@ -17,12 +17,10 @@ sensors file maps them to sensors and calibrates them like any geophone on a 24-
 - ``truth_path``: where the ground truth goes as JSON lines (default: when the world file says
   ``truth_log: true``, ``bags/sim_truth/<world>_seed<seed>.jsonl`` in the repository).
 
-In real-time pace the world keeps the wall clock's time: a driver that starts (or is restarted by
-``up``) after the world's epoch begins at the sample of now, the world's samples before it computed
-and passed over, so that a restarted stream continues its clock (the time it was down is then a
-gap, counted as lost across the restart) instead of starting the world again at its epoch. This
-applies when the epoch lies less than ``duration_s`` (or :data:`MAX_CATCH_UP_S`) in the past; a
-world whose epoch is older is played from its start (a replay of a past day).
+With the driver's ``state_path`` (as a file replay) a restarted driver continues the world where
+it stopped (:meth:`seek`: the world's samples up to there computed again and passed over, the same
+samples as before), so that its stream continues its clock instead of starting the world again at
+its epoch.
 
 A passage's response is computed before the world clock reaches it (about one second of CPU for a
 tram). In real-time pace a producer thread keeps ``LOOKAHEAD_S`` of samples ready, so that the
@@ -40,14 +38,13 @@ from railvib.config import CONFIG_DIR
 
 
 LOOKAHEAD_S = 3.0      # real-time pace: samples generated this far ahead of the wall clock [s]
-MAX_CATCH_UP_S = 86400.0   # real-time pace: an epoch at most this far in the past is caught up to now [s]
 
 
 class SimWorldBackend(Backend):
     FIELDS = ("type", "world", "seed", "pace", "block_s", "epoch_s", "duration_s", "truth_path")
 
     def __init__(self, world, seed: int = 1, pace: str = "realtime", block_s: float = 0.05, epoch_s=None,
-                 duration_s=None, truth_path=None, channels=None, clock=time.monotonic, wall_clock=time.time):
+                 duration_s=None, truth_path=None, channels=None, clock=time.monotonic):
         super().__init__()
         if pace not in ("realtime", "fast"):
             raise ValueError(f"pace {pace!r}: expected realtime or fast")
@@ -55,7 +52,6 @@ class SimWorldBackend(Backend):
         self.epoch_s, self.duration_s, self.truth_path = epoch_s, duration_s, truth_path
         self.channels = None if channels is None else list(channels)
         self._clock = clock
-        self._wall_clock = wall_clock
         self.world = None
         self._pos0 = 0
 
@@ -74,8 +70,6 @@ class SimWorldBackend(Backend):
         self._n_end = None if self.duration_s is None else int(round(float(self.duration_s) * self.fs_hz))
         self.counters.notes.update({"world": cfg.name, "seed": self.seed, "sample_rate_hz": self.fs_hz,
                                     "truth_path": "" if truth is None else str(truth)})
-        if self.pace == "realtime":
-            self._catch_up()
         self._wall0 = self._clock()
         self._pos0 = self.world.position
         self._queue = collections.deque()
@@ -87,23 +81,31 @@ class SimWorldBackend(Backend):
             self._thread = threading.Thread(target=self._produce, name="sim-world", daemon=True)
             self._thread.start()
 
-    def _catch_up(self) -> None:
-        """Real-time pace: pass over the world's samples from its epoch to now (wall clock), when the
-        epoch lies less than duration_s (or MAX_CATCH_UP_S) in the past (module docstring)."""
+    def identity(self) -> dict:
+        """What a saved position is valid for (the driver's state file): world, seed, epoch, rate."""
+        return {"world": str(self.world.cfg.path), "seed": self.seed, "epoch_s": self.world.epoch_s,
+                "sample_rate_hz": self.fs_hz}
+
+    def seek(self, stamp_s: float) -> None:
+        """Continue the world at ``stamp_s`` [s, epoch] (a restarted driver's saved position): its samples
+        before it computed again and passed over, the same as the first run's."""
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join(timeout=30.0)
         w = self.world
-        limit = MAX_CATCH_UP_S if self._n_end is None else self._n_end / self.fs_hz
-        behind = self._wall_clock() - w.epoch_s
-        if not 0 < behind <= limit:
-            return
+        target = int(round((stamp_s - w.epoch_s) * self.fs_hz))
+        if self._n_end is not None:
+            target = min(target, self._n_end)
         step = int(10 * self.fs_hz)
-        while True:
-            target = int((self._wall_clock() - w.epoch_s) * self.fs_hz)
-            if self._n_end is not None:
-                target = min(target, self._n_end)
-            if target - w.position < self._n_block:
-                break
+        while w.position < target:
             w.read(min(step, target - w.position))
-        self.counters.notes["started_at_world_s"] = round(w.position / self.fs_hz, 3)
+        self.counters.notes["resumed_at_world_s"] = round(w.position / self.fs_hz, 6)
+        self._queue.clear()
+        self._wall0, self._pos0 = self._clock(), w.position
+        if self.pace == "realtime":
+            self._stop = threading.Event()
+            self._thread = threading.Thread(target=self._produce, name="sim-world", daemon=True)
+            self._thread.start()
 
     def _due(self) -> float:
         """World samples (index) that should have been delivered by now."""

@@ -115,7 +115,7 @@ class ShakeUdpBackend(Backend):
         self.max_samples = int(max_samples) if max_samples else max(1, int(round(self.fs_hz)))
         self.known = set(channels or [])
         kw = {"host_clock": host_clock} if host_clock else {}
-        self.guard = TimeGuard(self.counters, max_future_s, max_past_s, **kw)
+        self.guard = TimeGuard(self.counters, max_future_s, max_past_s, sender_clock=True, **kw)
         self.sock = None
         self._bufsize = max_datagram_bytes(self.max_samples) + 1  # one more: a longer datagram shows as too long
 
