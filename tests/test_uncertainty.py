@@ -171,7 +171,9 @@ def test_predict_cli_prints_and_returns_the_interval(capsys):
     assert predict_main(argv) == 0                                  # the same draws: from the cache
     out = capsys.readouterr().out
     first = out.splitlines()[0]
-    assert "mm/s (90 %: " in first and ", mostly " in first, first
+    # 16 draws hold a next one with probability 15/17 (Wilks): the label says 88 %, not the 90 % asked for
+    assert "mm/s (88 %: " in first and (", mostly " in first or "no single input" in first), first
+    assert all(r["interval"]["achieved_confidence"] == pytest.approx(15 / 17, abs=1e-4) for r in rep["receivers"].values())
 
 
 @pytest.mark.parametrize("extra, message", [

@@ -313,11 +313,16 @@ def predict_main(argv=None) -> int:
         for n, r in rep["receivers"].items():
             iv = r.get("interval")
             src_ = iv["largest_source"] if iv else ""
-            ppv = unc.format_interval(r["ppv_mm_s"], iv["ppv_mm_s"] if iv else (None, None), src_, "mm/s", 3,
-                                      args.confidence)
-            kb = unc.format_interval(r["kb_fmax"], iv["kb_fmax"] if iv else (None, None), src_, "", 3,
-                                     args.confidence).replace(f", mostly {src_}", "")
+            conf = min(args.confidence, iv["achieved_confidence"]) if iv else args.confidence   # what the draws give
+            ppv = unc.format_interval(r["ppv_mm_s"], iv["ppv_mm_s"] if iv else (None, None), src_, "mm/s", 3, conf)
+            kb = unc.format_interval(r["kb_fmax"], iv["kb_fmax"] if iv else (None, None), "", "", 3, conf)
+            verdict = r["din4150_3"]["verdict"]
+            util = iv["din4150_3_utilisation"] if iv else (None, None)
+            if util[1] is not None and util[1] > 1 >= (r["din4150_3"]["utilisation"] or 0):
+                verdict += ", exceeded at the interval's high end"
+            elif util[0] is not None and util[0] <= 1 < (r["din4150_3"]["utilisation"] or 0):
+                verdict += ", not at the interval's low end"
             print(f"{n}: predicted PPV {ppv} at {r['dominant_frequency_hz'] or 0:.1f} Hz "
-                  f"(limit {r['din4150_3']['limit_mm_s']:.2f} mm/s, {r['din4150_3']['verdict']}), "
+                  f"(limit {r['din4150_3']['limit_mm_s']:.2f} mm/s, {verdict}), "
                   f"KB_Fmax {kb}; band {r['band_hz'][0]:.1f}-{r['band_hz'][1]:.1f} Hz")
     return 0

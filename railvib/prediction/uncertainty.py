@@ -270,14 +270,27 @@ class Interval:
         return list(order_bounds(x, self.confidence))
 
     def largest_source(self, name: str) -> str:
+        """The input with the largest squared rank correlation with the PPV, or "no single input" when
+        none stands out from what n draws give by chance (ρ² below max(0.25, 4/n))."""
         s = self.sensitivity[name]
-        return max(s, key=s.get) if s else "none"
+        if not s:
+            return "none"
+        best = max(s, key=s.get)
+        n = len(self.samples[name]["ppv_mm_s"])
+        return best if s[best] >= max(0.25, 4.0 / n) else "no single input"
+
+    def achieved_confidence(self, name: str) -> float:
+        """The probability that the interval holds a next draw, (n + 1 − 2r)/(n + 1) (Wilks): at least
+        the confidence asked for unless the draws are too few for it (16 draws at 90 %: 0.88)."""
+        n = int(np.isfinite(np.asarray(self.samples[name]["ppv_mm_s"], dtype=float)).sum())
+        r = max(1, int(math.floor((n + 1) * (1 - self.confidence) / 2)))
+        return (n + 1 - 2 * r) / (n + 1)
 
     def as_dict(self, name: str) -> dict:
         """The ``interval`` object of railvib predict --json for one receiver."""
         s = self.sensitivity[name]
         top = sorted(s.items(), key=lambda kv: -kv[1])[:3]
-        return {"confidence": self.confidence,
+        return {"confidence": self.confidence, "achieved_confidence": round(self.achieved_confidence(name), 4),
                 **{m: self.bounds(name, m) for m in ("ppv_mm_s", "kb_fmax", "vdb_max", "din4150_3_utilisation")},
                 "samples": int(len(self.samples[name]["ppv_mm_s"])), "largest_source": self.largest_source(name),
                 "sources": {k: round(v, 3) for k, v in top}}
@@ -326,12 +339,15 @@ def propagate(ens: ForceEnsemble, mob, confidence: float = DEFAULT_CONFIDENCE, *
 
 
 def format_interval(value: float, bounds, source: str, unit: str = "", digits: int = 3, confidence: float = 0.9) -> str:
-    """'1.33 mm/s (90 %: 0.92–1.88, mostly unsprung mass)'."""
+    """'1.33 mm/s (90 %: 0.92–1.88, mostly unsprung mass)'; a central value outside its interval says so."""
     lo, hi = bounds
     u = f" {unit}" if unit else ""
     if lo is None:
         return f"{value:.{digits}g}{u}"
-    return f"{value:.{digits}g}{u} ({confidence * 100:.0f} %: {lo:.{digits}g}–{hi:.{digits}g}, mostly {source})"
+    where = "" if source in ("", None) else (f", mostly {source}" if source not in ("none", "no single input")
+                                             else f", {source} dominant" if source == "no single input" else "")
+    outside = "" if lo <= value <= hi else ", the central value outside it"
+    return f"{value:.{digits}g}{u} ({confidence * 100:.0f} %: {lo:.{digits}g}–{hi:.{digits}g}{where}{outside})"
 
 
 def fixed_force_ensemble(rec: ForceRecord, samples: int = DEFAULT_SAMPLES) -> ForceEnsemble:
