@@ -118,7 +118,6 @@ def coverage_run(cfg, args, mob) -> dict:
     its 90 % interval at its measured speed (the speed's uncertainty included), the measured PPV
     inside or not, per passage × receiver."""
     import dataclasses
-    import math
     from railvib.io.tabular import read_csv
     from railvib.physics import Defect
     from railvib.prediction.loop import compare_record, interval_coverage
@@ -153,8 +152,7 @@ def coverage_run(cfg, args, mob) -> dict:
     return {"interval_coverage": round(c["coverage"], 4), "interval_coverage_se": round(c["standard_error"], 4),
             "interval_n": c["n"], "interval_median_ratio": round(c["median_ratio"], 3),
             "interval_coverage_by_receiver": {k: round(sum(v) / len(v), 3) for k, v in by_rx.items()},
-            "interval_passages": len(passages), "interval_s": round(t_cov, 1),
-            "interval_nominal_ok": not math.isnan(c["coverage"])}
+            "interval_passages": len(passages), "interval_s": round(t_cov, 1)}
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ Parameters (DIN 4150 classes as in ``railvib analyze``):
   alarm_levels (""), alarm_min_duration_s (0), alarm_overrides ([])      DIN 4150-3 alarm levels per sensor
   metrics_period_s (1.0), interval_s (60)                                /railvib/metrics, /railvib/intervals
   din45672_2 (true), working_range ("railway")                           DIN 45672-2 per passage
-  indicative_kb (true), preview (true)                                   < 200 Hz; /railvib/preview/<id>
+  indicative_kb (true), indicative_kb_alarms (false), preview (true)      < 200 Hz; /railvib/preview/<id>
   snapshot_pre_s, snapshot_post_s (0: off), snapshot_on, snapshots_dir   event snapshot bags
   onset_kb (0.1), onset_ppv_mm_s (0.3), passage_hold_s (2.0)             passage detection
   sensors (string[], empty = every sensor topic that appears)
@@ -18,6 +18,7 @@ Parameters (DIN 4150 classes as in ``railvib analyze``):
   vehicles (string[], empty = every vehicle in config/vehicles)          speed and vehicle of a passage
   estimate_speed (true), nominal_speed_kmh (0.0 = none)                  ... from its axle-impact train
   site_file (""), prediction_rate_hz (2048)                              measured vs predicted per passage
+  interval_samples (96; 0: none), interval_confidence (0.9)              ... with the prediction's interval
   defect_watch_passages (0 = off), defect_action_height_mm (0 = none),   the site's defect height every N
   defect_state_path ("")                                                 passages, a warning if it grows
 
@@ -37,7 +38,9 @@ flowing; the PassageEvent is published when it is done, in passage order.
 from __future__ import annotations
 
 import collections
+import concurrent.futures as cf
 import math
+import multiprocessing
 import pathlib
 import queue
 import sys
@@ -404,8 +407,6 @@ class ComparatorNode(Node):
 
     def _interval(self, m, comps) -> dict:
         """{receiver: ReceiverInterval} of a passage's prediction (railvib.prediction.uncertainty)."""
-        import concurrent.futures as cf
-        import multiprocessing
         if self.interval_pool is None:
             self.interval_pool = cf.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
         d = m.defect
@@ -635,4 +636,3 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main(sys.argv))
-

@@ -4,7 +4,7 @@ Parameters:
   sensors_file (string, required)   config/sensors/*.yaml of this device
   diagnostics_period_s (double, 1)  period of /diagnostics
   exit_when_done (bool, true)       a finished file replay ends the node (exit code 0)
-  state_path (string, "")           file replays: the replay position, to resume after a restart
+  state_path (string, "")           file replays and sim worlds: the position, to resume after a restart
 
 A device that cannot start exits with code 2 and one line naming the sensors file and field.
 

@@ -11,7 +11,7 @@ NODE_PARAMETERS = MappingProxyType({
         "sensors_file": (str, None, "config/sensors/*.yaml of this device"),
         "diagnostics_period_s": (float, 0.5, "period of /diagnostics [s]"),
         "exit_when_done": (bool, True, "a finished file replay ends the node (exit code 0)"),
-        "state_path": (str, "", "file replays: keep the replay position in this JSON file and resume there "
+        "state_path": (str, "", "file replays and sim worlds: keep the position in this JSON file and resume there "
                                 "after a restart (empty: no persistence)"),
     },
     "comparator": {

@@ -161,7 +161,7 @@ def _passage_parser_args(ap):
     g.add_argument("--rails", default="both", choices=["both", "left", "right"], help="the rails the defect is on")
     u = ap.add_argument_group("the interval")
     u.add_argument("--confidence", type=number(0, 1, hi_open=True), default=0.9,
-                   help="the interval's confidence [-] (default 0.9: from the 5 %% to the 95 %% quantile)")
+                   help="the interval's confidence [-]: the probability that it holds a next draw (Wilks; default 0.9)")
     u.add_argument("--samples", type=number(10, 5000, lo_open=False, integer=True), default=None,
                    help="Monte Carlo samples [-] (default 96)")
     u.add_argument("--seed", type=number(0, lo_open=False, integer=True), default=0, help="the draws' seed [-] (default 0)")
@@ -254,8 +254,8 @@ def predict_main(argv=None) -> int:
         else:
             if args.defect is None or args.speed_kmh is None:
                 raise ValueError("a simulated passage needs --defect and --speed-kmh")
-            length_mm = args.length_mm if args.length_mm is not None else \
-                {"rectangular_joint": 6.0, "dipped_joint": 4000.0}.get(args.defect, 5.0)
+            from railvib.physics.defects import default_length_mm
+            length_mm = args.length_mm if args.length_mm is not None else default_length_mm(args.defect)
             defect = Defect(args.defect, args.height_mm * 1e-3, length_mm * 1e-3, rails=args.rails)
             pi = unc.PassageInputs(args.vehicle, args.track, defect, args.speed_kmh / 3.6, args.speed_sd_kmh / 3.6,
                                    _height_range(args.height_range_mm), model=True)

@@ -98,7 +98,8 @@ def _run(argv) -> int:
         raise _UsageError(f"unknown defect type {args.defect!r}: expected one of {', '.join(DEFECT_TYPES)}")
     if not (np.isfinite(args.speed_kmh) and 0 < args.speed_kmh <= MAX_SPEED_M_S * 3.6):
         raise _UsageError(f"--speed-kmh must be in (0, {MAX_SPEED_M_S * 3.6:g}], got {args.speed_kmh:g}")
-    length_mm = args.length_mm if args.length_mm is not None else {"rectangular_joint": 6.0, "dipped_joint": 4000.0}.get(args.defect, 5.0)
+    from railvib.physics.defects import default_length_mm
+    length_mm = args.length_mm if args.length_mm is not None else default_length_mm(args.defect)
     try:
         defect = Defect(args.defect, args.height_mm * 1e-3, length_mm * 1e-3, rails=args.rails)
         if args.sample_rate_hz is not None:

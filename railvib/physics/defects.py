@@ -92,6 +92,16 @@ class Defect:
         return [(-big, 0.0, 0.0, 0.0), (0.0, -h, l, -h), (l, 0.0, big, 0.0)]
 
 
+#: the length [mm] a defect type is given when none is (railvib simulate, predict): 6 for a rectangular
+#: joint (seed 000), 4000 for a dipped joint (2α = 1 mrad per mm of depth), else 5
+DEFAULT_LENGTH_MM = {"rectangular_joint": 6.0, "dipped_joint": 4000.0}
+
+
+def default_length_mm(kind: str) -> float:
+    """The default length [mm] of a defect type (:data:`DEFAULT_LENGTH_MM`, else 5 mm)."""
+    return DEFAULT_LENGTH_MM.get(kind, 5.0)
+
+
 def wheel_envelope(x_m, defect: Defect, radius_m: float) -> np.ndarray:
     """Height [m, upwards] of the wheel-centre path minus R at wheel positions x_m [m]: the
     defect seen through a wheel of radius radius_m (module docstring)."""

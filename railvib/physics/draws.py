@@ -93,34 +93,20 @@ class UncertainInput:
 
 
 def provenance_inputs(provenance: dict, kind: str) -> list[UncertainInput]:
-    """One input per provenance key of the assumed values of a Vehicle or Track (``.provenance``)."""
+    """One input per provenance key of the assumed values of a Vehicle or Track (``.provenance``):
+    a ``factor:`` drawn log-uniformly, a ``range:`` uniformly."""
     by_key: dict = {}
     for path, p in provenance.items():
         if p.kind != "assumed" or p.low is None or p.high is None or p.high <= p.low:
             continue
-        by_key.setdefault(p.key, []).append((path, float(p.low), float(p.high)))
-    return [UncertainInput(kind, key, LABELS.get(key, key), tuple(fields), "uniform")
-            for key, fields in by_key.items()]
-
-
-def _factor_keys(data_path) -> set:
-    """The provenance keys of a YAML file given with ``factor:`` (drawn log-uniformly)."""
-    from railvib.config import load_yaml
-    try:
-        sec = load_yaml(data_path).get("provenance") or {}
-    except Exception:  # noqa: BLE001 - a Vehicle built in memory has no file
-        return set()
-    return {str(k) for k, v in sec.items() if isinstance(v, dict) and "factor" in v}
+        by_key.setdefault(p.key, (p.bound, []))[1].append((path, float(p.low), float(p.high)))
+    return [UncertainInput(kind, key, LABELS.get(key, key), tuple(fields), "log" if bound == "factor" else "uniform")
+            for key, (bound, fields) in by_key.items()]
 
 
 def model_inputs(vehicle: Vehicle, track: Track) -> list[UncertainInput]:
     """The assumed inputs of a vehicle and a track, and the Hertz constant's factor."""
-    out = []
-    for obj, kind in ((vehicle, "vehicle"), (track, "track")):
-        factors = _factor_keys(obj.source) if obj.source and obj.source != "<memory>" else set()
-        for inp in provenance_inputs(obj.provenance, kind):
-            scale = "log" if inp.key in factors else "uniform"
-            out.append(dataclasses.replace(inp, scale=scale))
+    out = provenance_inputs(vehicle.provenance, "vehicle") + provenance_inputs(track.provenance, "track")
     k_h = vehicle.hertz_constant_n_m1p5 or hertz_constant_zhai(vehicle.wheel_radius_m)
     out.append(UncertainInput("contact", "hertz_constant", "Hertz contact constant",
                               (("hertz_constant_n_m1p5", HERTZ_FACTOR[0] * k_h, HERTZ_FACTOR[1] * k_h),), "log"))

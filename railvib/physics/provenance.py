@@ -37,6 +37,7 @@ class Provenance:
     low: float | None = None
     high: float | None = None
     key: str = ""
+    bound: str = ""   # how an assumed range was given: "range" (drawn uniformly) or "factor" (log-uniformly)
 
 
 def numeric_fields(data: dict, prefix: str = "") -> dict[str, float]:
@@ -118,7 +119,7 @@ def check(data: dict, path) -> dict[str, Provenance]:
                 if not lo <= value <= hi:
                     raise ConfigError(path, where, f"a range that holds the value of {f} ({value:g})", [lo, hi],
                                       has_got=True)
-            out[f] = Provenance(kind, entry[kind].strip(), lo, hi, key)
+            out[f] = Provenance(kind, entry[kind].strip(), lo, hi, key, bounds[0] if kind == "assumed" else "")
     return out
 
 

@@ -18,12 +18,11 @@ from __future__ import annotations
 
 import math
 import time
-import zlib
 
 import numpy as np
 
 from railvib.monitoring.passage_compare import ErrorStats, compare, metrics_of
-from railvib.prediction.uncertainty import PassageInputs, force_ensemble, propagate
+from railvib.prediction.uncertainty import passage_intervals
 
 
 def compare_record(record, mob, defect, vehicles=None, track: str = "ballasted", nominal_speed_m_s=math.nan,
@@ -77,14 +76,15 @@ def compare_record(record, mob, defect, vehicles=None, track: str = "ballasted",
         if interval_samples:
             t = time.perf_counter()
             sd = (p["speed_uncertainty_kmh"] or 0.0) / 3.6 if measured_speed else 0.0
-            pi = PassageInputs(vehicle, track, defect, speed, sd)
-            ens = force_ensemble(pi, interval_samples, seed=zlib.crc32(str(p["passage_id"]).encode()), fs_hz=fs_out_hz)
-            iv = propagate(ens, mob, confidence)
+            ivs = passage_intervals(vehicle, track, defect, speed, sd, mob, [r["receiver"] for r in rows_out],
+                                    interval_samples, confidence, fs_out_hz,
+                                    measured_ppv_m_s={n: m["ppv"] for n, m in measured.items()},
+                                    seed_text=str(p["passage_id"]))
             for row in rows_out:
-                lo, hi = iv.bounds(row["receiver"], "ppv_mm_s")
-                ppv = measured[row["receiver"]]["ppv"] * 1e3
-                row.update(ppv_interval_mm_s=[lo, hi], ppv_measured_mm_s=ppv, ppv_inside=bool(lo <= ppv <= hi),
-                           largest_source=iv.largest_source(row["receiver"]))
+                iv = ivs[row["receiver"]]
+                row.update(ppv_interval_mm_s=[x * 1e3 for x in iv.ppv_m_s],
+                           ppv_measured_mm_s=measured[row["receiver"]]["ppv"] * 1e3, ppv_inside=bool(iv.inside),
+                           largest_source=iv.largest_source)
             timing["interval_s"] = timing.get("interval_s", 0.0) + time.perf_counter() - t
         out.append({**_head(p), "vehicle": vehicle, "speed_kmh": speed * 3.6, "speed_method": method,
                     "receivers": rows_out})

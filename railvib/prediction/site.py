@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import pathlib
+import dataclasses
 from dataclasses import dataclass
 
 from railvib.config import ConfigError, Fields, load_yaml
@@ -57,7 +58,6 @@ def plain_receiver(rec, names) -> str | None:
 
 
 def _renamed(mob, old: str, new: str):
-    import dataclasses
     return dataclasses.replace(mob, receivers=[new if n == old else n for n in mob.receivers])
 
 

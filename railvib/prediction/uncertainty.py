@@ -20,8 +20,9 @@ What is uncertain, and how each input is drawn:
   standard deviation in radians equals ε to first order).
 
 The samples are a Latin hypercube over the inputs (scipy.stats.qmc), each a full passage of
-railvib.physics, so the interval holds the non-linear contact as it is. The interval is the
-central ``confidence`` quantile range of the samples; ``largest_source`` is the input whose
+railvib.physics, so the interval holds the non-linear contact as it is. The interval is Wilks'
+distribution-free one (:func:`order_bounds`: it holds a next draw with probability ≥ the
+``confidence``, or says what it reaches with too few draws); ``largest_source`` is the input whose
 draws have the largest squared Spearman rank correlation with the receiver's PPV (the
 mobility's "draw" is the PPV of the nominal forces through the sampled mobility).
 
@@ -38,6 +39,7 @@ import hashlib
 import math
 import os
 import pathlib
+import zlib
 
 import numpy as np
 from scipy import stats
@@ -51,6 +53,8 @@ from railvib.progress import progress_line
 
 DEFAULT_CONFIDENCE = 0.9
 DEFAULT_SAMPLES = 96
+
+
 @dataclasses.dataclass
 class PassageInputs:
     """A passage to predict and what is uncertain about it.
@@ -241,15 +245,20 @@ def _velocities(ens: ForceEnsemble, i: int | None, mob) -> np.ndarray:
     return predict_passage(rec, mob)[1]
 
 
-def order_bounds(x, confidence: float) -> tuple[float, float]:
-    """The distribution-free interval of a next draw from the samples x (Wilks 1941): the r-th
-    smallest and r-th largest of n, r = ⌊(n + 1)(1 − confidence)/2⌋ (at least 1), which holds a next
-    draw with probability (n + 1 − 2r)/(n + 1) ≥ confidence. A plain quantile pair (np.quantile)
-    holds it less often with few samples: 0.87 instead of 0.90 with 60."""
-    x = np.sort(np.asarray(x, dtype=float))
-    n = x.size
+def wilks_rank(n: int, confidence: float) -> tuple[int, float]:
+    """(r, achieved): the rank r = ⌊(n + 1)(1 − confidence)/2⌋ (at least 1) of Wilks' (1941)
+    distribution-free interval of n draws, and the probability (n + 1 − 2r)/(n + 1) that it holds a
+    next draw: ≥ confidence unless n is too small for it (16 draws at 90 %: 0.88)."""
     r = max(1, int(math.floor((n + 1) * (1 - confidence) / 2)))
-    return float(x[r - 1]), float(x[n - r])
+    return r, (n + 1 - 2 * r) / (n + 1)
+
+
+def order_bounds(x, confidence: float) -> tuple[float, float]:
+    """The r-th smallest and r-th largest of the samples x (:func:`wilks_rank`). A plain quantile
+    pair (np.quantile) holds a next draw less often with few samples: 0.87 instead of 0.90 with 60."""
+    x = np.sort(np.asarray(x, dtype=float))
+    r, _ = wilks_rank(x.size, confidence)
+    return float(x[r - 1]), float(x[x.size - r])
 
 
 @dataclasses.dataclass
@@ -283,8 +292,7 @@ class Interval:
         """The probability that the interval holds a next draw, (n + 1 − 2r)/(n + 1) (Wilks): at least
         the confidence asked for unless the draws are too few for it (16 draws at 90 %: 0.88)."""
         n = int(np.isfinite(np.asarray(self.samples[name]["ppv_mm_s"], dtype=float)).sum())
-        r = max(1, int(math.floor((n + 1) * (1 - self.confidence) / 2)))
-        return (n + 1 - 2 * r) / (n + 1)
+        return wilks_rank(n, self.confidence)[1]
 
     def as_dict(self, name: str) -> dict:
         """The ``interval`` object of railvib predict --json for one receiver."""
@@ -379,7 +387,6 @@ def passage_intervals(vehicle: str, track: str, defect: Defect, speed_m_s: float
                       seed_text: str = "") -> dict:
     """{receiver: ReceiverInterval} of one passage (the comparator's: at its estimated speed with its
     uncertainty); ``measured_ppv_m_s`` {receiver: PPV [m/s]} says inside or not."""
-    import zlib
     sd = speed_sd_m_s if math.isfinite(speed_sd_m_s) and speed_sd_m_s > 0 else 0.0
     pi = PassageInputs(vehicle, track or "ballasted", defect, speed_m_s, sd)
     ens = force_ensemble(pi, samples, seed=zlib.crc32(seed_text.encode()), fs_hz=fs_hz, executor=executor)

@@ -309,13 +309,11 @@ def green_passage(vehicle: Vehicle, track: Track, defect: Defect | None, speed_m
     t_out = np.arange(n_out) * dt_out
     rows = np.tile(np.array([c["static_load_n"] for c in chains])[:, None], (1, n_out))
     impact_t = lead_in_s + offsets / v
-    reach = math.sqrt(2 * vehicle.wheel_radius_m * 0.05)
     done: dict = {}                       # wheels with the same chain hit the defect alike
     for i, c in enumerate(chains):
         if defect is not None and defect.kind != "none":
             # the wheel from just before the defect's reach to POST_IMPACT_S after its end
-            x0 = -min(reach, 0.05)
-            x1 = defect.extent_m + 0.05
+            x0, x1 = -0.05, defect.extent_m + 0.05     # the envelope of a ≤ 50 mm defect reaches ≤ 25 mm
             n = int(math.ceil(((x1 - x0) / v + POST_IMPACT_S) / DT_S)) + 1
             x = x0 + v * DT_S * np.arange(n)
             r = envelope(x, defect, vehicle.wheel_radius_m) - envelope(np.array([x0]), defect,
